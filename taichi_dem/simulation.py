@@ -1,0 +1,470 @@
+"""Simulation: set-up checks, the critical time step, the run loop and snapshots."""
+from __future__ import annotations
+
+import logging
+import math
+import numbers
+import time as _time
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+
+from ._checks import require_int, require_real
+from .ball import RigidBall
+from .loads import PointLoad
+from .plate import Plate
+from .results import Result
+
+log = logging.getLogger("taichi_dem")
+
+FRACTURE_MODES = ("joint", "element")
+MAX_CHUNK = 4096          # steps per load-table upload / between checks
+FUSED_MAX_NODES = 40_000  # CPU: below this many nodes several steps run in one launch
+RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
+
+
+class InstabilityError(RuntimeError):
+    """The explicit integration blew up (non-finite values or runaway energy)."""
+
+    def __init__(self, message, *, step, time):
+        super().__init__(message)
+        self.step = step
+        self.time = time
+
+
+class Simulation:
+    """An explicit DEM simulation of one plate (and optionally a rigid ball).
+
+    plate:    a :class:`Plate`.
+    loads:    sequence of :class:`PointLoad` (applied at the nearest node).
+    ball:     a :class:`RigidBall` or None.
+    dt:       time step [s]; None picks ``safety * critical_dt``. A dt above ``critical_dt``
+              raises ValueError unless ``allow_unstable=True`` (for stability studies).
+    fracture_mode: "joint" (default: a joint breaks on its own, eq. 14) or "element"
+              (the first joint of a node to reach theta_d fails the whole element: every joint
+              that involves the node breaks). Used only when the material has a fracture strain.
+    initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
+              grid (broadcast over the node coordinates); zero on supported edges.
+    stepping: "auto", "fused" (many steps per kernel launch, serial) or "per_step" (one parallel
+              launch per step). Both give identical results; "auto" picks by grid size and arch.
+    """
+
+    def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
+                 dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
+                 fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
+                 stepping: str = "auto"):
+        if not isinstance(plate, Plate):
+            raise TypeError(f"plate must be a taichi_dem.Plate, got {plate!r}")
+        if isinstance(loads, PointLoad):
+            loads = [loads]
+        try:
+            loads = list(loads)
+        except TypeError:
+            raise TypeError(f"loads must be a list of taichi_dem.PointLoad, got {loads!r}") from None
+        for k, ld in enumerate(loads):
+            if not isinstance(ld, PointLoad):
+                raise TypeError(f"loads[{k}] must be a taichi_dem.PointLoad, got {ld!r}")
+        if ball is not None and not isinstance(ball, RigidBall):
+            raise TypeError(f"ball must be a taichi_dem.RigidBall or None, got {ball!r}")
+        self.safety = require_real("safety", safety, low=0.0, high=1.0, low_open=True)
+        if fracture_mode not in FRACTURE_MODES:
+            raise ValueError(f"fracture_mode = {fracture_mode!r}; allowed: {list(FRACTURE_MODES)}")
+        if stepping not in ("auto", "fused", "per_step"):
+            raise ValueError(f"stepping = {stepping!r}; allowed: 'auto', 'fused', 'per_step'")
+        if dt is not None:
+            dt = require_real("dt", dt, positive=True)
+        self.plate = plate
+        self.loads = loads
+        self.ball = ball
+        self.fracture_mode = fracture_mode
+        fixed = plate.fixed_mask()
+        self._fixed = fixed
+        self._load_nodes = []
+        for k, ld in enumerate(loads):
+            i, j = plate.nearest_node(ld.at, what=f"loads[{k}].at")
+            if fixed[i, j]:
+                raise ValueError(f"loads[{k}].at = {ld.at!r} falls on node ({i}, {j}) of a supported edge, "
+                                 f"where w = 0 and a load does nothing; move it inside the plate")
+            self._load_nodes.append((i, j))
+        w0 = self._grid_input("initial_deflection", initial_deflection)
+        v0 = self._grid_input("initial_velocity", initial_velocity)
+        if ball is not None:
+            self._check_ball_start(ball, w0)
+
+        from .backend import ensure_initialized
+        from .solver import PlateSolver
+
+        self.arch = ensure_initialized()
+        if stepping == "auto":
+            stepping = "fused" if (self.arch == "cpu" and plate.nx * plate.ny <= FUSED_MAX_NODES) else "per_step"
+        self.stepping = stepping
+        self._mass = plate.masses()
+        # the solver is compiled with a provisional dt; dt is a compile-time constant, so the
+        # solver is rebuilt below once the critical step is known
+        self._solver = PlateSolver(plate, load_nodes=self._load_nodes, ball=ball,
+                                   fracture_mode=fracture_mode, chunk=MAX_CHUNK, dt=1.0)
+        self._solver.w.from_numpy(w0)
+        self.critical_dt = self._critical_dt()
+        if dt is None:
+            dt = self.safety * self.critical_dt
+        elif dt > self.critical_dt and not allow_unstable:
+            raise ValueError(f"dt = {dt:.6g} s is above the critical time step {self.critical_dt:.6g} s of this "
+                             f"model (ratio {dt / self.critical_dt:.4g}); the explicit scheme would diverge. "
+                             f"Use dt=None for an automatic step, or allow_unstable=True for stability studies")
+        self.dt = float(dt)
+        self._solver.destroy()
+        self._solver = PlateSolver(plate, load_nodes=self._load_nodes, ball=ball,
+                                   fracture_mode=fracture_mode, chunk=MAX_CHUNK, dt=self.dt)
+        s = self._solver
+        s.w.from_numpy(w0)
+        s.v.from_numpy(v0)
+        if ball is not None:
+            s.ball_x[None] = ball.center
+            s.ball_v[None] = ball.velocity
+        self.step_count = 0
+        self._started = False
+        self._e0 = None
+        self._scale = 0.0
+        self._closed = False
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _grid_input(self, name, value):
+        p = self.plate
+        if value is None:
+            return np.zeros(p.shape)
+        if callable(value):
+            X, Y = np.meshgrid(p.x, p.y, indexing="ij")
+            arr = np.asarray(value(X, Y), dtype=float)
+            arr = np.broadcast_to(arr, p.shape).copy()
+        else:
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != p.shape:
+                raise ValueError(f"{name} must have the grid shape {p.shape}, got {arr.shape}")
+            arr = arr.copy()
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite everywhere")
+        arr[self._fixed] = 0.0
+        return arr
+
+    def _check_ball_start(self, ball, w0):
+        p = self.plate
+        x, y, z = ball.center
+        lx, ly = p.size
+        if not (0.0 <= x <= lx and (p.is_beam or 0.0 <= y <= ly)):
+            raise ValueError(f"ball.center = {ball.center!r} must lie above or below the plate: "
+                             f"0 <= x <= {lx} and 0 <= y <= {ly} (metres)")
+        r_e = ball.element_radius if ball.element_radius is not None else 0.5 * p.dx
+        X, Y = np.meshgrid(p.x, p.y, indexing="ij")
+        d = np.sqrt((X - x) ** 2 + (Y - y) ** 2 + (w0 - z) ** 2)
+        if np.min(d) < ball.radius + r_e:
+            raise ValueError(f"ball.center = {ball.center!r} starts overlapping the plate's element spheres "
+                             f"(closest distance {np.min(d):.4g} m < ball radius + element radius "
+                             f"{ball.radius + r_e:.4g} m); start it clear of the plate")
+
+    def _critical_dt(self) -> float:
+        """2/omega_max from the assembled operator (Lanczos) plus a bound for the contact."""
+        from .stability import contact_lambda_bound, lanczos_lambda_max
+
+        s = self._solver
+        free = ~self._fixed
+        n_free = int(free.sum())
+        inv_sqrt_m = 1.0 / np.sqrt(self._mass[free])
+        w_saved = s.w.to_numpy()
+        buf = np.zeros(self.plate.shape)
+
+        def matvec(u):
+            buf[free] = u * inv_sqrt_m
+            s.w.from_numpy(buf)
+            s.elastic_force()
+            return -s.force.to_numpy()[free] * inv_sqrt_m
+
+        lam = lanczos_lambda_max(matvec, n_free)
+        s.w.from_numpy(w_saved)
+        self._lambda_plate = lam
+        self._lambda_contact = 0.0
+        if self.ball is not None:
+            b = self.ball
+            speed = float(np.linalg.norm(b.velocity))
+            reach = s.ball_radius + s.r_e
+            n_contacts = int(math.pi * (reach / self.plate.dx + 1) * (reach / self.plate.dy + 1)) + 1
+            self._lambda_contact = contact_lambda_bound(s.k_contact, s.hertz, b.mass, max(speed, 1.0),
+                                                        float(self._mass[free].min()), n_contacts)
+        total = lam + self._lambda_contact
+        return float(2.0 / math.sqrt(total)) if total > 0 else math.inf
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        """Current time t [s]."""
+        return self.step_count * self.dt
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.plate.x
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.plate.y
+
+    def _upload_loads(self, n0: int, k_steps: int):
+        if not self.loads:
+            return
+        t = (n0 + np.arange(k_steps + 1)) * self.dt
+        table = np.zeros((MAX_CHUNK + 1, len(self.loads)))
+        for l, ld in enumerate(self.loads):
+            table[: k_steps + 1, l] = ld.values(t)
+        self._solver.load_values.from_numpy(table)
+
+    def _start(self):
+        if not self._started:
+            self._upload_loads(self.step_count, 0)
+            self._solver.start()
+            self._started = True
+
+    def _diagnose(self) -> dict:
+        from . import solver as S
+
+        self._start()
+        self._upload_loads(self.step_count, 0)
+        self._solver.diagnose()
+        d = self._solver.diag.to_numpy()
+        e_kin_mod = d[S.KE_MOD] + d[S.BALL_KE_MOD]
+        stored = d[S.ELASTIC] + d[S.CONTACT_E]
+        dissipated = d[S.PLASTIC_WORK] + d[S.FRACTURE]
+        total = e_kin_mod + stored + dissipated - d[S.EXT_WORK]
+        if self._e0 is None:
+            self._e0 = total
+        self._scale = max(self._scale, abs(self._e0) + abs(d[S.EXT_WORK]),
+                          abs(e_kin_mod) + abs(stored) + abs(dissipated))
+        err = (total - self._e0) / self._scale if self._scale > 0 else 0.0
+        out = {
+            "kinetic_energy": d[S.KE] + d[S.BALL_KE],
+            "elastic_energy": d[S.ELASTIC],
+            "external_work": d[S.EXT_WORK],
+            "energy_error": err,
+        }
+        if self.plate.material.plastic:
+            out["plastic_work"] = d[S.PLASTIC_WORK]
+            out["yielded_joints"] = d[S.YIELDED]
+        if self.plate.material.breakable:
+            out["fracture_energy"] = d[S.FRACTURE]
+            out["broken_joints"] = d[S.BROKEN]
+        if self.ball is not None:
+            out["plate_kinetic_energy"] = d[S.KE]
+            out["ball_kinetic_energy"] = d[S.BALL_KE]
+            out["contact_energy"] = d[S.CONTACT_E]
+            out["contact_force"] = d[S.CONTACT_FORCE]
+        return out
+
+    def energies(self) -> dict:
+        """Energy ledger at the current time [J] (and energy_error, the balance's relative closure)."""
+        return self._diagnose()
+
+    def _check_finite(self, diag):
+        bad = int(self._solver.bad_step[None])
+        from .solver import NO_BAD_STEP
+
+        if bad != NO_BAD_STEP:
+            self._raise_unstable(bad + 1, "the deflection became non-finite")
+        vals = np.array(list(diag.values()), dtype=float)
+        if not np.all(np.isfinite(vals)):
+            self._raise_unstable(self.step_count, "an energy became non-finite")
+        if abs(diag["energy_error"]) > RUNAWAY_ERROR:
+            self._raise_unstable(self.step_count, f"the energy balance ran away (relative error "
+                                                  f"{diag['energy_error']:.3g})")
+
+    def _raise_unstable(self, step, what):
+        ratio = self.dt / self.critical_dt
+        if ratio > 1.0:
+            cause = (f"the time step dt = {self.dt:.6g} s is {ratio:.4g} x the critical step "
+                     f"{self.critical_dt:.6g} s (allowed only with allow_unstable=True); use dt=None")
+        else:
+            cause = (f"dt = {self.dt:.6g} s is below the estimated critical step {self.critical_dt:.6g} s, so "
+                     f"the likely cause is a stiffening not covered by the estimate (e.g. a contact much "
+                     f"stiffer or deeper than the ball's energy allows) or a bad initial state")
+        raise InstabilityError(f"simulation unstable at step {step} (t = {step * self.dt:.6g} s): {what}. "
+                               f"Likely cause: {cause}", step=step, time=step * self.dt)
+
+    def _advance(self, n_steps: int):
+        """Advance n_steps, in chunks of at most MAX_CHUNK steps."""
+        s = self._solver
+        self._start()
+        done = 0
+        while done < n_steps:
+            k = min(MAX_CHUNK, n_steps - done)
+            self._upload_loads(self.step_count, k)
+            if self.stepping == "fused":
+                s.advance_fused(0, k, self.step_count)
+            else:
+                for q in range(k):
+                    s.advance_one(q, self.step_count + q)
+            self.step_count += k
+            done += k
+            if int(s.bad_step[None]) != 2**31 - 1:
+                self._check_finite({"energy_error": 0.0})
+
+    # ------------------------------------------------------------------ run
+    def run(self, t_end: float, probes: Optional[Mapping[str, Sequence[float]]] = None, frames: int = 0,
+            out_dir=None, *, samples: Optional[int] = None, overwrite: bool = False,
+            progress: Optional[bool] = None) -> Result:
+        """Advance from the current time to ``t_end`` [s] and return the recorded histories.
+
+        probes:  {name: (x, y)}: record w at the node nearest each point.
+        frames:  K > 0 writes K+1 evenly spaced VTU frames (t = now and t_end included) with a .pvd
+                 index into ``out_dir``.
+        samples: number of recorded intervals (default: every step up to 2000 samples).
+        t_end is rounded up to a whole number of steps; calling run again continues.
+        """
+        t_end = require_real("t_end", t_end)
+        now = self.time
+        if t_end < now - 1e-12 * max(1.0, abs(now)):
+            raise ValueError(f"t_end = {t_end!r} s is before the current time {now!r} s; "
+                             f"run() only moves forward (t_end >= current time)")
+        frames = require_int("frames", frames, low=0)
+        if frames > 0 and out_dir is None:
+            raise ValueError(f"frames = {frames} needs out_dir (a folder for the VTU frames and the .pvd)")
+        if probes is None:
+            probes = {}
+        if not isinstance(probes, Mapping):
+            raise TypeError(f"probes must be a dict {{name: (x, y)}}, got {probes!r}")
+        probe_nodes = {str(name): self.plate.nearest_node(pt, what=f"probes[{name!r}]")
+                       for name, pt in probes.items()}
+        n_total = int(math.ceil((t_end - now) / self.dt - 1e-9)) if t_end > now else 0
+        if samples is None:
+            samples = min(max(n_total, 1), 2000)
+        samples = require_int("samples", samples, low=1)
+        rec_steps = set(np.rint(np.linspace(0, n_total, min(samples, max(n_total, 1)) + 1)).astype(int))
+        frame_steps = set()
+        if frames > 0:
+            frame_steps = set(np.rint(np.linspace(0, n_total, frames + 1)).astype(int))
+        stops = sorted(rec_steps | frame_steps)
+
+        writer = None
+        if frames > 0:
+            from .export import SimulationWriter
+
+            writer = SimulationWriter(out_dir, self.plate.x, self.plate.y, with_ball=self.ball is not None,
+                                      overwrite=overwrite)
+        from .progress import Progress
+
+        bar = Progress(total_steps=n_total, t_start=now, dt=self.dt, enabled=progress)
+        n0 = self.step_count
+        times, series, probe_hist, ball_x, ball_v = [], {}, {k: [] for k in probe_nodes}, [], []
+        wall0 = _time.perf_counter()
+        try:
+            for stop in stops:
+                self._advance(n0 + stop - self.step_count)
+                bar.update(self.step_count - n0)
+                diag = self._diagnose()
+                self._check_finite(diag)
+                if stop in rec_steps:
+                    times.append(self.time)
+                    for key, val in diag.items():
+                        series.setdefault(key, []).append(val)
+                    w = self._solver.w.to_numpy()
+                    for name, (i, j) in probe_nodes.items():
+                        probe_hist[name].append(w[i, j])
+                    if self.ball is not None:
+                        ball_x.append(self._solver.ball_x.to_numpy().copy())
+                        ball_v.append(self._ball_velocity())
+                if stop in frame_steps and writer is not None:
+                    snap = self.snapshot(_diagnosed=True)
+                    writer.write_frame(self.time, snap,
+                                       ball_center=snap.get("ball_center"),
+                                       ball_radius=self.ball.radius if self.ball is not None else None)
+        finally:
+            bar.close()
+        wall = _time.perf_counter() - wall0
+        res = Result(
+            t=np.array(times),
+            probes={k: np.array(v) for k, v in probe_hist.items()},
+            series={k: np.array(v) for k, v in series.items()},
+            ball_position=np.array(ball_x) if self.ball is not None else None,
+            ball_velocity=np.array(ball_v) if self.ball is not None else None,
+            info={"dt": self.dt, "critical_dt": self.critical_dt, "steps": n_total, "wall_time_s": wall,
+                  "stepping": self.stepping, "arch": self.arch,
+                  "out_dir": str(out_dir) if out_dir is not None else None},
+        )
+        log.info("ran %d steps (dt = %.3g s) in %.3f s", n_total, self.dt, wall)
+        return res
+
+    def _ball_velocity(self):
+        s = self._solver
+        return s.ball_v.to_numpy() + 0.5 * self.dt * s.ball_f.to_numpy() / self.ball.mass
+
+    # ------------------------------------------------------------------ snapshot
+    def snapshot(self, _diagnosed: bool = False) -> dict:
+        """Current state as NumPy arrays, grid-shaped (nx, ny) unless noted.
+
+        "w" [m], "v" [m/s] (synchronous with w), "theta_x", "theta_y" [rad] (bending angles),
+        "theta_twist" [rad] (shape (nx-1, ny-1), per cell, c/dy), and with plasticity
+        "theta_p_x", "theta_p_y", "yielded"; with fracture "intact_x", "intact_y",
+        "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,).
+        """
+        s = self._solver
+        if not _diagnosed:
+            self._diagnose()
+        p = self.plate
+        nx, ny = p.shape
+        w = s.w.to_numpy()
+        f = s.force.to_numpy()
+        v = s.v.to_numpy() + 0.5 * self.dt * f / self._mass
+        tx = np.zeros((nx, ny))
+        ty = np.zeros((nx, ny))
+        tt = np.zeros((max(nx - 1, 1), max(ny - 1, 1)))
+        s.joint_angles(tx, ty, tt)
+        snap = {"w": w, "v": v, "theta_x": tx}
+        if not p.is_beam:
+            snap["theta_y"] = ty
+            snap["theta_twist"] = tt
+        mat = p.material
+        if mat.plastic:
+            snap["theta_p_x"] = s.thp_x.to_numpy()
+            yielded = s.thb_x.to_numpy() > s.theta0_x
+            if not p.is_beam:
+                snap["theta_p_y"] = s.thp_y.to_numpy()
+                yielded |= s.thb_y.to_numpy() > s.theta0_y
+            snap["yielded"] = yielded
+        if mat.breakable:
+            ix = s.intact_x.to_numpy().astype(bool)
+            snap["intact_x"] = ix
+            if not p.is_beam:
+                iy = s.intact_y.to_numpy().astype(bool)
+                it = s.intact_t.to_numpy().astype(bool)
+                snap["intact_y"] = iy
+                snap["intact_twist"] = it
+            else:
+                iy = it = None
+            snap["detached"] = self._detached(ix, iy, it)
+        if self.ball is not None:
+            snap["ball_center"] = s.ball_x.to_numpy().copy()
+            snap["ball_velocity"] = self._ball_velocity()
+        return snap
+
+    def _detached(self, ix, iy, it):
+        """Free nodes with no intact joint that involves them (they move freely)."""
+        p = self.plate
+        nx, ny = p.shape
+        has_x = np.broadcast_to(p.joint_weights_x()[:, None] > 0, (nx, ny))
+        live_x = ix & has_x
+        touch = np.zeros((nx, ny), dtype=bool)
+        touch |= live_x
+        touch[1:, :] |= live_x[:-1, :]
+        touch[:-1, :] |= live_x[1:, :]
+        if iy is not None:
+            has_y = np.broadcast_to(p.joint_weights_y()[None, :] > 0, (nx, ny))
+            live_y = iy & has_y
+            touch |= live_y
+            touch[:, 1:] |= live_y[:, :-1]
+            touch[:, :-1] |= live_y[:, 1:]
+            touch[:-1, :-1] |= it
+            touch[1:, :-1] |= it
+            touch[:-1, 1:] |= it
+            touch[1:, 1:] |= it
+        return ~touch & ~self._fixed
+
+    def close(self):
+        """Free the Taichi fields of this simulation."""
+        if not self._closed:
+            self._solver.destroy()
+            self._closed = True

@@ -165,21 +165,10 @@ class Simulation:
         """2/omega_max from the assembled operator (Lanczos) plus a bound for the contact."""
         from .stability import contact_lambda_bound, lanczos_lambda_max
 
-        s = self._solver
         free = ~self._fixed
-        n_free = int(free.sum())
         inv_sqrt_m = 1.0 / np.sqrt(self._mass[free])
-        w_saved = s.w.to_numpy()
-        buf = np.zeros(self.plate.shape)
-
-        def matvec(u):
-            buf[free] = u * inv_sqrt_m
-            s.w.from_numpy(buf)
-            s.elastic_force()
-            return -s.force.to_numpy()[free] * inv_sqrt_m
-
-        lam = lanczos_lambda_max(matvec, n_free)
-        s.w.from_numpy(w_saved)
+        stiffness = self._stiffness_operator()
+        lam = lanczos_lambda_max(lambda u: stiffness(u * inv_sqrt_m) * inv_sqrt_m, int(free.sum()))
         self._lambda_plate = lam
         self._lambda_contact = 0.0
         if self.ball is not None:
@@ -191,6 +180,60 @@ class Simulation:
                                                         float(self._mass[free].min()), n_contacts)
         total = lam + self._lambda_contact
         return float(2.0 / math.sqrt(total)) if total > 0 else math.inf
+
+    def _stiffness_operator(self):
+        """u -> K u on the free nodes, applied by the solver's own linear-elastic force kernel."""
+        s = self._solver
+        free = ~self._fixed
+        buf = np.zeros(self.plate.shape)
+
+        def apply(u):
+            w_saved = s.w.to_numpy()
+            buf[free] = u
+            s.w.from_numpy(buf)
+            s.elastic_force()
+            out = -s.force.to_numpy()[free]
+            s.w.from_numpy(w_saved)
+            return out
+
+        return apply
+
+    def static_deflection(self, *, rtol: float = 1e-10, max_iter: int | None = None) -> np.ndarray:
+        """Linear-elastic static solution K w = F for the loads' values at the current time.
+
+        Solved by conjugate gradients with the solver's own stiffness operator (needs at least
+        one supported edge so that K is positive definite). Returns w [m] with shape (nx, ny);
+        the simulation state is not changed.
+        """
+        free = ~self._fixed
+        if not free.any() or self._fixed.sum() == 0:
+            raise ValueError("static_deflection needs a supported plate (some clamped or simply supported edge)")
+        rhs = np.zeros(self.plate.shape)
+        for ld, (i, j) in zip(self.loads, self._load_nodes):
+            rhs[i, j] += float(ld.values(np.array([self.time]))[0])
+        b = rhs[free]
+        apply = self._stiffness_operator()
+        x = np.zeros_like(b)
+        r = b.copy()
+        p = r.copy()
+        rr = r @ r
+        bnorm = np.sqrt(rr) or 1.0
+        for _ in range(max_iter or 10 * b.size + 100):
+            if np.sqrt(rr) <= rtol * bnorm:
+                break
+            q = apply(p)
+            alpha = rr / (p @ q)
+            x += alpha * p
+            r -= alpha * q
+            rr_new = r @ r
+            p = r + (rr_new / rr) * p
+            rr = rr_new
+        else:
+            raise RuntimeError(f"static_deflection: conjugate gradients did not reach rtol={rtol} "
+                               f"(residual {np.sqrt(rr) / bnorm:.2e})")
+        w = np.zeros(self.plate.shape)
+        w[free] = x
+        return w
 
     # ------------------------------------------------------------------ state
     @property
@@ -312,7 +355,7 @@ class Simulation:
         probes:  {name: (x, y)}: record w at the node nearest each point.
         frames:  K > 0 writes K+1 evenly spaced VTU frames (t = now and t_end included) with a .pvd
                  index into ``out_dir``.
-        samples: number of recorded intervals (default: every step up to 2000 samples).
+        samples: number of recorded intervals (default: every step, at most 1000 samples).
         t_end is rounded up to a whole number of steps; calling run again continues.
         """
         t_end = require_real("t_end", t_end)
@@ -331,7 +374,7 @@ class Simulation:
                        for name, pt in probes.items()}
         n_total = int(math.ceil((t_end - now) / self.dt - 1e-9)) if t_end > now else 0
         if samples is None:
-            samples = min(max(n_total, 1), 2000)
+            samples = min(max(n_total, 1), 1000)
         samples = require_int("samples", samples, low=1)
         rec_steps = set(np.rint(np.linspace(0, n_total, min(samples, max(n_total, 1)) + 1)).astype(int))
         frame_steps = set()
@@ -341,10 +384,7 @@ class Simulation:
 
         writer = None
         if frames > 0:
-            from .export import SimulationWriter
-
-            writer = SimulationWriter(out_dir, self.plate.x, self.plate.y, with_ball=self.ball is not None,
-                                      overwrite=overwrite)
+            writer = self._writer(out_dir, overwrite)
         from .progress import Progress
 
         bar = Progress(total_steps=n_total, t_start=now, dt=self.dt, enabled=progress)
@@ -367,7 +407,8 @@ class Simulation:
                     if self.ball is not None:
                         ball_x.append(self._solver.ball_x.to_numpy().copy())
                         ball_v.append(self._ball_velocity())
-                if stop in frame_steps and writer is not None:
+                if stop in frame_steps and writer is not None and \
+                        (writer.n_frames == 0 or self.time > writer.plate.times[-1]):
                     snap = self.snapshot(_diagnosed=True)
                     writer.write_frame(self.time, snap,
                                        ball_center=snap.get("ball_center"),
@@ -387,6 +428,19 @@ class Simulation:
         )
         log.info("ran %d steps (dt = %.3g s) in %.3f s", n_total, self.dt, wall)
         return res
+
+    def _writer(self, out_dir, overwrite):
+        """The frame writer for ``out_dir``: a later run() into the same folder continues its series."""
+        import os
+
+        from .export import SimulationWriter
+
+        key = os.path.realpath(os.fspath(out_dir))
+        writers = self.__dict__.setdefault("_writers", {})
+        if key not in writers:
+            writers[key] = SimulationWriter(out_dir, self.plate.x, self.plate.y, with_ball=self.ball is not None,
+                                            overwrite=overwrite)
+        return writers[key]
 
     def _ball_velocity(self):
         s = self._solver

@@ -171,6 +171,7 @@ class Simulation:
         lam = lanczos_lambda_max(lambda u: stiffness(u * inv_sqrt_m) * inv_sqrt_m, int(free.sum()))
         self._lambda_plate = lam
         self._lambda_contact = 0.0
+        s = self._solver
         if self.ball is not None:
             b = self.ball
             speed = float(np.linalg.norm(b.velocity))

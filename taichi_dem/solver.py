@@ -135,6 +135,9 @@ class PlateSolver:
         self.bad_step = ti.field(ti.i32)              # first step with a non-finite deflection
         fb.place(self.bad_step)
         self._tree = fb.finalize()
+        # template arguments of the joint law; a scene without the physics passes w, never read
+        for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
+            setattr(self, "_" + name, getattr(self, name, self.w))
         self.bad_step[None] = NO_BAD_STEP
         if self.plastic:
             self.thb_x.fill(self.theta0_x)
@@ -150,10 +153,6 @@ class PlateSolver:
         if getattr(self, "_tree", None) is not None:
             self._tree.destroy()
             self._tree = None
-
-    def _f(self, name):
-        """A field by name, or a placeholder for a template argument the scene compiles away."""
-        return getattr(self, name, self.w)
 
     # ------------------------------------------------------------------ geometry helpers
     @ti.func
@@ -239,16 +238,22 @@ class PlateSolver:
     @ti.func
     def _bending_joint(self, theta, c, k, i, j, tp: ti.template(), tb: ti.template(),
                        intact: ti.template(), theta0, theta_d, m0, linear: ti.template()):
-        """Moment of one bending joint (weight excluded) and its energy bookkeeping."""
+        """Moment of one bending joint (weight excluded) and its energy bookkeeping.
+
+        A broken joint carries no moment and its plastic state is frozen.
+        """
         m = k * theta
-        if ti.static(self.plastic and not linear):
-            r = return_map(theta, tp[i, j], tb[i, j], k, theta0, m0)
-            m = r[0]
-            tp[i, j] = r[1]
-            tb[i, j] = r[2]
-            self.diag[PLASTIC_WORK] += c * r[3]
+        live = 1
         if ti.static(self.breakable and not linear):
-            if intact[i, j] == 1:
+            live = intact[i, j]
+        if live == 1:
+            if ti.static(self.plastic and not linear):
+                r = return_map(theta, tp[i, j], tb[i, j], k, theta0, m0)
+                m = r[0]
+                tp[i, j] = r[1]
+                tb[i, j] = r[2]
+                self.diag[PLASTIC_WORK] += c * r[3]
+            if ti.static(self.breakable and not linear):
                 if ti.abs(theta) >= theta_d:
                     if ti.static(self.element_mode):
                         self.failed[i, j] = 1       # the element fails; stage below breaks its joints
@@ -256,8 +261,8 @@ class PlateSolver:
                         intact[i, j] = 0             # eq. (14): the joint breaks
                         self.diag[FRACTURE] += c * 0.5 * m * m / k
                         m = 0.0
-            else:
-                m = 0.0
+        else:
+            m = 0.0
         return m
 
     @ti.func
@@ -270,8 +275,8 @@ class PlateSolver:
                 mx = 0.0
                 if cx > 0.0:
                     if ti.static(self.plastic or self.breakable):
-                        mx = self._bending_joint(tx, cx, kx, i, j, self._f("thp_x"), self._f("thb_x"),
-                                                 self._f("intact_x"), self.theta0_x, self.theta_d_x,
+                        mx = self._bending_joint(tx, cx, kx, i, j, self._thp_x, self._thb_x,
+                                                 self._intact_x, self.theta0_x, self.theta_d_x,
                                                  self.m0_per_width * self._b(j), linear)
                     else:
                         mx = kx * tx
@@ -282,8 +287,8 @@ class PlateSolver:
                     ky = self.D * self._a(i) / self.dy
                     if cy > 0.0:
                         if ti.static(self.plastic or self.breakable):
-                            my = self._bending_joint(ty, cy, ky, i, j, self._f("thp_y"), self._f("thb_y"),
-                                                     self._f("intact_y"), self.theta0_y, self.theta_d_y,
+                            my = self._bending_joint(ty, cy, ky, i, j, self._thp_y, self._thb_y,
+                                                     self._intact_y, self.theta0_y, self.theta_d_y,
                                                      self.m0_per_width * self._a(i), linear)
                         else:
                             my = ky * ty

@@ -23,6 +23,7 @@ class Result:
     probes:  name -> deflection w [m] at the grid node nearest the probe point, shape (T,).
     series:  name -> shape (T,) arrays (energies [J], energy_error [-], counters, contact force [N]).
     ball_position, ball_velocity: (T, 3) arrays [m], [m/s] when the scene has a ball, else None.
+    snapshots: time [s] -> :meth:`Simulation.snapshot` dict, for the times asked in ``snapshots_at``.
     info:    run facts (dt, steps, wall time, critical dt, ...).
     """
 
@@ -31,6 +32,7 @@ class Result:
     series: Dict[str, np.ndarray]
     ball_position: Optional[np.ndarray] = None
     ball_velocity: Optional[np.ndarray] = None
+    snapshots: Dict[float, dict] = field(default_factory=dict)
     info: dict = field(default_factory=dict)
 
     def columns(self) -> Dict[str, np.ndarray]:

@@ -350,13 +350,15 @@ class Simulation:
     # ------------------------------------------------------------------ run
     def run(self, t_end: float, probes: Optional[Mapping[str, Sequence[float]]] = None, frames: int = 0,
             out_dir=None, *, samples: Optional[int] = None, overwrite: bool = False,
-            progress: Optional[bool] = None) -> Result:
+            progress: Optional[bool] = None, snapshots_at: Sequence[float] = ()) -> Result:
         """Advance from the current time to ``t_end`` [s] and return the recorded histories.
 
         probes:  {name: (x, y)}: record w at the node nearest each point.
         frames:  K > 0 writes K+1 evenly spaced VTU frames (t = now and t_end included) with a .pvd
                  index into ``out_dir``.
         samples: number of recorded intervals (default: every step, at most 1000 samples).
+        snapshots_at: times [s] within the run at which to keep a full :meth:`snapshot`
+                 (in ``res.snapshots``, keyed by the step's actual time).
         t_end is rounded up to a whole number of steps; calling run again continues.
         """
         t_end = require_real("t_end", t_end)
@@ -381,7 +383,13 @@ class Simulation:
         frame_steps = set()
         if frames > 0:
             frame_steps = set(np.rint(np.linspace(0, n_total, frames + 1)).astype(int))
-        stops = sorted(rec_steps | frame_steps)
+        snap_steps = set()
+        for k, ts in enumerate(snapshots_at):
+            ts = require_real(f"snapshots_at[{k}]", ts)
+            if not now <= ts <= now + n_total * self.dt + 1e-12:
+                raise ValueError(f"snapshots_at[{k}] = {ts!r} s is outside this run [{now!r}, {t_end!r}] s")
+            snap_steps.add(int(round((ts - now) / self.dt)))
+        stops = sorted(rec_steps | frame_steps | snap_steps)
 
         writer = None
         if frames > 0:
@@ -391,6 +399,7 @@ class Simulation:
         bar = Progress(total_steps=n_total, t_start=now, dt=self.dt, enabled=progress)
         n0 = self.step_count
         times, series, probe_hist, ball_x, ball_v = [], {}, {k: [] for k in probe_nodes}, [], []
+        snapshots = {}
         wall0 = _time.perf_counter()
         try:
             for stop in stops:
@@ -408,6 +417,8 @@ class Simulation:
                     if self.ball is not None:
                         ball_x.append(self._solver.ball_x.to_numpy().copy())
                         ball_v.append(self._ball_velocity())
+                if stop in snap_steps:
+                    snapshots[self.time] = self.snapshot(_diagnosed=True)
                 if stop in frame_steps and writer is not None and \
                         (writer.n_frames == 0 or self.time > writer.plate.times[-1]):
                     snap = self.snapshot(_diagnosed=True)
@@ -423,6 +434,7 @@ class Simulation:
             series={k: np.array(v) for k, v in series.items()},
             ball_position=np.array(ball_x) if self.ball is not None else None,
             ball_velocity=np.array(ball_v) if self.ball is not None else None,
+            snapshots=snapshots,
             info={"dt": self.dt, "critical_dt": self.critical_dt, "steps": n_total, "wall_time_s": wall,
                   "stepping": self.stepping, "arch": self.arch,
                   "out_dir": str(out_dir) if out_dir is not None else None},

@@ -26,7 +26,7 @@ def beam(n: int):
 
 
 def simulate(n: int, periods: float = 2.0, *, frames: int = 0, out_dir=None, progress=None, samples=1000,
-             **sim_kwargs):
+             overwrite: bool = False, **sim_kwargs):
     """Run the beam with n points; return (t*, w*, exact w*, result, sim)."""
     import taichi_dem as td
     from taichi_dem import exact
@@ -35,7 +35,7 @@ def simulate(n: int, periods: float = 2.0, *, frames: int = 0, out_dir=None, pro
     sim = td.Simulation(beam(n), loads=[td.PointLoad(at=(L, 0.5 * B), force=P)], **sim_kwargs)
     t_end = periods * exact.cantilever_first_period(E, inertia, RHO, area, L)
     res = sim.run(t_end, probes={"tip": (L, 0.5 * B)}, frames=frames, out_dir=out_dir, progress=progress,
-                  samples=samples)
+                  samples=samples, overwrite=overwrite)
     w_ref = exact.cantilever_tip_step(res.t, E=E, I=inertia, rho=RHO, A=area, L=L, P=P)
     scale = E * inertia / (P * L**3)
     tstar = res.t * np.sqrt(E * inertia / (RHO * area * L**4))
@@ -54,7 +54,7 @@ def run(out=DEFAULT_OUT, frames: int = 20, arch: str = "cpu", resolutions=(11, 2
     ref_plotted = False
     for n in resolutions:
         tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
-                                                progress=progress)
+                                                progress=progress, overwrite=not keep)
         err = C.max_rel_error(wstar, wref)
         res.to_csv(C.output_path(folder, f"cantilever_n{n}.csv"))
         summary["runs"].append({"points": n, "max_error": err, "peak_w_star": float(wstar.max()),

@@ -26,7 +26,7 @@ def plate(n: int, edges=None):
 
 
 def simulate(n: int, tstar_end: float = 2.0 / np.pi, *, frames: int = 0, out_dir=None, progress=None,
-             samples=600, **sim_kwargs):
+             samples=600, overwrite: bool = False, **sim_kwargs):
     """Run the n x n plate; return (t*, w*, exact w*, result, sim)."""
     import taichi_dem as td
     from taichi_dem import exact
@@ -37,7 +37,7 @@ def simulate(n: int, tstar_end: float = 2.0 / np.pi, *, frames: int = 0, out_dir
     sim = td.Simulation(p, loads=[td.PointLoad(at=c, force=P)], **sim_kwargs)
     tscale = np.sqrt(D / (rho_h * A**4))
     res = sim.run(tstar_end / tscale, probes={"centre": c}, frames=frames, out_dir=out_dir, progress=progress,
-                  samples=samples)
+                  samples=samples, overwrite=overwrite)
     w_ref = exact.navier_plate_step(res.t, c[0], c[1], a=A, b=A, D=D, rho_h=rho_h, P=P, x0=c[0], y0=c[1])
     scale = D / (P * A**2)
     return res.t * tscale, res.probes["centre"] * scale, w_ref * scale, res, sim
@@ -54,7 +54,7 @@ def run(out=DEFAULT_OUT, frames: int = 20, arch: str = "cpu", resolutions=(11, 2
     summary = {"scene": NAME, "runs": []}
     for k, n in enumerate(resolutions):
         tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
-                                                progress=progress)
+                                                progress=progress, overwrite=not keep)
         err = C.max_rel_error(wstar, wref)
         res.to_csv(C.output_path(folder, f"plate_n{n}.csv"))
         summary["runs"].append({"points": n, "max_error": err, "peak_w_star": float(wstar.max()),

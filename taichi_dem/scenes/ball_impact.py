@@ -1,0 +1,232 @@
+"""Paper section 5.3, Table 1: a rigid ball hits the centre of a simply supported aluminium plate
+(elastic-perfectly plastic joints, fracture at 9 % bending surface strain).
+
+What the paper leaves open and we choose (README, "Choices"): plate density 2700 kg/m^3; Hertz
+contact between the ball and each element sphere (radius 3 mm), with E* = E of the plate (rigid
+ball); joints break one by one (fracture_mode="joint"); twisting joints stay elastic and release
+when a crack reaches a corner of their cell. The ball starts 0.1 mm above the plate.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import _common as C
+
+NAME = "ball_impact"
+DESCRIPTION = "Rigid ball impact on an elastic-plastic plate with fracture (paper Table 1, Fig. 10)"
+DEFAULT_OUT = "outputs/ball_impact"
+
+TABLE1 = dict(young=71.6e9, yield_stress=505e6, density=2700.0, fracture_strain=0.09, size=0.12,
+              thickness=0.006, shape=(21, 21), ball_radius=0.010, ball_mass=0.0224, speed=200.0, dt=1e-7)
+PAPER_TIMES_US = (18.0, 41.0, 160.0, 315.0)
+PAPER_EVENTS = {
+    18.0: "the centre element has failed",
+    41.0: "plastic deformation spreads where the ball touches",
+    160.0: "the plastic zone is a cross along the plate's axes",
+    315.0: "the ball has gone through the plate, which vibrates freely",
+}
+SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
+
+
+def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint", contact_law: str = "hertz",
+                      dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
+                      contact_modulus=None, gap: float = 1e-4, **sim_kwargs):
+    """The Table 1 scene as a Simulation (ball above the centre, moving down at ``speed`` m/s)."""
+    import taichi_dem as td
+
+    p = TABLE1
+    mat = td.Material(young=p["young"], density=p["density"],
+                      yield_stress=p["yield_stress"] if plastic else None,
+                      fracture_strain=p["fracture_strain"] if breakable else None)
+    plate = td.Plate(size=(p["size"], p["size"]), shape=shape, thickness=p["thickness"], material=mat, edges=SS)
+    r_e = 0.5 * plate.dx
+    c = 0.5 * p["size"]
+    extra = {}
+    if contact_law == "linear":
+        # secant stiffness of the Hertz law at the indentation that would take all the ball's energy
+        k_h = 4.0 / 3.0 * (contact_modulus or p["young"]) * np.sqrt(p["ball_radius"] * r_e / (p["ball_radius"] + r_e))
+        delta = (2.5 * 0.5 * p["ball_mass"] * speed**2 / k_h) ** 0.4
+        extra["contact_stiffness"] = float(k_h * np.sqrt(delta))
+    ball = td.RigidBall(radius=p["ball_radius"], mass=p["ball_mass"],
+                        center=(c, c, p["ball_radius"] + r_e + gap), velocity=(0.0, 0.0, -float(speed)),
+                        contact_law=contact_law, contact_modulus=contact_modulus, **extra)
+    return td.Simulation(plate, ball=ball, dt=dt, fracture_mode=fracture_mode, **sim_kwargs)
+
+
+def outcome(res, sim) -> dict:
+    """Perforation (ball below the plate, moving away, no contact), stopped (moving back up) or embedded."""
+    z, vz = res.ball_position[:, 2], res.ball_velocity[:, 2]
+    r = sim.ball.radius
+    force = res.series["contact_force"]
+    snap = sim.snapshot()
+    w_min = float(snap["w"].min())
+    below = z[-1] < -r - sim.plate.thickness
+    free = abs(force[-1]) == 0.0
+    if below and vz[-1] < 0 and free:
+        kind = "perforation"
+    elif vz[-1] >= 0:
+        kind = "stopped"        # the plate stopped the ball; it is moving back up (or at rest)
+    else:
+        kind = "embedded"       # still moving down into the plate
+    return {"outcome": kind, "residual_speed": float(-vz[-1]) if kind == "perforation" else 0.0,
+            "final_ball_z": float(z[-1]), "final_ball_vz": float(vz[-1]), "lowest_plate_point": w_min}
+
+
+def _event_times(res) -> dict:
+    s = res.series
+    t_us = res.t * 1e6
+
+    def first(mask):
+        idx = np.flatnonzero(mask)
+        return float(t_us[idx[0]]) if idx.size else None
+
+    return {"first_contact_us": first(s["contact_force"] > 0), "first_yield_us": first(s["yielded_joints"] > 0),
+            "first_fracture_us": first(s["broken_joints"] > 0)}
+
+
+def _maps(snapshots, plate, folder, plt):
+    times = sorted(snapshots)
+    fig, axes = plt.subplots(2, len(times), figsize=(3.2 * len(times), 6.2), squeeze=False)
+    x, y = plate.x * 1e3, plate.y * 1e3
+    for k, t in enumerate(times):
+        snap = snapshots[t]
+        plastic = np.maximum(np.abs(snap["theta_p_x"]), np.abs(snap["theta_p_y"]))
+        ax = axes[0, k]
+        im = ax.pcolormesh(x, y, plastic.T, shading="nearest", cmap="magma_r")
+        ax.set_title(f"{t * 1e6:.0f} us: plastic angle", fontsize=9)
+        ax.set_aspect("equal")
+        fig.colorbar(im, ax=ax, fraction=0.046, label="max |theta_p| [rad]")
+        ax = axes[1, k]
+        broken = (~snap["intact_x"]).astype(int) + (~snap["intact_y"]).astype(int)
+        im = ax.pcolormesh(x, y, broken.T, shading="nearest", cmap="Reds", vmin=0, vmax=2)
+        det = np.argwhere(snap["detached"])
+        if det.size:
+            ax.plot(x[det[:, 0]], y[det[:, 1]], "kx", ms=5, label="detached")
+            ax.legend(fontsize=7, loc="upper right")
+        ax.set_title(f"{t * 1e6:.0f} us: broken joints per node", fontsize=9)
+        ax.set_aspect("equal")
+        fig.colorbar(im, ax=ax, fraction=0.046, ticks=[0, 1, 2])
+    for ax in axes.ravel():
+        ax.set_xlabel("x [mm]", fontsize=8)
+        ax.set_ylabel("y [mm]", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.suptitle("Plastic zone and broken joints at the paper's Fig. 10 times", fontsize=11)
+    fig.tight_layout()
+    return C.save_figure(fig, folder, "plastic_zone_and_fracture.png")
+
+
+def _histories(res, folder, plt):
+    t_us = res.t * 1e6
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    a1.plot(t_us, res.ball_position[:, 2] * 1e3, "b-", label="ball centre height z")
+    a1.plot(t_us, res.probes["centre"] * 1e3, "g-", label="plate centre deflection w")
+    a1.set_xlabel("t [us]")
+    a1.set_ylabel("[mm]")
+    a1b = a1.twinx()
+    a1b.plot(t_us, res.ball_velocity[:, 2], "r--", label="ball velocity v_z")
+    a1b.set_ylabel("v_z [m/s]", color="r")
+    a1.legend(loc="lower left", fontsize=8)
+    a1b.legend(loc="upper right", fontsize=8)
+    a1.set_title("Ball and plate centre")
+    s = res.series
+    parts = [("plate_kinetic_energy", "plate kinetic"), ("ball_kinetic_energy", "ball kinetic"),
+             ("elastic_energy", "elastic"), ("contact_energy", "contact"), ("plastic_work", "plastic work"),
+             ("fracture_energy", "released by fracture")]
+    a2.stackplot(t_us, *[s[k] for k, _ in parts], labels=[lab for _, lab in parts], alpha=0.85)
+    a2.plot(t_us, s["external_work"] + s["kinetic_energy"][0], "k--", lw=1, label="input (ball's initial energy)")
+    a2.set_xlabel("t [us]")
+    a2.set_ylabel("energy [J]")
+    a2.set_title(f"Energy ledger (balance closes to {100 * np.max(np.abs(s['energy_error'])):.2f} %)")
+    a2.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return C.save_figure(fig, folder, "ball_and_energy.png")
+
+
+def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 400e-6, speed: float = 200.0,
+        fracture_mode: str = "joint", contact_law: str = "hertz", keep: bool = False, progress=None) -> dict:
+    import taichi_dem as td
+
+    td.init(arch)
+    folder = C.out_dir(out, keep)
+    sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
+    c = 0.5 * TABLE1["size"]
+    res = sim.run(t_end, probes={"centre": (c, c)}, frames=frames, out_dir=folder if frames else None,
+                  progress=progress, samples=min(800, int(round(t_end / sim.dt))), overwrite=True,
+                  snapshots_at=[t * 1e-6 for t in PAPER_TIMES_US if t * 1e-6 <= t_end])
+    res.to_csv(C.output_path(folder, "ball_impact.csv"))
+    plt = C.pyplot()
+    _histories(res, folder, plt)
+    if res.snapshots:
+        _maps(res.snapshots, sim.plate, folder, plt)
+    s = res.series
+    summary = {"scene": NAME, "speed": speed, "fracture_mode": fracture_mode, "contact_law": contact_law,
+               "dt": sim.dt, "critical_dt": sim.critical_dt, "steps": res.info["steps"],
+               "wall_time_s": res.info["wall_time_s"], "energy_error_max": float(np.max(np.abs(s["energy_error"]))),
+               "final": {k: float(s[k][-1]) for k in ("kinetic_energy", "elastic_energy", "plastic_work",
+                                                      "fracture_energy", "contact_energy", "external_work")},
+               "initial_energy": float(s["kinetic_energy"][0]),
+               **_event_times(res), **outcome(res, sim), "at_paper_times": {}}
+    for t, snap in sorted(res.snapshots.items()):
+        summary["at_paper_times"][round(t * 1e6)] = {
+            "yielded_nodes": int(snap["yielded"].sum()),
+            "broken_joints": int((~snap["intact_x"]).sum() + (~snap["intact_y"]).sum()),
+            "detached_nodes": int(snap["detached"].sum()),
+            "centre_failed": bool(not snap["intact_x"][10, 10] or not snap["intact_y"][10, 10]),
+            "cross_shaped": _cross_shaped(snap),
+            "ball_z_mm": float(snap["ball_center"][2] * 1e3),
+        }
+    sim.close()
+    return summary
+
+
+def _cross_shaped(snap) -> bool:
+    """Is the plastic zone longer along the plate's axes than along its diagonals?"""
+    pz = snap["yielded"]
+    n = pz.shape[0]
+    c = n // 2
+    axis = sum(pz[c, c + k] + pz[c + k, c] + pz[c, c - k] + pz[c - k, c] for k in range(1, c + 1))
+    diag = sum(pz[c + k, c + k] + pz[c - k, c - k] + pz[c + k, c - k] + pz[c - k, c + k] for k in range(1, c + 1))
+    return bool(axis > diag)
+
+
+def report(s: dict) -> str:
+    e = s["final"]
+    L = [f"{NAME}: Table 1, ball {s['speed']:.0f} m/s, fracture_mode={s['fracture_mode']}, contact={s['contact_law']}",
+         f"  dt = {s['dt']:.3g} s (critical {s['critical_dt']:.3g} s), {s['steps']} steps in {s['wall_time_s']:.2f} s",
+         f"  events: first contact {s['first_contact_us']} us, first yield {s['first_yield_us']} us, "
+         f"first fracture {s['first_fracture_us']} us",
+         f"  outcome: {s['outcome']} (ball z = {1e3 * s['final_ball_z']:.1f} mm, v_z = {s['final_ball_vz']:.1f} m/s, "
+         f"residual speed {s['residual_speed']:.1f} m/s)",
+         f"  energy ledger at the end [J]: input {s['initial_energy']:.2f} = kinetic {e['kinetic_energy']:.2f} + "
+         f"elastic {e['elastic_energy']:.2f} + contact {e['contact_energy']:.2f} + plastic {e['plastic_work']:.2f} "
+         f"+ fracture {e['fracture_energy']:.2f};  balance closes to {100 * s['energy_error_max']:.3f} % (max over time)",
+         "  against the paper's Fig. 10:"]
+    for t, ev in PAPER_EVENTS.items():
+        a = s["at_paper_times"].get(round(t))
+        if a is None:
+            continue
+        if t == 18.0:
+            ours = "centre failed: " + ("yes" if a["centre_failed"] else "no")
+        elif t == 41.0:
+            ours = f"{a['yielded_nodes']} yielded nodes, {a['broken_joints']} broken joints"
+        elif t == 160.0:
+            ours = "cross-shaped plastic zone: " + ("yes" if a["cross_shaped"] else "no") + \
+                   f" ({a['yielded_nodes']} yielded nodes)"
+        else:
+            ours = f"ball at z = {a['ball_z_mm']:.1f} mm; " + ("through the plate" if s["outcome"] == "perforation"
+                                                                else f"NOT through: {s['outcome']}")
+        L.append(f"    {t:5.0f} us  paper: {ev:55s} here: {ours}")
+    return "\n".join(L)
+
+
+def main(argv=None):
+    p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, 100)
+    p.add_argument("--speed", type=float, default=200.0, help="ball speed [m/s] (default 200, Table 1)")
+    p.add_argument("--t-end", type=float, default=400e-6, help="simulated time [s] (default 400e-6)")
+    p.add_argument("--fracture-mode", choices=("joint", "element"), default="joint")
+    p.add_argument("--contact-law", choices=("hertz", "linear"), default="hertz")
+    args = p.parse_args(argv)
+    summary = run(args.out, args.frames, args.arch, args.t_end, args.speed, args.fracture_mode, args.contact_law,
+                  keep=args.keep, progress=False if args.no_progress else None)
+    print(report(summary))
+    return summary

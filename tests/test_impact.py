@@ -1,0 +1,56 @@
+"""The paper's Table 1 impact: symmetry, energy ledger, and a slow ball that just bounces off."""
+import numpy as np
+import pytest
+
+from taichi_dem.scenes.ball_impact import table1_simulation
+
+
+def test_centre_impact_keeps_the_square_symmetries():
+    sim = table1_simulation(200.0)
+    try:
+        sim.run(60e-6)
+        s = sim.snapshot()
+    finally:
+        sim.close()
+    w = s["w"]
+    scale = np.abs(w).max()
+    for mirror in (lambda a: a[::-1, :], lambda a: a[:, ::-1]):
+        assert np.max(np.abs(w - mirror(w))) <= 1e-9 * scale
+        assert np.array_equal(s["intact_x"], mirror(s["intact_x"]))
+        assert np.array_equal(s["yielded"], mirror(s["yielded"]))
+    # the diagonal swaps the x and y joint families
+    assert np.max(np.abs(w - w.T)) <= 1e-9 * scale
+    assert np.array_equal(s["intact_x"], s["intact_y"].T)
+    tp = np.abs(s["theta_p_x"]).max()
+    assert np.max(np.abs(s["theta_p_x"] - s["theta_p_y"].T)) <= 1e-9 * tp
+    assert (~s["intact_x"]).any(), "the scene should have broken joints by 60 us"
+
+
+def test_energy_ledger_closes_within_one_percent_at_200_m_s():
+    sim = table1_simulation(200.0)
+    try:
+        res = sim.run(400e-6, samples=400)
+    finally:
+        sim.close()
+    s = res.series
+    assert np.max(np.abs(s["energy_error"])) < 0.01
+    # every term is used: the ball's energy went into plasticity, fracture and plate vibration
+    assert s["plastic_work"][-1] > 0 and s["fracture_energy"][-1] > 0 and s["broken_joints"][-1] > 0
+    assert s["kinetic_energy"][0] == pytest.approx(0.5 * 0.0224 * 200.0**2, rel=1e-9)
+    assert np.all(np.diff(s["plastic_work"]) >= -1e-12) and np.all(np.diff(s["fracture_energy"]) >= 0)
+
+
+def test_slow_ball_bounces_off_without_plasticity_or_fracture():
+    sim = table1_simulation(3.0)
+    try:
+        res = sim.run(150e-6, samples=300)
+    finally:
+        sim.close()
+    s = res.series
+    assert s["contact_force"].max() > 0                    # it did hit
+    assert s["contact_force"][-1] == 0                     # and left
+    assert s["plastic_work"][-1] == 0 and s["yielded_joints"][-1] == 0
+    assert s["broken_joints"][-1] == 0 and s["fracture_energy"][-1] == 0
+    vz = res.ball_velocity[:, 2]
+    assert vz[-1] > 0 and vz[-1] <= 3.0                    # rebounds, losing energy to plate vibration
+    assert np.max(np.abs(s["energy_error"])) < 1e-3

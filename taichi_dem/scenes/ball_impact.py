@@ -92,7 +92,10 @@ def _maps(snapshots, plate, folder, plt):
         snap = snapshots[t]
         plastic = np.maximum(np.abs(snap["theta_p_x"]), np.abs(snap["theta_p_y"]))
         ax = axes[0, k]
-        im = ax.pcolormesh(x, y, plastic.T, shading="nearest", cmap="magma_r")
+        from matplotlib.colors import LogNorm
+
+        im = ax.pcolormesh(x, y, np.maximum(plastic, 1e-5).T, shading="nearest", cmap="magma_r",
+                           norm=LogNorm(vmin=1e-4, vmax=0.3))
         ax.set_title(f"{t * 1e6:.0f} us: plastic angle", fontsize=9)
         ax.set_aspect("equal")
         fig.colorbar(im, ax=ax, fraction=0.046, label="max |theta_p| [rad]")

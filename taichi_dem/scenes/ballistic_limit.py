@@ -1,0 +1,139 @@
+"""Ballistic limit of the Table 1 plate: residual ball speed against impact speed, with the
+Recht-Ipson fit v_r = a (v_i^p - v_bl^p)^(1/p), for each open modelling choice (fracture of a
+joint or of a whole element; Hertz or linear contact), so the chart shows how much each choice
+moves the result.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from . import _common as C
+from .ball_impact import table1_simulation
+
+NAME = "ballistic_limit"
+DESCRIPTION = "Residual speed vs impact speed and the Recht-Ipson ballistic limit, per modelling option"
+DEFAULT_OUT = "outputs/ballistic_limit"
+SPEEDS = (50, 100, 150, 200, 250, 300, 350, 400, 500, 600, 800)
+OPTIONS = (("joint", "hertz"), ("element", "hertz"), ("joint", "linear"), ("element", "linear"))
+
+
+def impact_outcome(speed: float, fracture_mode: str = "joint", contact_law: str = "hertz",
+                   t_max: float = 800e-6, segment: float = 25e-6) -> dict:
+    """Run one impact until the ball is through (below the plate, free, moving down) or stopped."""
+    sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
+    r, h = sim.ball.radius, sim.plate.thickness
+    outcome, t = "undecided", 0.0
+    try:
+        while t < t_max - 1e-12:
+            t = min(t + segment, t_max)
+            sim.run(t, samples=1)
+            snap = sim.snapshot()
+            z, vz = snap["ball_center"][2], snap["ball_velocity"][2]
+            touching = sim.energies()["contact_force"] != 0.0
+            if z < -r - h and vz < 0 and not touching:
+                outcome = "perforation"
+                break
+            if vz >= 0 and not touching:
+                outcome = "stopped"
+                break
+        e = sim.energies()
+    finally:
+        sim.close()
+    return {"speed": float(speed), "fracture_mode": fracture_mode, "contact_law": contact_law,
+            "outcome": outcome, "residual_speed": float(-vz) if outcome == "perforation" else 0.0,
+            "time_us": t * 1e6, "plastic_work": float(e["plastic_work"]), "broken_joints": int(e["broken_joints"]),
+            "energy_error": float(e["energy_error"])}
+
+
+def recht_ipson_fit(v_i, v_r) -> dict:
+    """Least-squares fit of v_r = a (v_i^p - v_bl^p)^(1/p) (0 below v_bl) by a grid over (v_bl, p)
+    with the best a in closed form for each pair. Returns a, p, v_bl and the rms residual."""
+    v_i, v_r = np.asarray(v_i, float), np.asarray(v_r, float)
+    through = v_r > 0
+    if not through.any():
+        return {"a": None, "p": None, "v_bl": None, "rms": None, "note": "no perforation in the sweep"}
+    lo = v_i[~through].max() if (~through).any() else 0.0
+    hi = v_i[through].min()
+    best = None
+    for v_bl in np.linspace(lo, hi, 201)[:-1] if hi > lo else [lo]:
+        for p in np.linspace(1.0, 6.0, 101):
+            g = np.where(v_i > v_bl, np.maximum(v_i**p - v_bl**p, 0.0) ** (1.0 / p), 0.0)
+            a = float(g @ v_r / (g @ g)) if g @ g > 0 else 0.0
+            rms = float(np.sqrt(np.mean((a * g - v_r) ** 2)))
+            if best is None or rms < best["rms"]:
+                best = {"a": a, "p": float(p), "v_bl": float(v_bl), "rms": rms}
+    best["bracket"] = [float(lo), float(hi)]
+    return best
+
+
+def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, options=OPTIONS, keep: bool = False,
+        progress=None) -> dict:
+    import taichi_dem as td
+
+    td.init(arch)
+    folder = C.out_dir(out, keep)
+    rows, fits = [], {}
+    for mode, law in options:
+        pts = [impact_outcome(v, mode, law) for v in speeds]
+        rows += pts
+        fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
+    plt = C.pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    vv = np.linspace(0, max(speeds), 400)
+    for k, (mode, law) in enumerate(options):
+        key = f"{mode}/{law}"
+        pts = [r for r in rows if r["fracture_mode"] == mode and r["contact_law"] == law]
+        line, = ax.plot([p["speed"] for p in pts], [p["residual_speed"] for p in pts], "o", ms=5,
+                        label=f"{key}: v_bl = " + (f"{fits[key]['v_bl']:.0f} m/s" if fits[key]["v_bl"] else "none"))
+        f = fits[key]
+        if f["v_bl"] is not None:
+            g = np.where(vv > f["v_bl"], np.maximum(vv ** f["p"] - f["v_bl"] ** f["p"], 0) ** (1 / f["p"]), 0)
+            ax.plot(vv, f["a"] * g, "-", color=line.get_color(), lw=1)
+    ax.plot(vv, vv, "k:", lw=0.8, label="v_r = v_i (no plate)")
+    ax.axvline(200, color="gray", ls="--", lw=0.8)
+    ax.text(205, 0.9 * max(speeds), "paper: perforates at 200 m/s", fontsize=8, color="gray")
+    ax.set_xlabel("impact speed v_i [m/s]")
+    ax.set_ylabel("residual speed v_r [m/s]")
+    ax.set_title("Table 1 plate: ballistic limit per modelling option (Recht-Ipson fits)")
+    ax.legend(fontsize=7, loc="upper left")
+    C.save_figure(fig, folder, "ballistic_limit.png")
+    summary = {"scene": NAME, "runs": rows, "fits": fits}
+    with __import__("taichi_dem.export", fromlist=["atomic_write"]).atomic_write(
+            C.output_path(folder, "ballistic_limit.json")) as fh:
+        json.dump(summary, fh, indent=1)
+    return summary
+
+
+def report(s: dict) -> str:
+    L = [f"{NAME}: Recht-Ipson fits v_r = a (v_i^p - v_bl^p)^(1/p)"]
+    for key, f in s["fits"].items():
+        if f["v_bl"] is None:
+            L.append(f"  {key:15s}: no perforation up to {max(r['speed'] for r in s['runs']):.0f} m/s")
+        else:
+            L.append(f"  {key:15s}: v_bl = {f['v_bl']:.0f} m/s (between {f['bracket'][0]:.0f} and "
+                     f"{f['bracket'][1]:.0f} m/s), a = {f['a']:.3f}, p = {f['p']:.2f}, rms {f['rms']:.1f} m/s")
+    stopped200 = [r for r in s["runs"] if r["speed"] == 200]
+    for r in stopped200:
+        L.append(f"  200 m/s with {r['fracture_mode']}/{r['contact_law']}: {r['outcome']}"
+                 + (f", residual {r['residual_speed']:.0f} m/s" if r["outcome"] == "perforation" else ""))
+    return "\n".join(L)
+
+
+def main(argv=None):
+    p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, 0)
+    p.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="impact speeds [m/s]")
+    p.add_argument("--options", nargs="+", default=[f"{m}/{c}" for m, c in OPTIONS],
+                   help="fracture_mode/contact_law pairs, e.g. joint/hertz element/linear")
+    args = p.parse_args(argv)
+    opts = []
+    for o in args.options:
+        mode, _, law = o.partition("/")
+        if mode not in ("joint", "element") or law not in ("hertz", "linear"):
+            p.error(f"--options {o!r}: use fracture_mode/contact_law with joint|element and hertz|linear")
+        opts.append((mode, law))
+    summary = run(args.out, args.frames, args.arch, tuple(args.speeds), tuple(opts), keep=args.keep,
+                  progress=False if args.no_progress else None)
+    print(report(summary))
+    return summary

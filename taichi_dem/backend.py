@@ -1,58 +1,191 @@
 """Backend selection: a thin wrapper around ``ti.init`` that always uses float64.
 
-Importing taichi_dem never initialises Taichi; call :func:`init` (or let the first
+Importing taichi_dem never imports nor initialises Taichi; call :func:`init` (or let the first
 :class:`~taichi_dem.Simulation` call it with the CPU backend).
+
+What ``init`` adds to ``ti.init``:
+
+- a GPU that is not there (no driver, no device, no float64 support) falls back to the CPU with
+  a ``RuntimeWarning`` that says so, instead of an error or a crash later;
+- OpenGL is probed in a child process first: Taichi 1.7's OpenGL probe kills the whole process
+  (segmentation fault) on a machine without a display;
+- "gpu" means CUDA, Metal or Vulkan, whichever Taichi finds first, then OpenGL (probed as above);
+- Taichi's own start-up lines ("[Taichi] version ...", "[Taichi] Starting on arch=...") go to the
+  ``taichi_dem`` logger (level DEBUG / INFO) instead of standard output.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
+import subprocess
+import sys
 import warnings
 
 log = logging.getLogger("taichi_dem")
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal", "opengl")
-_state = {"arch": None, "requested": None}
+GPU_ORDER = ("cuda", "metal", "vulkan")   # then opengl, probed in a child process
+_state = {"arch": None, "requested": None, "resolved": {}}
 
 
 def _ti_arch(ti, name):
-    return {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan,
-            "metal": ti.metal, "opengl": ti.opengl}[name]
+    return {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal, "opengl": ti.opengl}[name]
+
+
+def _import_taichi():
+    """Import taichi, sending its banner to the log instead of standard output."""
+    if "taichi" in sys.modules:
+        import taichi as ti
+
+        return ti
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        import taichi as ti
+    for line in buf.getvalue().splitlines():
+        if line.strip():
+            log.debug("%s", line)
+    return ti
+
+
+def _supported_in_process(ti, name: str) -> bool:
+    """Taichi's own availability test (safe in-process for every backend except OpenGL)."""
+    from taichi.lang.misc import is_arch_supported
+
+    try:
+        return bool(is_arch_supported(_ti_arch(ti, name)))
+    except Exception:  # noqa: BLE001 - a broken driver counts as absent
+        return False
+
+
+_PROBE = ("import taichi as ti\n"
+          "ti.init(arch=ti.{arch}, default_fp=ti.f64, offline_cache=False, log_level=ti.ERROR)\n"
+          "import sys\n"
+          "sys.stderr.write('TAICHI_DEM_PROBE ' + str(ti.lang.impl.current_cfg().arch) + '\\n')\n")
+
+
+def _probe_in_child(name: str, timeout: float = 120.0) -> bool:
+    """Can Taichi start backend ``name``? Asked in a child process, which may crash safely."""
+    env = dict(os.environ, ENABLE_TAICHI_HEADER_PRINT="0")
+    env.pop("TI_ARCH", None)
+    try:
+        proc = subprocess.run([sys.executable, "-c", _PROBE.format(arch=name)], capture_output=True,
+                              text=True, timeout=timeout, env=env)
+    except (OSError, subprocess.SubprocessError) as exc:
+        log.debug("probe of %s failed: %r", name, exc)
+        return False
+    ok = proc.returncode == 0 and f"TAICHI_DEM_PROBE Arch.{name}" in proc.stderr
+    if not ok:
+        log.debug("probe of %s: exit status %s, stderr tail %r", name, proc.returncode, proc.stderr[-500:])
+    return ok
+
+
+def _select(ti, arch: str):
+    """(backend name to start, reason it is not the one asked for or None)."""
+    if arch == "cpu":
+        return "cpu", None
+    if arch == "gpu":
+        for name in GPU_ORDER:
+            if _supported_in_process(ti, name):
+                return name, None
+        if _probe_in_child("opengl"):
+            return "opengl", None
+        return "cpu", "Taichi found no GPU backend (CUDA, Metal, Vulkan, OpenGL) that works here"
+    if arch == "opengl":
+        if _probe_in_child("opengl"):
+            return "opengl", None
+        return "cpu", "OpenGL does not start here (no display or no OpenGL 4.3 driver)"
+    if _supported_in_process(ti, arch):
+        return arch, None
+    what = {"cuda": "no CUDA driver or device", "vulkan": "no Vulkan driver or device",
+            "metal": "Metal exists only on macOS"}[arch]
+    return "cpu", f"{arch} is not available here ({what})"
+
+
+def _ti_init(ti, name: str, opts: dict) -> str:
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        ti.init(arch=_ti_arch(ti, name), **opts)
+    for line in buf.getvalue().splitlines():
+        if line.strip():
+            log.debug("%s", line)
+    used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+    return {"x64": "cpu", "arm64": "cpu"}.get(used, used)
+
+
+def _float64_ok(ti) -> str | None:
+    """None if float64 arithmetic and atomics work on the running backend, else what failed."""
+    import numpy as np
+
+    @ti.kernel
+    def probe(a: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for _ in range(4):
+            a[0] += 0.25 + 1e-13       # parallel f64 atomic add
+        a[1] = a[1] + 1e-12            # not representable in float32
+
+    a = np.array([0.0, 1.0])
+    try:
+        probe(a)
+    except Exception as exc:  # noqa: BLE001 - any failure means "no usable float64"
+        return f"a float64 test kernel failed ({exc.__class__.__name__}: {exc})"
+    if not (abs(a[0] - (1.0 + 4e-13)) < 1e-15 and abs(a[1] - 1.0 - 1e-12) < 1e-16):
+        return f"float64 arithmetic is not exact there (test kernel gave {a.tolist()})"
+    return None
+
+
+def _alive(ti) -> bool:
+    try:
+        return ti.lang.impl.get_runtime().prog is not None
+    except Exception:  # noqa: BLE001
+        return False
 
 
 def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None, **kwargs) -> str:
     """Initialise Taichi with ``default_fp=ti.f64`` and return the backend actually in use.
 
-    arch: "cpu", "gpu" (any GPU backend Taichi finds), "cuda", "vulkan", "metal" or "opengl".
-    A GPU that is not available falls back to the CPU with a warning. Calling init again with
-    the same arch is harmless (nothing happens); a different arch re-initialises Taichi, which
-    invalidates Simulations built before.
+    arch: "cpu", "gpu" (CUDA, Metal or Vulkan, whichever Taichi finds first, else OpenGL),
+    "cuda", "vulkan", "metal" or "opengl" (case-insensitive). A GPU backend that is not
+    available (or has no float64) falls back to the CPU with a ``RuntimeWarning``; the return
+    value says which backend runs ("cpu", "cuda", "vulkan", "metal" or "opengl").
+    Calling init again with the same arch (or with the backend already running) does nothing;
+    another arch re-initialises Taichi, which invalidates Simulations built before.
     The offline kernel cache lives in ``cache_dir`` (default: $TAICHI_DEM_CACHE or Taichi's own).
+    Further keyword arguments go to ``ti.init``.
     """
-    if not isinstance(arch, str) or arch.lower() not in ARCHS:
-        raise ValueError(f"arch must be one of {list(ARCHS)}, got {arch!r}")
-    arch = arch.lower()
-    if _state["requested"] == arch and _state["arch"] is not None:
-        return _state["arch"]
-    import taichi as ti
+    if not isinstance(arch, str) or arch.strip().lower() not in ARCHS:
+        raise ValueError(f"init(arch=...): arch must be one of {list(ARCHS)}, got {arch!r}")
+    arch = arch.strip().lower()
+    ti = _import_taichi()
+    current = _state["arch"]
+    running = current is not None and _alive(ti)
+    if running and (arch == current or _state["resolved"].get(arch) == current):
+        return current   # same request again (or the backend it resolved to): nothing to do
 
     cache = cache_dir or os.environ.get("TAICHI_DEM_CACHE")
-    opts = dict(default_fp=ti.f64, default_ip=ti.i32, offline_cache=True, debug=debug,
-                log_level=ti.WARN)
+    opts = dict(default_fp=ti.f64, default_ip=ti.i32, offline_cache=True, debug=debug, log_level=ti.WARN)
     if cache:
         os.makedirs(cache, exist_ok=True)
         opts["offline_cache_file_path"] = cache
     opts.update(kwargs)
-    if _state["arch"] is not None:
+    if running:
         log.warning("re-initialising Taichi for arch=%s: Simulations built before are no longer usable", arch)
-    ti.init(arch=_ti_arch(ti, arch), **opts)
-    used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
-    used = {"x64": "cpu", "arm64": "cpu"}.get(used, used)
-    if arch not in ("cpu",) and used == "cpu":
-        warnings.warn(f"taichi_dem.init(arch={arch!r}): no such GPU backend is available here; "
-                      f"running on the CPU instead", RuntimeWarning, stacklevel=2)
+
+    name, why_not = _select(ti, arch)
+    used = _ti_init(ti, name, opts)
+    if used != "cpu":
+        bad = _float64_ok(ti)
+        if bad is not None:
+            why_not = f"the {used} backend has no usable float64: {bad}"
+            used = _ti_init(ti, "cpu", opts)
+    if used == "cpu" and arch != "cpu":
+        if why_not is None:   # e.g. Taichi fell back by itself
+            why_not = f"Taichi could not start {arch}"
+        warnings.warn(f"taichi_dem.init(arch={arch!r}): {why_not}; running on the CPU instead "
+                      f"(pass arch='cpu' to silence this warning)", RuntimeWarning, stacklevel=2)
     _state["arch"] = used
     _state["requested"] = arch
+    _state["resolved"][arch] = used
     log.info("Taichi initialised: requested %s, running on %s (float64)", arch, used)
     return used
 
@@ -63,6 +196,13 @@ def current_arch() -> str | None:
 
 
 def ensure_initialized() -> str:
-    if _state["arch"] is None:
-        return init("cpu")
-    return _state["arch"]
+    """The backend in use; initialises the CPU backend if Taichi is not running yet."""
+    ti = _import_taichi()
+    if _state["arch"] is not None and _alive(ti):
+        return _state["arch"]
+    if _state["arch"] is None and _alive(ti) and ti.lang.impl.current_cfg().default_fp == ti.f64:
+        # Taichi was started by the caller (ti.init(..., default_fp=ti.f64)): use it as it is
+        used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+        _state["arch"] = {"x64": "cpu", "arm64": "cpu"}.get(used, used)
+        return _state["arch"]
+    return init("cpu")

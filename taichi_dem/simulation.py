@@ -411,9 +411,8 @@ class Simulation:
                     times.append(self.time)
                     for key, val in diag.items():
                         series.setdefault(key, []).append(val)
-                    w = self._solver.w.to_numpy()
                     for name, (i, j) in probe_nodes.items():
-                        probe_hist[name].append(w[i, j])
+                        probe_hist[name].append(self._solver.w[i, j])
                     if self.ball is not None:
                         ball_x.append(self._solver.ball_x.to_numpy().copy())
                         ball_v.append(self._ball_velocity())

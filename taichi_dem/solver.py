@@ -93,10 +93,13 @@ class PlateSolver:
     def _allocate(self):
         nx, ny = self.nx, self.ny
         fb = ti.FieldsBuilder()
+        # the i32 fields live in a tree of their own: on Taichi's SPIR-V backends (Vulkan, Metal,
+        # OpenGL) fields of mixed i32/f64 trees can alias each other (taichi#8803)
+        fbi = ti.FieldsBuilder()
 
         def node_field(dtype=ti.f64):
             f = ti.field(dtype)
-            fb.dense(ti.ij, (nx, ny)).place(f)
+            (fbi if dtype == ti.i32 else fb).dense(ti.ij, (nx, ny)).place(f)
             return f
 
         self.w = node_field()        # deflection w_ij [m] at t_n
@@ -118,7 +121,7 @@ class PlateSolver:
             if not self.beam:
                 self.intact_y = node_field(ti.i32)
                 self.intact_t = ti.field(ti.i32)
-                fb.dense(ti.ij, (nx - 1, ny - 1)).place(self.intact_t)
+                fbi.dense(ti.ij, (nx - 1, ny - 1)).place(self.intact_t)
             if self.element_mode:
                 self.failed = node_field(ti.i32)  # element (node) has failed: all its joints break
         if self.with_ball:
@@ -133,8 +136,9 @@ class PlateSolver:
         self.diag = ti.field(ti.f64)                  # energies and counters, see N_DIAG
         fb.dense(ti.i, N_DIAG).place(self.diag)
         self.bad_step = ti.field(ti.i32)              # first step with a non-finite deflection
-        fb.place(self.bad_step)
+        fbi.place(self.bad_step)
         self._tree = fb.finalize()
+        self._itree = fbi.finalize()
         # template arguments of the joint law; a scene without the physics passes w, never read
         for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
             setattr(self, "_" + name, getattr(self, name, self.w))
@@ -150,9 +154,10 @@ class PlateSolver:
                 self.intact_t.fill(1)
 
     def destroy(self):
-        if getattr(self, "_tree", None) is not None:
-            self._tree.destroy()
-            self._tree = None
+        for name in ("_tree", "_itree"):
+            if getattr(self, name, None) is not None:
+                getattr(self, name).destroy()
+                setattr(self, name, None)
 
     # ------------------------------------------------------------------ geometry helpers
     @ti.func
@@ -499,7 +504,10 @@ class PlateSolver:
                             self.diag[EXT_WORK] += 0.5 * (self.load_values[k, l] + self.load_values[k + 1, l]) \
                                 * self.dt * vn
                     if not (ti.abs(wn) <= 1e100):
-                        ti.atomic_min(self.bad_step[None], n_global)
+                        # a plain min-store, not ti.atomic_min: every writer of one launch stores
+                        # the same value, and an i32 atomic next to the f64 atomic add above cuts
+                        # this j loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
+                        self.bad_step[None] = ti.min(self.bad_step[None], n_global)
                 if ti.static(mode == DIAGNOSE):
                     vh = self.v[i, j]
                     vs = vh + 0.5 * self.dt * f / m

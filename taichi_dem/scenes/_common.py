@@ -61,3 +61,59 @@ def max_rel_error(num, ref) -> float:
     import numpy as np
 
     return float(np.max(np.abs(np.asarray(num) - np.asarray(ref))) / np.max(np.abs(ref)))
+
+
+def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, keep, progress, label, reference,
+                     static, xlabel, ylabel, title) -> dict:
+    """Run ``simulate(n, ...)`` -> (t*, w*, exact w*, result, sim) for each resolution; write one CSV
+    per run, VTU frames under ``n{n}/`` and one comparison chart; return the summary."""
+    import numpy as np
+
+    import taichi_dem as td
+
+    td.init(arch)
+    folder = out_dir(out, keep)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    summary = {"scene": name, "runs": []}
+    for k, n in enumerate(resolutions):
+        tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
+                                                progress=progress, overwrite=not keep)
+        err = max_rel_error(wstar, wref)
+        res.to_csv(output_path(folder, f"{name}_n{n}.csv"))
+        summary["runs"].append({"points": n, "max_error": err, "peak_w_star": float(wstar.max()),
+                                "steps": res.info["steps"], "dt": sim.dt, "wall_time_s": res.info["wall_time_s"],
+                                "energy_error": float(np.abs(res.series["energy_error"]).max())})
+        if k == 0:
+            ax.plot(tstar, wref, "k-", lw=2.5, alpha=0.35, label=reference)
+        ax.plot(tstar, wstar, lw=1.2, label=f"DEM, {label(n)} (max error {100 * err:.2f} %)")
+        sim.close()
+    ax.axhline(static[0], color="gray", ls=":", lw=1, label=static[1])
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8, loc="lower right")
+    save_figure(fig, folder, f"{name}.png")
+    peaks = [r["peak_w_star"] for r in summary["runs"]]
+    summary["paper_remark_reproduced"] = bool(all(np.diff(peaks) > 0))
+    return summary
+
+
+def resolution_report(summary: dict, what: str, label) -> str:
+    lines = [f"{summary['scene']}: max error of the {what} (relative to its peak)"]
+    for r in summary["runs"]:
+        lines.append(f"  {label(r['points']):>9s}: max error {100 * r['max_error']:6.3f} %   peak w* "
+                     f"{r['peak_w_star']:.5f}   {r['steps']} steps, dt = {r['dt']:.3g} s, "
+                     f"energy balance {r['energy_error']:.1e}")
+    lines.append("  paper's remark (fewer elements -> smaller amplitude): "
+                 + ("reproduced" if summary["paper_remark_reproduced"] else
+                    "NOT reproduced: with fewer points the peak is larger here"))
+    return "\n".join(lines)
+
+
+def resolution_main(module, argv):
+    args = parser(module.NAME, module.DESCRIPTION, module.DEFAULT_OUT, 20).parse_args(argv)
+    summary = module.run(args.out, args.frames, args.arch, keep=args.keep,
+                         progress=False if args.no_progress else None)
+    print(module.report(summary))
+    return summary

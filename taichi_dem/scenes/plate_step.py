@@ -6,6 +6,8 @@ plate a = 1 m, h = 10 mm; two first-mode periods (t* = 2/pi).
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from . import _common as C
@@ -43,52 +45,22 @@ def simulate(n: int, tstar_end: float = 2.0 / np.pi, *, frames: int = 0, out_dir
     return res.t * tscale, res.probes["centre"] * scale, w_ref * scale, res, sim
 
 
+def _label(n):
+    return (lambda n: f"{n} x {n}")(n)
+
+
 def run(out=DEFAULT_OUT, frames: int = 20, arch: str = "cpu", resolutions=(11, 21, 81), keep: bool = False,
         progress=None) -> dict:
-    import taichi_dem as td
-
-    td.init(arch)
-    folder = C.out_dir(out, keep)
-    plt = C.pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    summary = {"scene": NAME, "runs": []}
-    for k, n in enumerate(resolutions):
-        tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
-                                                progress=progress, overwrite=not keep)
-        err = C.max_rel_error(wstar, wref)
-        res.to_csv(C.output_path(folder, f"plate_n{n}.csv"))
-        summary["runs"].append({"points": n, "max_error": err, "peak_w_star": float(wstar.max()),
-                                "steps": res.info["steps"], "dt": sim.dt, "wall_time_s": res.info["wall_time_s"],
-                                "energy_error": float(np.abs(res.series["energy_error"]).max())})
-        if k == 0:
-            ax.plot(tstar, wref, "k-", lw=2.5, alpha=0.35, label="exact (Navier series)")
-        ax.plot(tstar, wstar, lw=1.2, label=f"DEM, {n} x {n} (max error {100 * err:.2f} %)")
-        sim.close()
-    ax.axhline(0.01160, color="gray", ls=":", lw=1, label="static 0.01160 P a^2 / D")
-    ax.set_xlabel("t* = t sqrt(D / (rho h a^4))")
-    ax.set_ylabel("load-point deflection w* = w D / (P a^2)")
-    ax.set_title("Simply supported square plate, centre step load (paper Fig. 8)")
-    ax.legend(fontsize=8, loc="lower right")
-    C.save_figure(fig, folder, "plate_step.png")
-    peaks = [r["peak_w_star"] for r in summary["runs"]]
-    summary["paper_remark_reproduced"] = bool(all(np.diff(peaks) > 0))
-    return summary
+    return C.resolution_study(NAME, simulate, resolutions, out=out, frames=frames, arch=arch, keep=keep,
+                              progress=progress, label=_label, reference="exact (Navier series)",
+                              static=(0.01160, "static 0.01160 P a^2 / D"), xlabel="t* = t sqrt(D / (rho h a^4))",
+                              ylabel="load-point deflection w* = w D / (P a^2)",
+                              title="Simply supported square plate, centre step load (paper Fig. 8)")
 
 
 def report(summary: dict) -> str:
-    lines = [f"{NAME}: max error of the load-point deflection against Navier (relative to its peak)"]
-    for r in summary["runs"]:
-        lines.append(f"  {r['points']:3d} x {r['points']:<3d}: max error {100 * r['max_error']:6.3f} %   peak w* "
-                     f"{r['peak_w_star']:.5f}   {r['steps']} steps, dt = {r['dt']:.3g} s, "
-                     f"energy balance {r['energy_error']:.1e}")
-    lines.append("  paper's remark (fewer elements -> smaller amplitude): "
-                 + ("reproduced" if summary["paper_remark_reproduced"] else
-                    "NOT reproduced: with fewer points this model is softer (larger amplitude)"))
-    return "\n".join(lines)
+    return C.resolution_report(summary, "load-point deflection against Navier", _label)
 
 
 def main(argv=None):
-    args = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, 20).parse_args(argv)
-    summary = run(args.out, args.frames, args.arch, keep=args.keep, progress=False if args.no_progress else None)
-    print(report(summary))
-    return summary
+    return C.resolution_main(sys.modules[__name__], argv)

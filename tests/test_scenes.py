@@ -1,0 +1,60 @@
+"""Every scene runs end to end at a small size and writes what it promises."""
+import json
+import xml.etree.ElementTree as ET
+
+import meshio
+import numpy as np
+
+from taichi_dem.scenes import ball_impact, ballistic_limit, cantilever_step, get, plate_step, SCENES
+
+
+def test_every_registered_scene_has_the_scene_interface():
+    for name in SCENES:
+        mod = get(name)
+        assert mod.NAME == name and mod.DESCRIPTION and mod.DEFAULT_OUT.startswith("outputs/")
+        assert callable(mod.run) and callable(mod.report) and callable(mod.main)
+
+
+def test_cantilever_and_plate_scenes_write_csv_png_and_frames(tmp_path):
+    for mod, name in ((cantilever_step, "cantilever_step"), (plate_step, "plate_step")):
+        out = tmp_path / name
+        summary = mod.run(out, frames=2, resolutions=(11,))
+        assert (out / f"{name}.png").stat().st_size > 10_000
+        assert (out / f"{name}_n11.csv").exists()
+        assert len(list(ET.parse(out / "n11" / "plate.pvd").getroot().iter("DataSet"))) == 3
+        assert 0 < summary["runs"][0]["max_error"] < 0.2
+        assert "max error" in mod.report(summary)
+
+
+def test_ball_impact_scene_writes_plate_and_ball_series_and_ledger(tmp_path):
+    summary = ball_impact.run(tmp_path, frames=3, t_end=20e-6)
+    for series in ("plate", "ball"):
+        entries = list(ET.parse(tmp_path / f"{series}.pvd").getroot().iter("DataSet"))
+        assert len(entries) == 4
+    plate = meshio.read(tmp_path / "plate_00003.vtu")
+    for name in ("theta_p_x", "theta_p_y", "yielded", "intact_x", "intact_y", "detached"):
+        assert name in plate.point_data
+    assert "intact_twist" in plate.cell_data
+    ball = meshio.read(tmp_path / "ball_00003.vtu")
+    assert np.allclose(np.linalg.norm(ball.points - ball.points.mean(axis=0), axis=1), 0.01, rtol=0.05)
+    assert (tmp_path / "ball_and_energy.png").exists() and (tmp_path / "plastic_zone_and_fracture.png").exists()
+    assert summary["energy_error_max"] < 0.01 and summary["first_fracture_us"] is not None
+    assert "energy ledger" in ball_impact.report(summary)
+
+
+def test_ballistic_limit_scene_fits_the_recht_ipson_curve(tmp_path):
+    summary = ballistic_limit.run(tmp_path, speeds=(100.0, 450.0, 600.0), options=(("joint", "hertz"),))
+    runs = {r["speed"]: r for r in summary["runs"]}
+    assert runs[100.0]["outcome"] == "stopped" and runs[600.0]["outcome"] == "perforation"
+    fit = summary["fits"]["joint/hertz"]
+    assert 100.0 <= fit["v_bl"] <= 450.0
+    assert json.loads((tmp_path / "ballistic_limit.json").read_text())["fits"]
+    assert (tmp_path / "ballistic_limit.png").exists()
+
+
+def test_recht_ipson_fit_recovers_known_parameters():
+    v_i = np.array([100, 200, 300, 350, 400, 500, 600, 800.0])
+    a, p, v_bl = 0.8, 2.0, 310.0
+    v_r = np.where(v_i > v_bl, a * np.maximum(v_i**p - v_bl**p, 0) ** (1 / p), 0.0)
+    fit = ballistic_limit.recht_ipson_fit(v_i, v_r)
+    assert abs(fit["v_bl"] - v_bl) < 3 and abs(fit["p"] - p) < 0.1 and abs(fit["a"] - a) < 0.02

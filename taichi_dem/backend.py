@@ -10,8 +10,9 @@ What ``init`` adds to ``ti.init``:
 - OpenGL is probed in a child process first: Taichi 1.7's OpenGL probe kills the whole process
   (segmentation fault) on a machine without a display;
 - "gpu" means CUDA, Metal or Vulkan, whichever Taichi finds first, then OpenGL (probed as above);
-- Taichi's own start-up lines ("[Taichi] version ...", "[Taichi] Starting on arch=...") go to the
-  ``taichi_dem`` logger (level DEBUG / INFO) instead of standard output.
+- Taichi's own start-up lines ("[Taichi] version ...", "[Taichi] Starting on arch=...") stay off
+  standard output (which is the scenes' report); the ``taichi_dem`` logger says at level INFO
+  which Taichi runs on which backend.
 """
 from __future__ import annotations
 
@@ -35,17 +36,25 @@ def _ti_arch(ti, name):
 
 
 def _import_taichi():
-    """Import taichi, sending its banner to the log instead of standard output."""
+    """Import taichi without its banner on standard output.
+
+    (Not by redirecting sys.stdout: Taichi would then think it runs in a notebook and flush a
+    print buffer after every kernel launch.)
+    """
     if "taichi" in sys.modules:
         import taichi as ti
 
         return ti
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    key = "ENABLE_TAICHI_HEADER_PRINT"
+    saved = os.environ.get(key)
+    os.environ[key] = "0"
+    try:
         import taichi as ti
-    for line in buf.getvalue().splitlines():
-        if line.strip():
-            log.debug("%s", line)
+    finally:
+        if saved is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = saved
     return ti
 
 
@@ -98,9 +107,10 @@ def _select(ti, arch: str):
         return "cpu", "OpenGL does not start here (no display or no OpenGL 4.3 driver)"
     if _supported_in_process(ti, arch):
         return arch, None
-    what = {"cuda": "no CUDA driver or device", "vulkan": "no Vulkan driver or device",
-            "metal": "Metal exists only on macOS"}[arch]
-    return "cpu", f"{arch} is not available here ({what})"
+    what = {"cuda": "CUDA is not available here (no CUDA driver or device)",
+            "vulkan": "Vulkan is not available here (no Vulkan driver or device)",
+            "metal": "Metal is not available here (macOS only)"}[arch]
+    return "cpu", what
 
 
 def _ti_init(ti, name: str, opts: dict) -> str:
@@ -118,12 +128,14 @@ def _float64_ok(ti) -> str | None:
     """None if float64 arithmetic and atomics work on the running backend, else what failed."""
     import numpy as np
 
-    @ti.kernel
-    def probe(a: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    def body(a):
         for _ in range(4):
             a[0] += 0.25 + 1e-13       # parallel f64 atomic add
         a[1] = a[1] + 1e-12            # not representable in float32
 
+    # annotation set by hand: this module's annotations are strings (__future__), kernels need types
+    body.__annotations__ = {"a": ti.types.ndarray(dtype=ti.f64, ndim=1)}
+    probe = ti.kernel(body)
     a = np.array([0.0, 1.0])
     try:
         probe(a)
@@ -132,6 +144,13 @@ def _float64_ok(ti) -> str | None:
     if not (abs(a[0] - (1.0 + 4e-13)) < 1e-15 and abs(a[1] - 1.0 - 1e-12) < 1e-16):
         return f"float64 arithmetic is not exact there (test kernel gave {a.tolist()})"
     return None
+
+
+def _taichi_version(ti) -> str:
+    try:
+        return ".".join(map(str, ti.__version__))
+    except Exception:  # noqa: BLE001
+        return "?"
 
 
 def _alive(ti) -> bool:
@@ -186,7 +205,7 @@ def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None
     _state["arch"] = used
     _state["requested"] = arch
     _state["resolved"][arch] = used
-    log.info("Taichi initialised: requested %s, running on %s (float64)", arch, used)
+    log.info("Taichi %s initialised: requested %s, running on %s (float64)", _taichi_version(ti), arch, used)
     return used
 
 

@@ -19,7 +19,10 @@ log = logging.getLogger("taichi_dem")
 
 FRACTURE_MODES = ("joint", "element")
 MAX_CHUNK = 4096          # steps per load-table upload / between checks
-FUSED_MAX_NODES = 40_000  # CPU: below this many nodes several steps run in one launch
+# CPU: up to this many nodes all steps between two samples run in one serial launch (stepping="fused");
+# above it, one parallel launch per step. Measured on 2-core VMs (scenarios/benchmark.py): a parallel
+# loop costs 35-120 us to start there, so the serial loop won up to 641 x 641 nodes.
+FUSED_MAX_NODES = 500_000
 RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
 
 
@@ -45,8 +48,9 @@ class Simulation:
               that involves the node breaks). Used only when the material has a fracture strain.
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid (broadcast over the node coordinates); zero on supported edges.
-    stepping: "auto", "fused" (many steps per kernel launch, serial) or "per_step" (one parallel
-              launch per step). Both give identical results; "auto" picks by grid size and arch.
+    stepping: "auto", "fused" (many steps per kernel launch, serial; CPU only) or "per_step" (one
+              parallel launch per step). Both give identical results (to round-off); "auto" picks
+              "fused" on the CPU up to FUSED_MAX_NODES nodes, else "per_step".
     """
 
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
@@ -97,6 +101,11 @@ class Simulation:
         self.arch = ensure_initialized()
         if stepping == "auto":
             stepping = "fused" if (self.arch == "cpu" and plate.nx * plate.ny <= FUSED_MAX_NODES) else "per_step"
+        elif stepping == "fused" and self.arch != "cpu":
+            # one GPU thread would run the whole grid; Mesa's lavapipe also miscomputes launches of
+            # more than ~60 such steps (Taichi 1.7.4, Mesa 22.3)
+            raise ValueError(f"stepping='fused' runs on the CPU backend only (this Simulation runs on "
+                             f"{self.arch!r}); use stepping='auto' or 'per_step'")
         self.stepping = stepping
         self._mass = plate.masses()
         # the solver is compiled with a provisional dt; dt is a compile-time constant, so the

@@ -47,6 +47,10 @@ class PlateSolver:
         self.e_x0, self.e_x1 = plate.edge_code("x0"), plate.edge_code("x1")
         self.e_y0, self.e_y1 = (FREE, FREE) if self.beam else (plate.edge_code("y0"), plate.edge_code("y1"))
         self.kt = 2.0 * (1.0 - self.nu) * self.D / (self.dx * self.dy)  # twist: T = kt * c [N]
+        # compile-time constants that keep divisions out of the inner loops
+        self.inv_dx, self.inv_dy = 1.0 / self.dx, 1.0 / self.dy
+        self.D_dx, self.D_dy = self.D / self.dx, self.D / self.dy
+        self.nu_D_dxdy = self.nu * self.D / (self.dx * self.dy)
         self.plastic = mat.plastic
         self.breakable = mat.breakable
         # joint weights at the ends (1/2 for a clamped edge, 0: no joint), compile-time constants
@@ -97,7 +101,9 @@ class PlateSolver:
         # OpenGL) fields of mixed i32/f64 trees can alias each other (taichi#8803)
         fbi = ti.FieldsBuilder()
 
-        def node_field(dtype=ti.f64):
+        real = ti.lang.impl.get_runtime().default_fp  # f64 (td.init default) or f32 if asked
+
+        def node_field(dtype=real):
             f = ti.field(dtype)
             (fbi if dtype == ti.i32 else fb).dense(ti.ij, (nx, ny)).place(f)
             return f
@@ -108,7 +114,7 @@ class PlateSolver:
         self.mx = node_field()       # x-bending joint moment, weight included [N m]
         if not self.beam:
             self.my = node_field()   # y-bending joint moment [N m]
-            self.mt = ti.field(ti.f64)  # twist cell generalised force T = dU/dc [N]
+            self.mt = ti.field(real)  # twist cell generalised force T = dU/dc [N]
             fb.dense(ti.ij, (nx - 1, ny - 1)).place(self.mt)
         if self.plastic:
             self.thp_x = node_field()  # plastic angle of the x joint [rad]
@@ -126,12 +132,12 @@ class PlateSolver:
                 self.failed = node_field(ti.i32)  # element (node) has failed: all its joints break
         if self.with_ball:
             self.fc = node_field()                    # contact force on the node [N] (z)
-            self.ball_x = ti.Vector.field(3, ti.f64)  # ball centre [m]
-            self.ball_v = ti.Vector.field(3, ti.f64)  # ball velocity [m/s] at t_{n-1/2}
-            self.ball_f = ti.Vector.field(3, ti.f64)  # contact force on the ball [N]
+            self.ball_x = ti.Vector.field(3, real)  # ball centre [m]
+            self.ball_v = ti.Vector.field(3, real)  # ball velocity [m/s] at t_{n-1/2}
+            self.ball_f = ti.Vector.field(3, real)  # contact force on the ball [N]
             fb.place(self.ball_x, self.ball_v, self.ball_f)
         if self.n_loads:
-            self.load_values = ti.field(ti.f64)       # F_l at the steps of the current chunk [N]
+            self.load_values = ti.field(real)       # F_l at the steps of the current chunk [N]
             fb.dense(ti.ij, (self.chunk + 1, self.n_loads)).place(self.load_values)
         self.diag = ti.field(ti.f64)                  # energies and counters, see N_DIAG
         fb.dense(ti.i, N_DIAG).place(self.diag)
@@ -271,57 +277,97 @@ class PlateSolver:
         return m
 
     @ti.func
-    def _bending_joint_moments(self, record: ti.template(), linear: ti.template()):
-        for i in range(self.nx):
+    def _bending_joints_at(self, i, j, tx, ty, interior: ti.template(), record: ti.template(),
+                           linear: ti.template()):
+        """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
+
+        interior (compile time): 0 < i < nx-1 and 0 < j < ny-1, full joints and tributary lengths.
+        """
+        cx = 1.0
+        a = self.dx
+        b = self.dy
+        if ti.static(not interior):
             cx = self._cx(i)
-            for j in range(self.ny):
-                tx = self._theta_x(i, j)
-                kx = self.D * self._b(j) / self.dx
-                mx = 0.0
-                if cx > 0.0:
-                    if ti.static(self.plastic or self.breakable):
-                        mx = self._bending_joint(tx, cx, kx, i, j, self._thp_x, self._thb_x,
-                                                 self._intact_x, self.theta0_x, self.theta_d_x,
-                                                 self.m0_per_width * self._b(j), linear)
+            a = self._a(i)
+            b = self._b(j)
+        kx = self.D_dx * b   # D b_j / dx
+        mx = 0.0
+        if cx > 0.0:
+            if ti.static(self.plastic or self.breakable):
+                mx = self._bending_joint(tx, cx, kx, i, j, self._thp_x, self._thb_x,
+                                         self._intact_x, self.theta0_x, self.theta_d_x,
+                                         self.m0_per_width * b, linear)
+            else:
+                mx = kx * tx
+        if ti.static(not self.beam):
+            cy = 1.0
+            if ti.static(not interior):
+                cy = self._cy(j)
+            ky = self.D_dy * a   # D a_i / dy
+            my = 0.0
+            if cy > 0.0:
+                if ti.static(self.plastic or self.breakable):
+                    my = self._bending_joint(ty, cy, ky, i, j, self._thp_y, self._thb_y,
+                                             self._intact_y, self.theta0_y, self.theta_d_y,
+                                             self.m0_per_width * a, linear)
+                else:
+                    my = ky * ty
+            if ti.static(self.nu != 0.0):  # Poisson coupling (elastic plates only)
+                if cx > 0.0 and cy > 0.0:
+                    cpl = self.nu_D_dxdy * a * b   # nu D a_i b_j / (dx dy)
+                    mx += cpl * ty * (1.0 / cx)
+                    my += cpl * tx * (1.0 / cy)
+            self.my[i, j] = cy * my
+            if ti.static(record):
+                if cy > 0.0:
+                    if ti.static(self.nu == 0.0):
+                        self.diag[ELASTIC] += 0.5 * cy * my * my / ky
                     else:
-                        mx = kx * tx
-                my = 0.0
+                        self.diag[ELASTIC] += 0.5 * cy * my * ty
+        self.mx[i, j] = cx * mx
+        if ti.static(record):
+            if cx > 0.0:
+                if ti.static(self.nu == 0.0):
+                    self.diag[ELASTIC] += 0.5 * cx * mx * mx / kx
+                else:
+                    self.diag[ELASTIC] += 0.5 * cx * mx * tx
+            if ti.static(self.plastic):
+                if self.thb_x[i, j] > self.theta0_x:
+                    self.diag[YIELDED] += 1.0
                 if ti.static(not self.beam):
-                    cy = self._cy(j)
-                    ty = self._theta_y(i, j)
-                    ky = self.D * self._a(i) / self.dy
-                    if cy > 0.0:
-                        if ti.static(self.plastic or self.breakable):
-                            my = self._bending_joint(ty, cy, ky, i, j, self._thp_y, self._thb_y,
-                                                     self._intact_y, self.theta0_y, self.theta_d_y,
-                                                     self.m0_per_width * self._a(i), linear)
-                        else:
-                            my = ky * ty
-                    if ti.static(self.nu != 0.0):  # Poisson coupling (elastic plates only)
-                        if cx > 0.0 and cy > 0.0:
-                            cpl = self.nu * self.D * self._a(i) * self._b(j) / (self.dx * self.dy)
-                            mx += cpl * ty / cx
-                            my += cpl * tx / cy
-                    self.my[i, j] = cy * my
-                    if ti.static(record):
-                        if cy > 0.0:
-                            if ti.static(self.nu == 0.0):
-                                self.diag[ELASTIC] += 0.5 * cy * my * my / ky
-                            else:
-                                self.diag[ELASTIC] += 0.5 * cy * my * ty
-                self.mx[i, j] = cx * mx
-                if ti.static(record):
-                    if cx > 0.0:
-                        if ti.static(self.nu == 0.0):
-                            self.diag[ELASTIC] += 0.5 * cx * mx * mx / kx
-                        else:
-                            self.diag[ELASTIC] += 0.5 * cx * mx * tx
-                    if ti.static(self.plastic):
-                        if self.thb_x[i, j] > self.theta0_x:
-                            self.diag[YIELDED] += 1.0
-                        if ti.static(not self.beam):
-                            if self.thb_y[i, j] > self.theta0_y:
-                                self.diag[YIELDED] += 1.0
+                    if self.thb_y[i, j] > self.theta0_y:
+                        self.diag[YIELDED] += 1.0
+
+    @ti.func
+    def _bending_joint_moments(self, record: ti.template(), linear: ti.template(), inner: ti.template()):
+        """theta from w, M = k theta or the plastic return map, fracture (eqs. 1, 3, 8-14).
+
+        inner (compile time; the time step of an elastic plate): the inner nodes of a row run
+        through a loop without edge tests, which LLVM vectorises; the other modes, and the joint
+        law with plasticity or fracture, compile the general loop only (less to compile).
+        """
+        for i in range(self.nx):
+            if ti.static(not self.beam and inner):
+                if 0 < i and i < self.nx - 1:
+                    last = self.ny - 1
+                    self._bending_joints_at(i, 0, self._theta_x(i, 0), self._theta_y(i, 0), False,
+                                            record, linear)
+                    for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
+                        w_c = self.w[i, j]
+                        tx = (self.w[i + 1, j] - 2.0 * w_c + self.w[i - 1, j]) * self.inv_dx
+                        ty = (self.w[i, j + 1] - 2.0 * w_c + self.w[i, j - 1]) * self.inv_dy
+                        self._bending_joints_at(i, j, tx, ty, True, record, linear)
+                    self._bending_joints_at(i, last, self._theta_x(i, last), self._theta_y(i, last), False,
+                                            record, linear)
+                else:
+                    for j in range(self.ny):
+                        self._bending_joints_at(i, j, self._theta_x(i, j), self._theta_y(i, j), False,
+                                                record, linear)
+            elif ti.static(not self.beam):
+                for j in range(self.ny):
+                    self._bending_joints_at(i, j, self._theta_x(i, j), self._theta_y(i, j), False, record, linear)
+            else:
+                self._bending_joints_at(i, 0, self._theta_x(i, 0), 0.0, False, record, linear)
         if ti.static(self.element_mode and not linear):
             self._break_failed_elements()
         if ti.static(record and self.breakable):
@@ -374,21 +420,27 @@ class PlateSolver:
         return cracked
 
     @ti.func
+    def _twisting_joint_at(self, i, j, c, record: ti.template(), linear: ti.template()):
+        """Twist cell (i..i+1, j..j+1) with cross difference c [m]: its generalised force into mt."""
+        t = self.kt * c   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
+        if ti.static(self.breakable and not linear):
+            if self.intact_t[i, j] == 1:
+                if self._cell_cracked(i, j) == 1:
+                    self.intact_t[i, j] = 0
+                    self.diag[FRACTURE] += 0.5 * t * c
+            if self.intact_t[i, j] == 0:
+                t = 0.0
+        self.mt[i, j] = t
+        if ti.static(record):
+            self.diag[ELASTIC] += 0.5 * t * c
+
+    @ti.func
     def _twisting_joint_moments(self, record: ti.template(), linear: ti.template()):
         for i in range(self.nx - 1):
-            for j in range(self.ny - 1):
-                c = self._twist(i, j)
-                t = self.kt * c   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
-                if ti.static(self.breakable and not linear):
-                    if self.intact_t[i, j] == 1:
-                        if self._cell_cracked(i, j) == 1:
-                            self.intact_t[i, j] = 0
-                            self.diag[FRACTURE] += 0.5 * t * c
-                    if self.intact_t[i, j] == 0:
-                        t = 0.0
-                self.mt[i, j] = t
-                if ti.static(record):
-                    self.diag[ELASTIC] += 0.5 * t * c
+            # the row's first cell outside the loop over the others lets LLVM vectorise that loop
+            self._twisting_joint_at(i, 0, self._twist(i, 0), record, linear)
+            for j in range(1, self.ny - 1):
+                self._twisting_joint_at(i, j, self._twist(i, j), record, linear)
 
     @ti.func
     def _ball_contact(self, mode: ti.template()):
@@ -437,9 +489,48 @@ class PlateSolver:
             self.ball_x[None] += self.dt * self.ball_v[None]
 
     @ti.func
-    def _equivalent_shear(self, mode: ti.template(), k, n_global):
-        """Eqs. (5)-(7): nodal force from the joint moments, then the leapfrog update."""
-        for i in range(self.nx):
+    def _y_bending_and_twist_sums(self, i, j):
+        """y-bending moment difference and twist-cell sum acting on node (i, j) (any node of a plate)."""
+        dym = 1.0
+        dyp = 1.0
+        if ti.static(self.e_y0 == CLAMPED):
+            if j == 1:
+                dym = 2.0   # d(theta at the clamped edge joint)/dw = 2/dy
+        if ti.static(self.e_y1 == CLAMPED):
+            if j == self.ny - 2:
+                dyp = 2.0
+        s = -2.0 * self.my[i, j]
+        if j > 0:
+            s += dym * self.my[i, j - 1]
+        if j < self.ny - 1:
+            s += dyp * self.my[i, j + 1]
+        t = 0.0
+        if i > 0 and j > 0:
+            t += self.mt[i - 1, j - 1]
+        if i < self.nx - 1 and j < self.ny - 1:
+            t += self.mt[i, j]
+        if i > 0 and j < self.ny - 1:
+            t -= self.mt[i - 1, j]
+        if i < self.nx - 1 and j > 0:
+            t -= self.mt[i, j - 1]
+        return s, t
+
+    @ti.func
+    def _node_update(self, i, j, s_y, t, interior: ti.template(), mode: ti.template(), k):
+        """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
+        and contact, then the leapfrog update. Returns 1 if the new deflection is not finite.
+
+        interior (compile time): 0 < i < nx-1, 0 < j < ny-1 and no point load on row i.
+        """
+        fixed = 0
+        a = self.dx
+        b = self.dy
+        if ti.static(not interior):
+            fixed = self._fixed(i, j)
+            a = self._a(i)
+            b = self._b(j)
+        f = 0.0
+        if fixed == 0:
             dxm = 1.0
             dxp = 1.0
             if ti.static(self.e_x0 == CLAMPED):
@@ -448,80 +539,112 @@ class PlateSolver:
             if ti.static(self.e_x1 == CLAMPED):
                 if i == self.nx - 2:
                     dxp = 2.0
-            for j in range(self.ny):
-                f = 0.0
-                if self._fixed(i, j) == 0:
-                    s = -2.0 * self.mx[i, j]
-                    if i > 0:
-                        s += dxm * self.mx[i - 1, j]
-                    if i < self.nx - 1:
-                        s += dxp * self.mx[i + 1, j]
-                    f = -s / self.dx
-                    if ti.static(not self.beam):
-                        dym = 1.0
-                        dyp = 1.0
+            s = -2.0 * self.mx[i, j]
+            if ti.static(interior):
+                s += dxm * self.mx[i - 1, j]
+                s += dxp * self.mx[i + 1, j]
+            else:
+                if i > 0:
+                    s += dxm * self.mx[i - 1, j]
+                if i < self.nx - 1:
+                    s += dxp * self.mx[i + 1, j]
+            f = -s * self.inv_dx
+            if ti.static(not self.beam):
+                f -= s_y * self.inv_dy
+                f -= t
+        if ti.static(mode != OPERATOR):
+            if ti.static(self.with_ball):
+                f += self.fc[i, j]
+                self.fc[i, j] = 0.0
+            if ti.static(not interior):
+                for l in ti.static(range(self.n_loads)):
+                    if i == self.load_nodes[l][0] and j == self.load_nodes[l][1]:
+                        f += self.load_values[k, l]
+        if fixed == 1:
+            f = 0.0
+        m = self.rho_h * a * b
+        bad = 0
+        if ti.static(mode == START):
+            self.v[i, j] -= 0.5 * self.dt * f / m
+        if ti.static(mode == STEP):
+            vn = self.v[i, j] + f * (self.dt / m)
+            wn = self.w[i, j] + self.dt * vn
+            self.v[i, j] = vn
+            self.w[i, j] = wn
+            if ti.static(not interior):
+                for l in ti.static(range(self.n_loads)):
+                    if i == self.load_nodes[l][0] and j == self.load_nodes[l][1]:
+                        self.diag[EXT_WORK] += 0.5 * (self.load_values[k, l] + self.load_values[k + 1, l]) \
+                            * self.dt * vn
+            bad = int(not (ti.abs(wn) <= 1e100))
+        if ti.static(mode == DIAGNOSE):
+            vh = self.v[i, j]
+            vs = vh + 0.5 * self.dt * f / m
+            self.diag[KE] += 0.5 * m * vs * vs
+            self.diag[KE_MOD] += 0.5 * m * vh * (vh + self.dt * f / m)
+            self.force[i, j] = f
+        if ti.static(mode == OPERATOR):
+            self.force[i, j] = f
+        return bad
+
+    @ti.func
+    def _plain_row(self, i):
+        """1 for a row whose inner nodes take the edge-free path: not an edge row, no point load."""
+        plain = int(0 < i and i < self.nx - 1)
+        for l in ti.static(range(self.n_loads)):
+            if i == self.load_nodes[l][0]:
+                plain = 0
+        return plain
+
+    @ti.func
+    def _equivalent_shear(self, mode: ti.template(), k, n_global):
+        """Eqs. (5)-(7): nodal force from the joint moments, then the leapfrog update.
+
+        In the time step the inner nodes of a plain row run through a loop without edge tests,
+        which LLVM vectorises; the other modes compile the general loop only.
+        """
+        for i in range(self.nx):
+            bad = 0
+            if ti.static(not self.beam and mode == STEP):
+                if self._plain_row(i) == 1:
+                    last = self.ny - 1
+                    s_y, t = self._y_bending_and_twist_sums(i, 0)
+                    bad |= self._node_update(i, 0, s_y, t, False, mode, k)
+                    dym = 1.0
+                    dyp = 1.0
+                    for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
                         if ti.static(self.e_y0 == CLAMPED):
-                            if j == 1:
-                                dym = 2.0
+                            dym = 1.0 + float(j == 1)   # 2 next to a clamped edge, as above
                         if ti.static(self.e_y1 == CLAMPED):
-                            if j == self.ny - 2:
-                                dyp = 2.0
-                        s = -2.0 * self.my[i, j]
-                        if j > 0:
-                            s += dym * self.my[i, j - 1]
-                        if j < self.ny - 1:
-                            s += dyp * self.my[i, j + 1]
-                        f -= s / self.dy
-                        t = 0.0
-                        if i > 0 and j > 0:
-                            t += self.mt[i - 1, j - 1]
-                        if i < self.nx - 1 and j < self.ny - 1:
-                            t += self.mt[i, j]
-                        if i > 0 and j < self.ny - 1:
-                            t -= self.mt[i - 1, j]
-                        if i < self.nx - 1 and j > 0:
-                            t -= self.mt[i, j - 1]
-                        f -= t
-                if ti.static(mode != OPERATOR):
-                    if ti.static(self.with_ball):
-                        f += self.fc[i, j]
-                        self.fc[i, j] = 0.0
-                    for l in ti.static(range(self.n_loads)):
-                        if i == self.load_nodes[l][0] and j == self.load_nodes[l][1]:
-                            f += self.load_values[k, l]
-                if self._fixed(i, j) == 1:
-                    f = 0.0
-                m = self.rho_h * self._a(i) * self._b(j)
-                if ti.static(mode == START):
-                    self.v[i, j] -= 0.5 * self.dt * f / m
-                if ti.static(mode == STEP):
-                    vn = self.v[i, j] + self.dt * f / m
-                    wn = self.w[i, j] + self.dt * vn
-                    self.v[i, j] = vn
-                    self.w[i, j] = wn
-                    for l in ti.static(range(self.n_loads)):
-                        if i == self.load_nodes[l][0] and j == self.load_nodes[l][1]:
-                            self.diag[EXT_WORK] += 0.5 * (self.load_values[k, l] + self.load_values[k + 1, l]) \
-                                * self.dt * vn
-                    if not (ti.abs(wn) <= 1e100):
-                        # a plain min-store, not ti.atomic_min: every writer of one launch stores
-                        # the same value, and an i32 atomic next to the f64 atomic add above cuts
-                        # this j loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
-                        self.bad_step[None] = ti.min(self.bad_step[None], n_global)
-                if ti.static(mode == DIAGNOSE):
-                    vh = self.v[i, j]
-                    vs = vh + 0.5 * self.dt * f / m
-                    self.diag[KE] += 0.5 * m * vs * vs
-                    self.diag[KE_MOD] += 0.5 * m * vh * (vh + self.dt * f / m)
-                    self.force[i, j] = f
-                if ti.static(mode == OPERATOR):
-                    self.force[i, j] = f
+                            dyp = 1.0 + float(j == last - 1)
+                        s_y = -2.0 * self.my[i, j] + dym * self.my[i, j - 1] + dyp * self.my[i, j + 1]
+                        t = self.mt[i - 1, j - 1] + self.mt[i, j] - self.mt[i - 1, j] - self.mt[i, j - 1]
+                        bad |= self._node_update(i, j, s_y, t, True, mode, k)
+                    s_y, t = self._y_bending_and_twist_sums(i, last)
+                    bad |= self._node_update(i, last, s_y, t, False, mode, k)
+                else:
+                    for j in range(self.ny):
+                        s_y, t = self._y_bending_and_twist_sums(i, j)
+                        bad |= self._node_update(i, j, s_y, t, False, mode, k)
+            elif ti.static(not self.beam):
+                for j in range(self.ny):
+                    s_y, t = self._y_bending_and_twist_sums(i, j)
+                    bad |= self._node_update(i, j, s_y, t, False, mode, k)
+            else:
+                bad |= self._node_update(i, 0, 0.0, 0.0, False, mode, k)
+            if bad != 0:
+                # a plain min-store, not ti.atomic_min: every writer of one launch stores
+                # the same value, and an i32 atomic next to the f64 atomic add above cuts
+                # this j loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
+                self.bad_step[None] = ti.min(self.bad_step[None], n_global)
 
     @ti.func
     def _all_stages(self, mode: ti.template(), k, n_global):
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        self._bending_joint_moments(rec, lin)
+        # the time step of an elastic plate takes the edge-free inner loops (_bending_joint_moments)
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        self._bending_joint_moments(rec, lin, inner)
         if ti.static(not self.beam):
             self._twisting_joint_moments(rec, lin)
         if ti.static(self.with_ball and mode != OPERATOR):

@@ -1,0 +1,190 @@
+"""The ``taichi-dem`` command (also ``python -m taichi_dem``).
+
+    taichi-dem list                          the scenes and what they show
+    taichi-dem run SCENE [scene options]     run a scene; options go to the scene (see --help)
+    taichi-dem --version
+
+``-v`` / ``--verbose`` (twice for debug output) and ``-q`` / ``--quiet`` set the level of the
+"taichi_dem" logger; they may stand before the command or among the scene's options.
+``taichi-dem run ball_impact --out DIR --frames 100`` does what
+``python scenarios/ball_impact.py --out DIR --frames 100`` does.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import traceback
+
+PROG = "taichi-dem"
+_VERBOSITY_FLAGS = {"-v": 1, "--verbose": 1, "-vv": 2, "-q": -1, "--quiet": -1}
+
+# errors a user can cause and fix (bad option values, a used output folder, an unstable step):
+# reported in one line; anything else is a bug and keeps its traceback
+_USER_ERRORS = (ValueError, TypeError, FileExistsError, FileNotFoundError, PermissionError)
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    from . import __version__
+
+    try:
+        taichi = metadata.version("taichi")
+    except metadata.PackageNotFoundError:
+        taichi = "not installed"
+    py = ".".join(map(str, sys.version_info[:3]))
+    return f"{PROG} {__version__} (Taichi {taichi}, Python {py})"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Dynamic bending, plasticity and fracture of thin plates (Distinct Element Method, "
+                    "Taichi kernels). Runs the paper's scenes.",
+        epilog="examples:\n"
+               f"  {PROG} list\n"
+               f"  {PROG} run ball_impact --out outputs/ball_impact --frames 100\n"
+               f"  {PROG} run cantilever_step --help",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=_version())
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="more messages (progress of the run, files written); -vv for debugging")
+    p.add_argument("-q", "--quiet", action="count", default=0, help="only errors (the final report is still printed)")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.add_parser("list", help="list the scenes", description="List the scenes with what they show.")
+    run = sub.add_parser("run", help="run a scene (options after SCENE go to the scene)", add_help=False,
+                         description="Run a scene; everything after SCENE goes to the scene "
+                                     f"(`{PROG} run SCENE --help` lists its options).")
+    run.add_argument("scene", nargs="?", metavar="SCENE")
+    run.add_argument("-h", "--help", action="store_true", dest="run_help")
+    return p
+
+
+def _split_verbosity(args):
+    """Take -v/-vv/--verbose/-q/--quiet out of a scene's arguments; return (rest, delta)."""
+    rest, delta = [], 0
+    for k, a in enumerate(args):
+        if a == "--":
+            rest.extend(args[k:])
+            break
+        if a in _VERBOSITY_FLAGS:
+            delta += _VERBOSITY_FLAGS[a]
+        else:
+            rest.append(a)
+    return rest, delta
+
+
+def configure_logging(verbosity: int) -> None:
+    """Send the taichi_dem logger (and Python warnings) to stderr at the level ``verbosity`` asks:
+    <0 errors only, 0 warnings, 1 info, >=2 debug."""
+    level = logging.ERROR if verbosity < 0 else logging.WARNING if verbosity == 0 else \
+        logging.INFO if verbosity == 1 else logging.DEBUG
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
+    handler._taichi_dem_cli = True  # noqa: SLF001 - marks our handler so a second main() replaces it
+    logging.captureWarnings(True)
+    for name in ("taichi_dem", "py.warnings"):
+        logger = logging.getLogger(name)
+        for h in list(logger.handlers):
+            if getattr(h, "_taichi_dem_cli", False):
+                logger.removeHandler(h)
+        logger.addHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = False
+
+
+def _scene_names():
+    from .scenes import SCENES
+
+    return SCENES
+
+
+def cmd_list() -> int:
+    from .scenes import get
+
+    names = _scene_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        try:
+            desc = get(name).DESCRIPTION
+        except Exception as exc:  # noqa: BLE001 - list the others even if one scene is broken
+            desc = f"(cannot be loaded: {exc.__class__.__name__}: {exc})"
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def cmd_run(parser, scene, scene_args, verbosity) -> int:
+    names = _scene_names()
+    if scene not in names:
+        hint = "run needs a SCENE; " if scene is None else f"unknown scene {scene!r}; "
+        parser.error(f"{hint}choose one of: {', '.join(names)} (`{PROG} list` describes them)")
+    from .scenes import get
+
+    module = get(scene)
+    log = logging.getLogger("taichi_dem")
+    log.info("running scene %s with arguments %s", scene, scene_args)
+    try:
+        module.main(scene_args)
+    except SystemExit as exc:   # the scene's argparse: --help (0) or a bad option (2)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    except KeyboardInterrupt:
+        log.error("%s interrupted; files written so far are complete (the .pvd lists the frames written)", scene)
+        return 130
+    except _USER_ERRORS as exc:
+        if verbosity >= 2:
+            traceback.print_exc()
+        log.error("%s: %s", scene, exc)
+        return 1
+    except Exception as exc:
+        from .simulation import InstabilityError
+
+        if not isinstance(exc, InstabilityError):
+            raise
+        if verbosity >= 2:
+            traceback.print_exc()
+        log.error("%s: %s", scene, exc)
+        return 1
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of ``taichi-dem``; returns the exit status (0 ok, 1 error, 2 usage, 130 Ctrl-C)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    # everything after "run SCENE" belongs to the scene: split it off before argparse sees it
+    head, tail = argv, []
+    for k, a in enumerate(argv):
+        if a == "run":
+            nxt = argv[k + 1] if k + 1 < len(argv) else None
+            if nxt is not None and not nxt.startswith("-"):
+                head, tail = argv[: k + 2], argv[k + 2:]
+            break
+        if not a.startswith("-"):
+            break
+    args = parser.parse_args(head)
+    tail, delta = _split_verbosity(tail)
+    verbosity = args.verbose - args.quiet + delta
+    configure_logging(verbosity)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if args.command == "list":
+        return cmd_list()
+    if args.run_help and args.scene is None:
+        _run_help()
+        return 0
+    if args.run_help:
+        tail = ["--help", *tail]
+    return cmd_run(parser, args.scene, tail, verbosity)
+
+
+def _run_help() -> None:
+    names = ", ".join(_scene_names())
+    print(f"usage: {PROG} run SCENE [scene options ...]\n\n"
+          f"Run a scene; options after SCENE go to the scene ({PROG} run SCENE --help lists them).\n"
+          f"Scenes: {names}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

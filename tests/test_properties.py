@@ -1,0 +1,202 @@
+"""Properties that hold for every valid plate, checked with hypothesis over random plates:
+sizes, grids from 3 to 15 points a side (beams, ny = 1, included), thicknesses, materials
+(elastic with 0 <= nu < 0.45, elastic-plastic, with fracture), edge kinds (free included).
+
+- the automatic step (0.9 x the critical step from the solver's own operator) is stable for a
+  few thousand steps: no InstabilityError, bounded motion, a closed energy balance;
+- free vibration from a smooth initial deflection keeps its energy (relative error < 1e-9);
+- a scene symmetric under x -> lx - x (and y -> ly - y, and x <-> y for square plates) stays
+  symmetric.
+
+Each example builds a new plate, and every plate compiles its own kernels (grid sizes and the
+time step are compile-time constants), so the examples are few and fixed (derandomize=True:
+the same examples on every run, their kernels then come from the offline cache).
+
+The runs use stepping="per_step": the fused CPU kernel (the default for small grids) takes
+minutes to compile when nx is 6, 7 or 8 (LLVM, see test_fused_kernel_compiles_quickly_for_small_plates
+below). per_step and fused are the same arithmetic (tests/test_linear_solver.py).
+"""
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import taichi_dem as td
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+STEPPING = "per_step"
+EDGE = st.sampled_from(["clamped", "simply_supported", "free"])
+FEW = settings(max_examples=10, deadline=None, derandomize=True, print_blob=True,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+
+@st.composite
+def plates(draw, *, plastic=True, symmetric=False, odd=False):
+    """A random valid Plate. symmetric: x0 == x1 and y0 == y1 edges; odd: odd point counts."""
+    beam = draw(st.booleans()) if not symmetric else draw(st.sampled_from([False, False, True]))
+    pts = st.integers(3, 15).filter(lambda n: n % 2 == 1) if odd else st.integers(3, 15)
+    nx = draw(pts)
+    ny = 1 if beam else draw(pts)
+    lx = draw(st.floats(0.05, 2.0))
+    square = symmetric and not beam and nx == ny and draw(st.booleans())
+    ly = lx if square else draw(st.floats(0.2, 1.0)) * lx
+    h = draw(st.floats(0.005, 0.1)) * min(lx, ly if not beam else lx)
+    kind = draw(st.sampled_from(["elastic", "plastic", "fracture"] if plastic else ["elastic"]))
+    young = draw(st.floats(1e9, 3e11))
+    density = draw(st.floats(500.0, 20000.0))
+    if kind == "elastic":
+        mat = td.Material(young=young, density=density, poisson=draw(st.floats(0.0, 0.45, exclude_max=True)))
+    else:
+        mat = td.Material(young=young, density=density, yield_stress=draw(st.floats(1e-4, 1e-2)) * young,
+                          fracture_strain=draw(st.floats(0.01, 0.2)) if kind == "fracture" else None)
+    ex0 = draw(EDGE)
+    ex1 = ex0 if symmetric else draw(EDGE)
+    edges = {"x0": ex0, "x1": ex1}
+    if not beam:
+        ey0 = draw(EDGE)
+        edges.update(y0=ey0, y1=ey0 if symmetric else draw(EDGE))
+    return td.Plate(size=(lx, ly), shape=(nx, ny), thickness=h, material=mat, edges=edges)
+
+
+def free_nodes(plate):
+    return np.argwhere(~plate.fixed_mask())
+
+
+def smooth_field(draw, plate, amplitude):
+    """A smooth random deflection: a few low modes with random coefficients, scaled to amplitude."""
+    lx, ly = plate.size
+    coef = draw(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6))
+    phase = draw(st.floats(0.0, 2 * np.pi))
+
+    def f(x, y):
+        u, v = x / lx, y / ly
+        return amplitude * (coef[0] + coef[1] * u + coef[2] * v + coef[3] * np.sin(np.pi * u + phase)
+                            + coef[4] * np.sin(2 * np.pi * v) * u + coef[5] * np.cos(np.pi * u) * np.cos(np.pi * v))
+    return f
+
+
+def max_energy_error(res):
+    return float(np.max(np.abs(res.series["energy_error"])))
+
+
+@FEW
+@given(data=st.data())
+def test_the_automatic_step_is_stable(sim_factory, data):
+    plate = data.draw(plates())
+    nodes = free_nodes(plate)
+    assume(len(nodes) > 0)
+    # a plastic joint needs its motion resolved by more than the highest mode: with very few free
+    # nodes (e.g. 3 x 3 clamped, one node) a violent step load ratchets (see the report in
+    # test_a_single_node_plastic_plate_ratchets below)
+    assume(not plate.material.plastic or len(nodes) >= 9)
+    i, j = nodes[data.draw(st.integers(0, len(nodes) - 1))]
+    # a load that bends the plate well past first yield for the plastic materials
+    mat = plate.material
+    force = data.draw(st.floats(0.1, 10.0)) * plate.rigidity * plate.thickness / min(plate.size) ** 2
+    if mat.plastic:
+        force = data.draw(st.floats(0.5, 20.0)) * mat.yield_stress * plate.thickness**2
+    sim = sim_factory(plate, loads=[td.PointLoad(at=(plate.x[i], plate.y[j]), force=force)], stepping=STEPPING)
+    assert 0 < sim.dt == pytest.approx(0.9 * sim.critical_dt, rel=1e-12)
+    res = sim.run(2000 * sim.dt, samples=40)
+    snap = sim.snapshot()
+    assert np.all(np.isfinite(snap["w"])) and np.all(np.isfinite(snap["v"]))
+    # a closed energy balance: the scheme neither creates nor loses energy (an unstable step would)
+    err = max_energy_error(res)
+    assert err < (1e-9 if not mat.plastic else 3e-2), err
+    assert np.abs(snap["w"]).max() > 0
+
+
+@FEW
+@given(data=st.data())
+def test_free_vibration_keeps_its_energy(sim_factory, data):
+    plate = data.draw(plates(plastic=False))
+    w0 = smooth_field(data.draw, plate, amplitude=0.01 * plate.thickness)
+    sim = sim_factory(plate, initial_deflection=w0, stepping=STEPPING)
+    e0 = sim.energies()
+    assume(e0["elastic_energy"] > 0)
+    res = sim.run(2000 * sim.dt, samples=40)
+    assert max_energy_error(res) < 1e-9, max_energy_error(res)
+    assert np.all(np.isfinite(sim.snapshot()["w"]))
+    assert res.series["external_work"].max() == 0.0
+
+
+@FEW
+@given(data=st.data())
+def test_symmetric_scenes_stay_symmetric(sim_factory, data):
+    plate = data.draw(plates(symmetric=True, odd=True))
+    nx, ny = plate.shape
+    centre = (0.5 * plate.size[0], 0.5 * plate.size[1])
+    use_load = data.draw(st.booleans()) and not plate.fixed_mask()[nx // 2, ny // 2]
+    if use_load:
+        force = data.draw(st.floats(0.5, 5.0)) * plate.rigidity * plate.thickness / min(plate.size) ** 2
+        if plate.material.plastic:
+            force = data.draw(st.floats(0.5, 5.0)) * plate.material.yield_stress * plate.thickness**2
+        kwargs = {"loads": [td.PointLoad(at=centre, force=force)]}
+    else:
+        lx, ly = plate.size
+        amp = 0.01 * plate.thickness
+        kwargs = {"initial_deflection": lambda x, y: amp * (np.cos(np.pi * (x / lx - 0.5)) * np.cos(np.pi * (y / ly - 0.5))
+                                                            + 0.3 * ((2 * x / lx - 1) ** 2) * ((2 * y / ly - 1) ** 2))}
+    sim = sim_factory(plate, stepping=STEPPING, **kwargs)
+    square = ny > 1 and nx == ny and plate.size[0] == plate.size[1] and plate.edges["x0"] == plate.edges["y0"]
+    for _ in range(4):
+        sim.run(sim.time + 500 * sim.dt, samples=1)
+        w = sim.snapshot()["w"]
+        scale = np.abs(w).max()
+        assert scale > 0
+        assert np.abs(w - w[::-1, :]).max() <= 1e-9 * scale            # x -> lx - x
+        assert np.abs(w - w[:, ::-1]).max() <= 1e-9 * scale            # y -> ly - y
+        if square:
+            assert np.abs(w - w.T).max() <= 1e-9 * scale               # x <-> y
+
+
+@pytest.mark.xfail(reason="known limitation: a plastic plate with a single free node (3 x 3 clamped) under a step "
+                          "load of 1.5 sigma_0 h^2 oscillates at its only (the highest) mode, 3.5 steps per period "
+                          "at the automatic step; each cycle yields within one step and the leapfrog pumps energy "
+                          "into the oscillation: the balance error grows ~5 % per cycle until InstabilityError",
+                   strict=False, raises=td.InstabilityError)
+def test_a_single_node_plastic_plate_ratchets(sim_factory):
+    s0, h = 7812500.0, 0.03125
+    mat = td.Material(young=1e9, density=500.0, yield_stress=s0)
+    plate = td.Plate(size=(1.0, 0.5), shape=(3, 3), thickness=h, material=mat,
+                     edges={e: "clamped" for e in ("x0", "x1", "y0", "y1")})
+    sim = sim_factory(plate, loads=[td.PointLoad(at=(0.5, 0.25), force=1.5 * s0 * h**2)], stepping=STEPPING)
+    res = sim.run(200 * sim.dt, samples=200)
+    assert max_energy_error(res) < 3e-2
+
+
+FUSED_7x7 = """
+    import time
+    import taichi_dem as td
+    td.init("cpu")
+    mat = td.Material(young=70e9, density=2700.0)
+    plate = td.Plate(size=(1.0, 1.0), shape=(7, 7), thickness=0.01, material=mat,
+                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=1.0)], stepping="fused")
+    t = time.perf_counter()
+    sim.run(10 * sim.dt)
+    print("compiled and ran in", time.perf_counter() - t)
+"""
+
+
+@pytest.mark.xfail(reason="known bug: the fused CPU kernel of a plate with nx = 6..8 takes minutes to compile "
+                          "(LLVM on Taichi 1.7.4; the serial step loop around constant-bound nested loops)",
+                   strict=False, raises=subprocess.TimeoutExpired)
+def test_fused_kernel_compiles_quickly_for_small_plates(tmp_path):
+    env = dict(os.environ, TAICHI_DEM_CACHE=str(tmp_path / "cache"))   # a real compile, not a cache hit
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(FUSED_7x7)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise
+    assert proc.returncode == 0, err[-3000:]

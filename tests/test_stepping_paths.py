@@ -1,0 +1,81 @@
+"""stepping="fused" (many steps in one serial launch) and stepping="per_step" (one parallel launch per
+step) run the same stage functions, so they must give the same answers to round-off.
+
+Sums by atomic addition (the diagnostics, the ball's contact force) may be added in another order by
+the parallel loops, so the comparison allows a few hundred ulps of the peak, not bit equality.
+"""
+import numpy as np
+import pytest
+
+import taichi_dem as td
+
+RTOL = 1e-12      # of the peak deflection; measured differences are ~1e-15
+
+
+def _run(make, stepping, steps, samples=4):
+    sim = make(stepping)
+    assert sim.stepping == stepping
+    res = sim.run(steps * sim.dt, probes={"c": (0.06, 0.06)}, samples=samples)
+    snap = sim.snapshot()
+    sim.close()
+    return res, snap
+
+
+def _close(a, b, rtol=RTOL):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    scale = max(np.max(np.abs(a)), np.max(np.abs(b)), 1e-300)
+    return np.max(np.abs(a - b)) / scale
+
+
+def _elastic_plate(stepping):
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=0.3)
+    plate = td.Plate(size=(0.12, 0.12), shape=(15, 13), thickness=0.006, material=mat,
+                     edges={"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "clamped"})
+    return td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=1000.0)], stepping=stepping)
+
+
+def _impact(stepping):
+    """Table 1 of the paper on a 21 x 21 grid: yield, fracture and Hertz contact."""
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=0.0, yield_stress=505e6, fracture_strain=0.09)
+    plate = td.Plate(size=(0.12, 0.12), shape=(21, 21), thickness=0.006, material=mat,
+                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+    ball = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.0131), velocity=(0.0, 0.0, -200.0))
+    return td.Simulation(plate, ball=ball, dt=1e-7, stepping=stepping)
+
+
+def test_elastic_plate_same_deflection_on_both_paths():
+    fused, snap_f = _run(_elastic_plate, "fused", 600)
+    step, snap_s = _run(_elastic_plate, "per_step", 600)
+    assert np.max(np.abs(snap_f["w"])) > 0
+    assert _close(snap_f["w"], snap_s["w"]) <= RTOL
+    assert _close(fused.probes["c"], step.probes["c"]) <= RTOL
+    for key in ("kinetic_energy", "elastic_energy", "external_work"):
+        assert _close(fused.series[key], step.series[key]) <= RTOL, key
+
+
+def test_impact_with_plasticity_and_fracture_same_on_both_paths():
+    fused, snap_f = _run(_impact, "fused", 400)
+    step, snap_s = _run(_impact, "per_step", 400)
+    # the run does exercise the nonlinear physics: joints have yielded and broken
+    assert fused.series["yielded_joints"][-1] > 0
+    assert fused.series["broken_joints"][-1] > 0
+    assert _close(snap_f["w"], snap_s["w"]) <= 1e-10
+    assert _close(snap_f["theta_p_x"], snap_s["theta_p_x"]) <= 1e-10
+    assert np.array_equal(snap_f["intact_x"], snap_s["intact_x"])
+    assert np.array_equal(snap_f["intact_y"], snap_s["intact_y"])
+    assert _close(fused.ball_position[:, 2], step.ball_position[:, 2]) <= 1e-12
+    for key in ("plastic_work", "fracture_energy", "broken_joints"):
+        assert _close(fused.series[key], step.series[key]) <= 1e-10, key
+
+
+def test_auto_stepping_is_fused_for_small_grids_on_the_cpu():
+    sim = _elastic_plate("auto")
+    try:
+        assert sim.stepping == "fused"
+    finally:
+        sim.close()
+
+
+def test_unknown_stepping_is_refused():
+    with pytest.raises(ValueError, match="stepping"):
+        _elastic_plate("sometimes")

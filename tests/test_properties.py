@@ -12,9 +12,9 @@ Each example builds a new plate, and every plate compiles its own kernels (grid 
 time step are compile-time constants), so the examples are few and fixed (derandomize=True:
 the same examples on every run, their kernels then come from the offline cache).
 
-The runs use stepping="per_step": the fused CPU kernel (the default for small grids) takes
-minutes to compile when nx is 6, 7 or 8 (LLVM, see test_fused_kernel_compiles_quickly_for_small_plates
-below). per_step and fused are the same arithmetic (tests/test_linear_solver.py).
+The runs use the default stepping, except plates with 5 <= nx <= 8, which run "per_step": there the
+fused CPU kernel (the default for small grids) can take minutes to compile (LLVM, see
+test_fused_kernel_compiles_quickly_for_small_plates below). Both are the same arithmetic.
 """
 import os
 import pathlib
@@ -30,7 +30,12 @@ from hypothesis import strategies as st
 import taichi_dem as td
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-STEPPING = "per_step"
+
+
+def stepping(plate):
+    """"auto" (fused on the CPU), except where the fused kernel hits the compile-time bug below."""
+    return "per_step" if plate.ny > 1 and 5 <= plate.nx <= 8 else "auto"
+
 EDGE = st.sampled_from(["clamped", "simply_supported", "free"])
 FEW = settings(max_examples=10, deadline=None, derandomize=True, print_blob=True,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -101,7 +106,7 @@ def test_the_automatic_step_is_stable(sim_factory, data):
     force = data.draw(st.floats(0.1, 10.0)) * plate.rigidity * plate.thickness / min(plate.size) ** 2
     if mat.plastic:
         force = data.draw(st.floats(0.5, 20.0)) * mat.yield_stress * plate.thickness**2
-    sim = sim_factory(plate, loads=[td.PointLoad(at=(plate.x[i], plate.y[j]), force=force)], stepping=STEPPING)
+    sim = sim_factory(plate, loads=[td.PointLoad(at=(plate.x[i], plate.y[j]), force=force)], stepping=stepping(plate))
     assert 0 < sim.dt == pytest.approx(0.9 * sim.critical_dt, rel=1e-12)
     res = sim.run(2000 * sim.dt, samples=40)
     snap = sim.snapshot()
@@ -117,7 +122,7 @@ def test_the_automatic_step_is_stable(sim_factory, data):
 def test_free_vibration_keeps_its_energy(sim_factory, data):
     plate = data.draw(plates(plastic=False))
     w0 = smooth_field(data.draw, plate, amplitude=0.01 * plate.thickness)
-    sim = sim_factory(plate, initial_deflection=w0, stepping=STEPPING)
+    sim = sim_factory(plate, initial_deflection=w0, stepping=stepping(plate))
     e0 = sim.energies()
     assume(e0["elastic_energy"] > 0)
     res = sim.run(2000 * sim.dt, samples=40)
@@ -143,7 +148,7 @@ def test_symmetric_scenes_stay_symmetric(sim_factory, data):
         amp = 0.01 * plate.thickness
         kwargs = {"initial_deflection": lambda x, y: amp * (np.cos(np.pi * (x / lx - 0.5)) * np.cos(np.pi * (y / ly - 0.5))
                                                             + 0.3 * ((2 * x / lx - 1) ** 2) * ((2 * y / ly - 1) ** 2))}
-    sim = sim_factory(plate, stepping=STEPPING, **kwargs)
+    sim = sim_factory(plate, stepping=stepping(plate), **kwargs)
     square = ny > 1 and nx == ny and plate.size[0] == plate.size[1] and plate.edges["x0"] == plate.edges["y0"]
     for _ in range(4):
         sim.run(sim.time + 500 * sim.dt, samples=1)
@@ -166,7 +171,7 @@ def test_a_single_node_plastic_plate_ratchets(sim_factory):
     mat = td.Material(young=1e9, density=500.0, yield_stress=s0)
     plate = td.Plate(size=(1.0, 0.5), shape=(3, 3), thickness=h, material=mat,
                      edges={e: "clamped" for e in ("x0", "x1", "y0", "y1")})
-    sim = sim_factory(plate, loads=[td.PointLoad(at=(0.5, 0.25), force=1.5 * s0 * h**2)], stepping=STEPPING)
+    sim = sim_factory(plate, loads=[td.PointLoad(at=(0.5, 0.25), force=1.5 * s0 * h**2)], stepping=stepping(plate))
     res = sim.run(200 * sim.dt, samples=200)
     assert max_energy_error(res) < 3e-2
 

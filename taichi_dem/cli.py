@@ -19,9 +19,10 @@ import traceback
 PROG = "taichi-dem"
 _VERBOSITY_FLAGS = {"-v": 1, "--verbose": 1, "-vv": 2, "-q": -1, "--quiet": -1}
 
-# errors a user can cause and fix (bad option values, a used output folder, an unstable step):
-# reported in one line; anything else is a bug and keeps its traceback
-_USER_ERRORS = (ValueError, TypeError, FileExistsError, FileNotFoundError, PermissionError)
+# errors a user can cause and fix (bad option values, a used or unusable output folder: OSError covers
+# FileExistsError, NotADirectoryError, PermissionError, a full disk; an unstable step): reported in one
+# line; anything else is a bug and keeps its traceback
+_USER_ERRORS = (ValueError, TypeError, OSError)
 
 
 def _version() -> str:
@@ -127,11 +128,13 @@ def cmd_run(parser, scene, scene_args, verbosity) -> int:
     try:
         module.main(scene_args)
     except SystemExit as exc:   # the scene's argparse: --help (0) or a bad option (2)
-        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        return _exit_status(exc)
     except KeyboardInterrupt:
         log.error("%s interrupted; files written so far are complete (the .pvd lists the frames written)", scene)
         return 130
     except _USER_ERRORS as exc:
+        if type(exc).__module__.startswith("taichi."):
+            raise   # e.g. TaichiTypeError (a TypeError) from compiling a kernel: a bug, keep the traceback
         if verbosity >= 2:
             traceback.print_exc()
         log.error("%s: %s", scene, exc)
@@ -149,16 +152,39 @@ def cmd_run(parser, scene, scene_args, verbosity) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``taichi-dem``; returns the exit status (0 ok, 1 error, 2 usage, 130 Ctrl-C)."""
+    """Entry point of ``taichi-dem``; returns the exit status (0 ok, 1 error, 2 usage, 130 Ctrl-C).
+
+    ``argv`` defaults to ``sys.argv[1:]``. Usage errors and ``--help`` / ``--version`` also return
+    their status (argparse's SystemExit is caught), so ``main`` can be called from Python."""
+    try:
+        return _main(argv)
+    except SystemExit as exc:
+        return _exit_status(exc)
+
+
+def _exit_status(exc: SystemExit) -> int:
+    if exc.code is None or isinstance(exc.code, int):
+        return exc.code or 0
+    print(exc.code, file=sys.stderr)    # sys.exit("message"), as the interpreter would show it
+    return 1
+
+
+def _main(argv) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     # everything after "run SCENE" belongs to the scene: split it off before argparse sees it
     head, tail = argv, []
     for k, a in enumerate(argv):
         if a == "run":
-            nxt = argv[k + 1] if k + 1 < len(argv) else None
+            # -v/-q may also stand between "run" and SCENE ("run -v SCENE ...")
+            m = k + 1
+            while m < len(argv) and argv[m] in _VERBOSITY_FLAGS:
+                m += 1
+            nxt = argv[m] if m < len(argv) else None
             if nxt is not None and not nxt.startswith("-"):
-                head, tail = argv[: k + 2], argv[k + 2:]
+                head, tail = argv[: k + 1] + [nxt], argv[k + 1: m] + argv[m + 1:]
+            else:
+                head, tail = argv[: k + 1] + argv[m:], argv[k + 1: m]
             break
         if not a.startswith("-"):
             break

@@ -237,8 +237,8 @@ def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool = False) -> Path
         if not overwrite:
             raise FileExistsError(
                 f"output folder {str(out)!r} already holds results of an earlier taichi_dem "
-                f"run (marker {MARKER_NAME}). Pass overwrite=True (or --overwrite on the "
-                "command line) to replace them, or choose another output folder."
+                f"run (marker {MARKER_NAME}). Pass overwrite=True to replace them (the scenes and "
+                "taichi-dem run replace them unless given --keep), or choose another output folder."
             )
         try:
             old = _read_marker(out)

@@ -248,33 +248,63 @@ class PlateSolver:
     # ------------------------------------------------------------------ physics stages
     @ti.func
     def _bending_joint(self, theta, c, k, i, j, tp: ti.template(), tb: ti.template(),
-                       intact: ti.template(), theta0, theta_d, m0, linear: ti.template()):
+                       intact: ti.template(), mom: ti.template(), breaks, theta0, m0, linear: ti.template()):
         """Moment of one bending joint (weight excluded) and its energy bookkeeping.
 
-        A broken joint carries no moment and its plastic state is frozen.
+        breaks: 1 when the joint breaks now (eq. 14: its angle reached theta_d, or in element mode
+        a neighbouring element failed). A broken joint carries no moment and its plastic state is
+        frozen. The energy it releases is what it held at the previous step plus the work done on
+        it since, by the leapfrog's own (trapezoidal) rule: 1/2 M_n (theta_{n+1} - theta_p), with
+        M_n the moment it last applied (still in mom). This closes the energy ledger of the
+        discrete scheme; 1/2 M_{n+1}^2 / k would count energy that was never put into the joint.
         """
         m = k * theta
         live = 1
         if ti.static(self.breakable and not linear):
             live = intact[i, j]
         if live == 1:
-            if ti.static(self.plastic and not linear):
-                r = return_map(theta, tp[i, j], tb[i, j], k, theta0, m0)
-                m = r[0]
-                tp[i, j] = r[1]
-                tb[i, j] = r[2]
-                self.diag[PLASTIC_WORK] += c * r[3]
             if ti.static(self.breakable and not linear):
-                if ti.abs(theta) >= theta_d:
-                    if ti.static(self.element_mode):
-                        self.failed[i, j] = 1       # the element fails; stage below breaks its joints
-                    else:
-                        intact[i, j] = 0             # eq. (14): the joint breaks
-                        self.diag[FRACTURE] += c * 0.5 * m * m / k
-                        m = 0.0
+                if breaks == 1:
+                    intact[i, j] = 0
+                    if ti.static(self.nu == 0.0):
+                        tpv = 0.0
+                        if ti.static(self.plastic):
+                            tpv = tp[i, j]
+                        self.diag[FRACTURE] += 0.5 * mom[i, j] * (theta - tpv)   # mom holds c M_n
+                    else:   # Poisson coupling: the joint's energy is not separable; its elastic part
+                        self.diag[FRACTURE] += c * 0.5 * m * theta
+                    m = 0.0
+            if ti.static(self.plastic and not linear):
+                if breaks == 0:
+                    r = return_map(theta, tp[i, j], tb[i, j], k, theta0, m0)
+                    m = r[0]
+                    tp[i, j] = r[1]
+                    tb[i, j] = r[2]
+                    self.diag[PLASTIC_WORK] += c * r[3]
         else:
             m = 0.0
         return m
+
+    @ti.func
+    def _breaks_now(self, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
+        """1 if the joint (axis 0: x, 1: y) at node (i, j) breaks at this step (see _bending_joint)."""
+        b = 0
+        if ti.static(self.breakable and not linear):
+            if ti.static(self.element_mode):
+                b = self.failed[i, j]
+                if ti.static(axis == 0):
+                    if i > 0:
+                        b |= self.failed[i - 1, j]
+                    if i < self.nx - 1:
+                        b |= self.failed[i + 1, j]
+                else:
+                    if j > 0:
+                        b |= self.failed[i, j - 1]
+                    if j < self.ny - 1:
+                        b |= self.failed[i, j + 1]
+            elif ti.abs(theta) >= theta_d:
+                b = 1
+        return b
 
     @ti.func
     def _bending_joints_at(self, i, j, tx, ty, interior: ti.template(), record: ti.template(),
@@ -294,9 +324,9 @@ class PlateSolver:
         mx = 0.0
         if cx > 0.0:
             if ti.static(self.plastic or self.breakable):
-                mx = self._bending_joint(tx, cx, kx, i, j, self._thp_x, self._thb_x,
-                                         self._intact_x, self.theta0_x, self.theta_d_x,
-                                         self.m0_per_width * b, linear)
+                bx = self._breaks_now(tx, self.theta_d_x, i, j, 0, linear)
+                mx = self._bending_joint(tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
+                                         self.mx, bx, self.theta0_x, self.m0_per_width * b, linear)
             else:
                 mx = kx * tx
         if ti.static(not self.beam):
@@ -307,9 +337,9 @@ class PlateSolver:
             my = 0.0
             if cy > 0.0:
                 if ti.static(self.plastic or self.breakable):
-                    my = self._bending_joint(ty, cy, ky, i, j, self._thp_y, self._thb_y,
-                                             self._intact_y, self.theta0_y, self.theta_d_y,
-                                             self.m0_per_width * a, linear)
+                    by = self._breaks_now(ty, self.theta_d_y, i, j, 1, linear)
+                    my = self._bending_joint(ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
+                                             self.my, by, self.theta0_y, self.m0_per_width * a, linear)
                 else:
                     my = ky * ty
             if ti.static(self.nu != 0.0):  # Poisson coupling (elastic plates only)
@@ -346,6 +376,8 @@ class PlateSolver:
         through a loop without edge tests, which LLVM vectorises; the other modes, and the joint
         law with plasticity or fracture, compile the general loop only (less to compile).
         """
+        if ti.static(self.element_mode and not linear):
+            self._mark_failed_elements()
         for i in range(self.nx):
             if ti.static(not self.beam and inner):
                 if 0 < i and i < self.nx - 1:
@@ -368,8 +400,6 @@ class PlateSolver:
                     self._bending_joints_at(i, j, self._theta_x(i, j), self._theta_y(i, j), False, record, linear)
             else:
                 self._bending_joints_at(i, 0, self._theta_x(i, 0), 0.0, False, record, linear)
-        if ti.static(self.element_mode and not linear):
-            self._break_failed_elements()
         if ti.static(record and self.breakable):
             for i in range(self.nx):
                 for j in range(self.ny):
@@ -380,33 +410,20 @@ class PlateSolver:
                             self.diag[BROKEN] += 1.0
 
     @ti.func
-    def _break_failed_elements(self):
-        """Element mode: every joint that involves a failed element (node) breaks."""
+    def _mark_failed_elements(self):
+        """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
+        every joint that involves a failed element then breaks (_breaks_now)."""
         for i in range(self.nx):
             for j in range(self.ny):
-                if self.intact_x[i, j] == 1 and self._cx(i) > 0.0:
-                    hit = self.failed[i, j]
-                    if i > 0:
-                        hit |= self.failed[i - 1, j]
-                    if i < self.nx - 1:
-                        hit |= self.failed[i + 1, j]
-                    if hit == 1:
-                        m = self.mx[i, j]
-                        self.diag[FRACTURE] += 0.5 * m * m / (self._cx(i) * self.D * self._b(j) / self.dx)
-                        self.mx[i, j] = 0.0
-                        self.intact_x[i, j] = 0
+                f = self.failed[i, j]
+                if self._cx(i) > 0.0 and self.intact_x[i, j] == 1:
+                    if ti.abs(self._theta_x(i, j)) >= self.theta_d_x:
+                        f = 1
                 if ti.static(not self.beam):
-                    if self.intact_y[i, j] == 1 and self._cy(j) > 0.0:
-                        hit = self.failed[i, j]
-                        if j > 0:
-                            hit |= self.failed[i, j - 1]
-                        if j < self.ny - 1:
-                            hit |= self.failed[i, j + 1]
-                        if hit == 1:
-                            m = self.my[i, j]
-                            self.diag[FRACTURE] += 0.5 * m * m / (self._cy(j) * self.D * self._a(i) / self.dy)
-                            self.my[i, j] = 0.0
-                            self.intact_y[i, j] = 0
+                    if self._cy(j) > 0.0 and self.intact_y[i, j] == 1:
+                        if ti.abs(self._theta_y(i, j)) >= self.theta_d_y:
+                            f = 1
+                self.failed[i, j] = f
 
     @ti.func
     def _cell_cracked(self, i, j):
@@ -427,7 +444,8 @@ class PlateSolver:
             if self.intact_t[i, j] == 1:
                 if self._cell_cracked(i, j) == 1:
                     self.intact_t[i, j] = 0
-                    self.diag[FRACTURE] += 0.5 * t * c
+                    # what it held at the last step plus the work done on it since (see _bending_joint)
+                    self.diag[FRACTURE] += 0.5 * self.mt[i, j] * c
             if self.intact_t[i, j] == 0:
                 t = 0.0
         self.mt[i, j] = t
@@ -655,6 +673,12 @@ class PlateSolver:
     @ti.kernel
     def start(self):
         """Half kick v_{-1/2} = v_0 - dt/2 a_0 that starts the leapfrog."""
+        if ti.static(self.breakable):
+            # the elastic moments of the initial state first: a joint that breaks right away
+            # releases the energy it holds (_bending_joint reads the moment last applied)
+            self._bending_joint_moments(False, True, False)
+            if ti.static(not self.beam):
+                self._twisting_joint_moments(False, True)
         self._all_stages(START, 0, 0)
 
     @ti.kernel

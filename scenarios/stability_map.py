@@ -161,11 +161,9 @@ def chart(res, path):
                 label=f"stable: max E(t)/E(0) over {rows[0]['steps']} steps")
     top = 1e3
     if un:
+        last = max(r["diverged_at_step"] for r in un)
         ax.semilogy([r["ratio"] for r in un], [top] * len(un), "x", ms=10, mew=2, color="C3",
-                    label="diverged (energy ran away)")
-        for r in un:
-            ax.annotate(f"step {r['diverged_at_step']}", (r["ratio"], top), textcoords="offset points",
-                        xytext=(0, -14), ha="center", fontsize=7, color="C3", rotation=90, va="top")
+                    label=f"diverged: stopped by InstabilityError by step {last}")
     ax.axvline(1.0, color="k", lw=1.2, label="critical step (Lanczos estimate)")
     ax.axvline(0.9, color="C2", ls="--", lw=1.2, label="automatic step, safety = 0.9")
     ax.set_ylim(0.5, 3e3)

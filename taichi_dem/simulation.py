@@ -24,6 +24,13 @@ MAX_CHUNK = 4096          # steps per load-table upload / between checks
 # loop costs 35-120 us to start there, so the serial loop won up to 641 x 641 nodes.
 FUSED_MAX_NODES = 500_000
 RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
+# stored (elastic + contact) energy above this many times the energy put in (initial energy + |external
+# work|) is a runaway too. Needed because the leapfrog conserves its modified energy exactly on a linear
+# model even when dt is above the limit (its kinetic part turns negative), so energy_error stays ~1e-16
+# while w grows 1e13-fold every 50 steps. A stable run stores at most ~1 / (1 - (dt/critical_dt)^2) times
+# its input. (Not the kinetic energy: with synchronous velocities it runs ahead of the ledger's external
+# work in the first step of a load that starts from zero.)
+RUNAWAY_FACTOR = 1e6
 
 
 class InstabilityError(RuntimeError):
@@ -325,6 +332,12 @@ class Simulation:
         if abs(diag["energy_error"]) > RUNAWAY_ERROR:
             self._raise_unstable(self.step_count, f"the energy balance ran away (relative error "
                                                   f"{diag['energy_error']:.3g})")
+        held = diag.get("elastic_energy", 0.0) + diag.get("contact_energy", 0.0)
+        put_in = abs(self._e0 or 0.0) + abs(diag.get("external_work", 0.0))
+        if held > RUNAWAY_FACTOR * put_in:
+            self._raise_unstable(self.step_count, f"the energy ran away (stored energy {held:.3g} J, more than "
+                                                  f"{RUNAWAY_FACTOR:.0e} x the initial energy + |external "
+                                                  f"work|, {put_in:.3g} J)")
 
     def _raise_unstable(self, step, what):
         ratio = self.dt / self.critical_dt

@@ -367,6 +367,8 @@ class PvdSeries:
             self._write_pvd()
         except BaseException:
             self.frames.pop()  # the old .pvd (without this frame) is still in place
+            with contextlib.suppress(OSError):
+                path.unlink()  # and no frame file the .pvd does not list
             raise
         return path
 

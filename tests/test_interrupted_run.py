@@ -1,0 +1,230 @@
+"""What an interrupted or diverging run leaves behind (issue 5, "outputs that survive").
+
+- Ctrl-C while the plate moves: raised from a load F(t), which the host evaluates for every chunk of
+  steps (Simulation._upload_loads), so it arrives between two kernel launches as a real SIGINT does.
+- Ctrl-C while a frame (.vtu) or the index (.pvd) is being written: meshio.write / the .pvd writer
+  is patched to write part of its file and then raise.
+- A run that goes unstable (dt above critical_dt, allow_unstable=True): InstabilityError naming the
+  step and time; the frames, .pvd and CSV written before stay complete.
+
+In every case the .pvd lists exactly the frame files on disk, each of which meshio reads back, and
+no temporary file is left.
+"""
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+
+import meshio
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem import export
+from taichi_dem.export import MARKER_NAME, register_output
+
+AL = td.Material(young=71.6e9, density=2700.0)
+SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
+N = 9                                  # 9 x 9 plate: every test runs in a second or two
+CENTRE = (0.5, 0.5)
+
+
+def small_plate():
+    return td.Plate(size=(1.0, 1.0), shape=(N, N), thickness=0.01, material=AL, edges=SS)
+
+
+def pvd_entries(path):
+    root = ET.parse(path).getroot()
+    assert root.tag == "VTKFile" and root.get("type") == "Collection"
+    return [(float(d.get("timestep")), d.get("file")) for d in root.iter("DataSet")]
+
+
+def check_series(folder, name="plate", n_points=N * N):
+    """The .pvd lists exactly the frame files in the folder, numbered 0..K-1, times increasing, and
+    every frame reads back with finite data. Returns [(t, mesh)]."""
+    entries = pvd_entries(folder / f"{name}.pvd")
+    listed = [f for _, f in entries]
+    assert listed == [f"{name}_{k:05d}.vtu" for k in range(len(entries))]
+    assert sorted(p.name for p in folder.glob(f"{name}_*.vtu")) == listed
+    times = [t for t, _ in entries]
+    assert all(np.diff(times) > 0)
+    out = []
+    for t, f in entries:
+        mesh = meshio.read(folder / f)
+        assert mesh.points.shape == (n_points, 3) and np.all(np.isfinite(mesh.points))
+        for arr in mesh.point_data.values():
+            assert np.all(np.isfinite(arr))
+        out.append((t, mesh))
+    return out
+
+
+def no_temporary_files(folder):
+    return [p.name for p in folder.rglob("*") if export._TMP_TAG in p.name] == []
+
+
+def interrupting_load(t_stop):
+    """A unit step load whose F(t) raises KeyboardInterrupt for t >= t_stop while armed."""
+    state = {"armed": True, "calls": 0}
+
+    def force(t):
+        state["calls"] += 1
+        if state["armed"] and t >= t_stop:
+            raise KeyboardInterrupt
+        return 1.0
+
+    return force, state
+
+
+# --------------------------------------------------------------------------------------------- Ctrl-C
+def test_ctrl_c_between_steps_leaves_the_frames_so_far_and_the_run_can_go_on(sim_factory, tmp_path):
+    probe = sim_factory(small_plate())
+    dt = 0.9 * probe.critical_dt                      # the automatic step, known before the run
+    force, state = interrupting_load(t_stop=105 * dt)
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=CENTRE, force=force)])
+    assert sim.dt == pytest.approx(dt, rel=1e-12)
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(200 * sim.dt, probes={"c": CENTRE}, frames=20, samples=20, out_dir=tmp_path, progress=False)
+    assert state["calls"] > 0
+    # the load table for steps 100..110 could not be made: the run stopped at step 100, after frame 10
+    assert sim.step_count == 100
+    frames = check_series(tmp_path)
+    assert len(frames) == 11
+    assert [t for t, _ in frames] == pytest.approx([10 * k * sim.dt for k in range(11)], rel=1e-12)
+    assert no_temporary_files(tmp_path)
+    # the last frame is the state the run stopped in
+    t_last, last = frames[-1]
+    assert t_last == pytest.approx(sim.time, rel=1e-12)
+    np.testing.assert_array_equal(last.points[:, 2], sim.snapshot()["w"].ravel())
+    assert last.points[:, 2].max() > 0                 # it did move (the load pushes up)
+
+    # the same Simulation goes on into the same folder: the series continues, nothing is mixed up
+    state["armed"] = False
+    sim.run(200 * sim.dt, frames=4, out_dir=tmp_path, progress=False)
+    frames = check_series(tmp_path)
+    assert len(frames) == 11 + 4 and frames[-1][0] == pytest.approx(200 * sim.dt, rel=1e-12)
+    assert no_temporary_files(tmp_path)
+
+
+def _partial_meshio_write(monkeypatch, fail_on_call):
+    """meshio.write (as the exporter calls it) that writes a truncated file on the given call, then
+    raises KeyboardInterrupt: Ctrl-C in the middle of a frame."""
+    real = export.meshio.write
+    calls = {"n": 0}
+
+    def write(path, mesh, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == fail_on_call:
+            with open(path, "wb") as fh:
+                fh.write(b'<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" ')
+            raise KeyboardInterrupt
+        return real(path, mesh, *args, **kwargs)
+
+    monkeypatch.setattr(export.meshio, "write", write)
+    return calls
+
+
+def test_ctrl_c_while_a_frame_is_written(sim_factory, tmp_path, monkeypatch):
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=CENTRE, force=1.0)])
+    calls = _partial_meshio_write(monkeypatch, fail_on_call=5)
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(100 * sim.dt, frames=10, out_dir=tmp_path, progress=False)
+    assert calls["n"] == 5
+    frames = check_series(tmp_path)
+    assert len(frames) == 4                           # frames 0-3; the half-written frame 4 is gone
+    assert not (tmp_path / "plate_00004.vtu").exists()
+    assert no_temporary_files(tmp_path)
+
+
+def test_ctrl_c_while_the_pvd_is_rewritten(sim_factory, tmp_path, monkeypatch):
+    real = export.PvdSeries._write_pvd
+    calls = {"n": 0}
+
+    def write_pvd(self):
+        calls["n"] += 1
+        if calls["n"] == 4:                           # the index that would list frames 0-3
+            with export.atomic_write(self.pvd_path) as fh:
+                fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Coll')
+                raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(export.PvdSeries, "_write_pvd", write_pvd)
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=CENTRE, force=1.0)])
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(100 * sim.dt, frames=10, out_dir=tmp_path, progress=False)
+    frames = check_series(tmp_path)                   # the previous, complete index
+    assert len(frames) == 3
+    assert not (tmp_path / "plate_00003.vtu").exists()   # no frame the index does not list
+    assert no_temporary_files(tmp_path)
+
+
+def test_ctrl_c_while_the_ball_frame_is_written_keeps_plate_and_ball_in_step(sim_factory, tmp_path, monkeypatch):
+    plate = small_plate()
+    ball = td.RigidBall(radius=0.05, mass=1.0, center=(0.5, 0.5, 0.05 + 0.5 * plate.dx + 0.01),
+                        velocity=(0.0, 0.0, -1.0))
+    sim = sim_factory(plate, ball=ball)
+    # calls alternate plate 0, ball 0, plate 1, ball 1, ...: the 6th is the ball of frame 2
+    _partial_meshio_write(monkeypatch, fail_on_call=6)
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(100 * sim.dt, frames=10, out_dir=tmp_path, progress=False)
+    plate_frames = check_series(tmp_path, "plate")
+    ball_frames = check_series(tmp_path, "ball", n_points=len(meshio.read(tmp_path / "ball_00000.vtu").points))
+    assert len(plate_frames) == len(ball_frames) == 2     # frame 2 of the plate was taken back
+    assert [t for t, _ in plate_frames] == [t for t, _ in ball_frames]
+    assert no_temporary_files(tmp_path)
+
+
+# --------------------------------------------------------------------------------------------- divergence
+@pytest.mark.parametrize("ratio, frames, samples, what", [
+    (1.01, 100, 100, "the energy ran away"),          # caught at a sample by the energy check
+    (2.0, 5, 1, "the deflection became non-finite"),  # overflows within the 200 steps between two samples
+])
+def test_unstable_run_names_step_and_time_and_keeps_what_was_written(sim_factory, tmp_path, ratio, frames, samples,
+                                                                    what):
+    probe = sim_factory(small_plate())
+    crit = probe.critical_dt
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=CENTRE, force=1.0)], dt=ratio * crit,
+                      allow_unstable=True)
+    # a first, short part of the run is still sound: frames and a CSV of its history
+    first = sim.run(2 * sim.dt, probes={"c": CENTRE}, frames=2, out_dir=tmp_path, progress=False)
+    csv = register_output(tmp_path, "history.csv")
+    first.to_csv(csv)
+    csv_bytes = csv.read_bytes()
+
+    with pytest.raises(td.InstabilityError) as info:
+        sim.run(1000 * sim.dt, probes={"c": CENTRE}, frames=frames, samples=samples, out_dir=tmp_path,
+                progress=False)
+    err = info.value
+    assert 2 < err.step <= sim.step_count <= 1000
+    assert err.time == pytest.approx(err.step * sim.dt, rel=1e-12)
+    msg = str(err)
+    assert re.search(rf"simulation unstable at step {err.step} \(t = {err.time:.6g} s\)", msg), msg
+    assert what in msg
+    assert f"{ratio:.4g} x the critical step" in msg and "allow_unstable=True" in msg and "dt=None" in msg
+
+    # what was written before the blow-up is complete and sound
+    written = check_series(tmp_path)
+    times = [t for t, _ in written]
+    assert len(written) >= 3 and times[:3] == pytest.approx([0.0, sim.dt, 2 * sim.dt], rel=1e-12)
+    assert times[-1] < err.time
+    assert csv.read_bytes() == csv_bytes
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert data.shape[0] == len(first.t) and np.all(np.isfinite(data))
+    assert no_temporary_files(tmp_path)
+    assert (tmp_path / MARKER_NAME).exists()
+
+
+def test_unstable_run_is_stopped_long_before_it_overflows(sim_factory, tmp_path):
+    """Above the limit the leapfrog's modified energy is conserved on a linear plate even while w
+    explodes, so the relative energy balance stays ~1e-16: the runaway check must look at the
+    stored energy itself. Without it this run wrote frames with |w| ~ 1e86 m before w overflowed."""
+    crit = sim_factory(small_plate()).critical_dt
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=CENTRE, force=1.0)], dt=1.05 * crit,
+                      allow_unstable=True)
+    with pytest.raises(td.InstabilityError, match="the energy ran away") as info:
+        sim.run(2000 * sim.dt, frames=40, out_dir=tmp_path, progress=False)
+    assert info.value.step <= 100
+    w_max = max(np.abs(m.points[:, 2]).max() for _, m in check_series(tmp_path))
+    static = 0.0116 / sim.plate.rigidity               # Navier, centre load on a square plate
+    assert math.isfinite(w_max) and w_max < 1e3 * static

@@ -79,6 +79,16 @@ def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, opti
         pts = [impact_outcome(v, mode, law) for v in speeds]
         rows += pts
         fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
+    chart(rows, fits, options, speeds, folder)
+    summary = {"scene": NAME, "runs": rows, "fits": fits}
+    with __import__("taichi_dem.export", fromlist=["atomic_write"]).atomic_write(
+            C.output_path(folder, "ballistic_limit.json")) as fh:
+        json.dump(summary, fh, indent=1)
+    return summary
+
+
+def chart(rows, fits, options, speeds, folder):
+    """Residual speed against impact speed with the fitted curves: ballistic_limit.png."""
     plt = C.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     vv = np.linspace(0, max(speeds), 400)
@@ -93,17 +103,12 @@ def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, opti
             ax.plot(vv, f["a"] * g, "-", color=line.get_color(), lw=1)
     ax.plot(vv, vv, "k:", lw=0.8, label="v_r = v_i (no plate)")
     ax.axvline(200, color="gray", ls="--", lw=0.8)
-    ax.text(205, 0.9 * max(speeds), "paper: perforates at 200 m/s", fontsize=8, color="gray")
+    ax.text(212, 0.45 * max(speeds), "paper: perforates at 200 m/s", fontsize=8, color="gray", rotation=90, va="center")
     ax.set_xlabel("impact speed v_i [m/s]")
     ax.set_ylabel("residual speed v_r [m/s]")
     ax.set_title("Table 1 plate: ballistic limit per modelling option (Recht-Ipson fits)")
     ax.legend(fontsize=7, loc="upper left")
     C.save_figure(fig, folder, "ballistic_limit.png")
-    summary = {"scene": NAME, "runs": rows, "fits": fits}
-    with __import__("taichi_dem.export", fromlist=["atomic_write"]).atomic_write(
-            C.output_path(folder, "ballistic_limit.json")) as fh:
-        json.dump(summary, fh, indent=1)
-    return summary
 
 
 def report(s: dict) -> str:

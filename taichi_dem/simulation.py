@@ -256,7 +256,7 @@ class Simulation:
     @property
     def time(self) -> float:
         """Current time t [s]."""
-        return self.step_count * self.dt
+        return float(self.step_count * self.dt)   # a Python float (step_count may be a NumPy integer)
 
     @property
     def x(self) -> np.ndarray:

@@ -139,6 +139,7 @@ class Simulation:
             s.ball_v[None] = ball.velocity
         self.step_count = 0
         self._started = False
+        self._constant_loads_uploaded = False
         self._e0 = None
         self._scale = 0.0
         self._closed = False
@@ -269,11 +270,19 @@ class Simulation:
     def _upload_loads(self, n0: int, k_steps: int):
         if not self.loads:
             return
+        # step loads (numbers) are constant from t = 0: their table is uploaded once (the upload is
+        # a kernel launch, which would otherwise cost every sample and chunk ~0.2 ms)
+        constant = all(isinstance(ld.force, float) for ld in self.loads)
+        if constant and self._constant_loads_uploaded:
+            return
+        if constant:
+            k_steps = MAX_CHUNK
         t = (n0 + np.arange(k_steps + 1)) * self.dt
         table = np.zeros((MAX_CHUNK + 1, len(self.loads)))
         for l, ld in enumerate(self.loads):
             table[: k_steps + 1, l] = ld.values(t)
         self._solver.load_values.from_numpy(table)
+        self._constant_loads_uploaded = constant
 
     def _start(self):
         if not self._started:

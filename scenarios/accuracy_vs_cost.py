@@ -106,7 +106,7 @@ def taichi_worker(precision, problems, resolutions):
             t_build = time.perf_counter() - t0
             # compile every kernel of the run before timing it: the half kick and the diagnostics
             # (a run to the current time), and the step kernel (a launch of zero steps)
-            sim.run(0.0, samples=1)
+            sim.run(0.0, probes={"p": s["load_at"]}, samples=1)   # (a probe read compiles an accessor)
             if sim.stepping == "fused":
                 sim._solver.advance_fused(0, 0, 0)
             res = sim.run(s["t_end"], probes={"p": s["load_at"]}, samples=SAMPLES)

@@ -295,7 +295,10 @@ class Simulation:
 
         self._start()
         self._upload_loads(self.step_count, 0)
-        self._solver.diagnose()
+        if self.stepping == "fused":
+            self._solver.diagnose_serial()
+        else:
+            self._solver.diagnose()
         d = self._solver.diag.to_numpy()
         e_kin_mod = d[S.KE_MOD] + d[S.BALL_KE_MOD]
         stored = d[S.ELASTIC] + d[S.CONTACT_E]

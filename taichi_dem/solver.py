@@ -702,6 +702,17 @@ class PlateSolver:
         self._all_stages(DIAGNOSE, 0, 0)
 
     @ti.kernel
+    def diagnose_serial(self):
+        """diagnose() as one serial task: on small grids its many short parallel loops would each
+        cost a thread-pool dispatch (~0.2 ms per sample in all); used with stepping="fused"."""
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for q in ti.static(range(N_DIAG)):
+                if ti.static(q not in _CUMULATIVE):
+                    self.diag[q] = 0.0
+            self._all_stages(DIAGNOSE, 0, 0)
+
+    @ti.kernel
     def elastic_force(self):
         """force = -K w with the linear elastic joints and no loads (for the eigenvalue estimate)."""
         self._all_stages(OPERATOR, 0, 0)

@@ -211,7 +211,7 @@ def charts(results, folder):
         ax.set_ylabel("max error / peak of the exact deflection")
         ax.set_title(TITLES[prob], fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.suptitle("Accuracy against cost (load-point deflection vs exact solution; CPU, 2 cores)", fontsize=11)
     with atomic_path(register_output(folder, "accuracy_vs_cost.png")) as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")

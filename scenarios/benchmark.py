@@ -108,7 +108,7 @@ class TaichiPlate:
         s, done = self.s, 0
         while done < n_steps:
             k = min(self.chunk, n_steps - done)
-            s.load_values.from_numpy(self.table)   # Simulation uploads the load table per chunk
+            # (a step load's table is uploaded once, in __init__, as Simulation does)
             if stepping == "fused":
                 s.advance_fused(0, k, self.steps)
             else:
@@ -144,9 +144,9 @@ class ScipyPlate:
                                     + 8 + 16 + 24)
         self.free_fraction = idx / (n * n)
 
-    def run(self, n_steps):
+    def run(self, n_steps, method="fast"):
         return self.sb.leapfrog(self.asm, self.f, self.dt, n_steps, record_every=max(n_steps, 1),
-                                probe_index=self.c)
+                                probe_index=self.c, method=method)
 
 
 def _stream_kernels(ti, n_elements):
@@ -253,11 +253,13 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
         tp.advance(stepping, 8)
         per = (time.perf_counter() - t0) / 8
         sizes[stepping] = int(np.clip(target_s / per, 8, 200_000))
-    t_setup = _best(lambda: sp.run(1), 2)
-    t0 = time.perf_counter()
-    sp.run(9)
-    per = max((time.perf_counter() - t0 - t_setup) / 8, 1e-7)
-    sizes["scipy"] = int(np.clip(target_s / per, 8, 200_000))
+    t_setup = {}
+    for key, method in (("scipy", "fast"), ("scipy_plain", "plain")):
+        t_setup[key] = _best(lambda: sp.run(1, method), 2)
+        t0 = time.perf_counter()
+        sp.run(9, method)
+        per = max((time.perf_counter() - t0 - t_setup[key]) / 8, 1e-7)
+        sizes[key] = int(np.clip(target_s / per, 8, 200_000))
     best = {k: np.inf for k in sizes}
     streams = []
     for _ in range(repeats):   # interleaved, so that a drift of the VM hits all three alike
@@ -265,10 +267,11 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
             t0 = time.perf_counter()
             tp.advance(stepping, sizes[stepping])
             best[stepping] = min(best[stepping], (time.perf_counter() - t0) / sizes[stepping])
-        t_setup = min(t_setup, _best(lambda: sp.run(1), 1))
-        t0 = time.perf_counter()
-        sp.run(sizes["scipy"])
-        best["scipy"] = min(best["scipy"], (time.perf_counter() - t0 - t_setup) / (sizes["scipy"] - 1))
+        for key, method in (("scipy", "fast"), ("scipy_plain", "plain")):
+            t_setup[key] = min(t_setup[key], _best(lambda: sp.run(1, method), 1))
+            t0 = time.perf_counter()
+            sp.run(sizes[key], method)
+            best[key] = min(best[key], (time.perf_counter() - t0 - t_setup[key]) / (sizes[key] - 1))
         if stream_fn is not None:
             streams.append(stream_fn())
     tp.close()
@@ -278,10 +281,12 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
            "taichi_fused_Mnups": nodes / best["fused"] / 1e6,
            "taichi_per_step_Mnups": nodes / best["per_step"] / 1e6,
            "scipy_Mnups": nodes / best["scipy"] / 1e6,
+           "scipy_plain_Mnups": nodes / best["scipy_plain"] / 1e6,
            "scipy_bytes_per_node": sp.bytes_per_free_node * sp.free_fraction}
     row["taichi_best_path"] = "fused" if row["taichi_fused_Mnups"] >= row["taichi_per_step_Mnups"] else "per_step"
     row["taichi_best_Mnups"] = max(row["taichi_fused_Mnups"], row["taichi_per_step_Mnups"])
     row["ratio_to_scipy"] = row["taichi_best_Mnups"] / row["scipy_Mnups"]
+    row["ratio_to_scipy_plain"] = row["taichi_best_Mnups"] / row["scipy_plain_Mnups"]
     row["taichi_GBps"] = row["taichi_best_Mnups"] * 1e6 * TAICHI_BYTES_PER_NODE / 1e9
     row["scipy_GBps"] = row["scipy_Mnups"] * 1e6 * row["scipy_bytes_per_node"] / 1e9
     if streams:
@@ -322,26 +327,32 @@ def markdown(res) -> str:
              f"{res['machine']['cpus']} CPUs, Taichi {res['machine']['taichi']}; million node-updates per second "
              f"(min of {res['repeats']} repeats, all n x n nodes counted).")
     L.append("")
-    L.append("| grid | taichi_dem fused | taichi_dem per_step | SciPy baseline | ratio (best path) | floor "
-             "| bytes/node-step | GB/s | roofline fraction |")
-    L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    L.append("| grid | taichi_dem fused | taichi_dem per_step | SciPy tuned | SciPy plain | ratio to tuned (path) "
+             "| ratio to plain | floor | GB/s counted | of STREAM, same footprint | of STREAM, 1.6 GB |")
+    L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in res["plate"]:
         fl = FLOORS.get(r["n"])
-        frac = f"{r['roofline_fraction']:.0%}" if r["from_memory"] else "(in cache)"
+        same = f"{r['roofline_fraction']:.0%}" if "roofline_fraction" in r else "-"
         L.append(f"| {r['n']} x {r['n']} | {r['taichi_fused_Mnups']:.0f} | {r['taichi_per_step_Mnups']:.0f} | "
-                 f"{r['scipy_Mnups']:.0f} | **{r['ratio_to_scipy']:.1f}x** ({r['taichi_best_path']}) | "
-                 f"{'%.1fx' % fl if fl else '-'} | {TAICHI_BYTES_PER_NODE} | {r['taichi_GBps']:.1f} | {frac} |")
+                 f"{r['scipy_Mnups']:.0f} | {r['scipy_plain_Mnups']:.0f} | **{r['ratio_to_scipy']:.1f}x** "
+                 f"({r['taichi_best_path']}) | {r['ratio_to_scipy_plain']:.1f}x | {'%.1fx' % fl if fl else '-'} | "
+                 f"{r['taichi_GBps']:.1f} | {same} | {r['roofline_fraction_dram']:.0%} |")
     L.append("")
-    L.append(f"A step touches 6 float64 fields ({WORKING_SET_BYTES_PER_NODE} B per node); grids whose fields fit "
-             f"in the {res['machine']['llc_MB']:.0f} MB last-level cache run from cache, so the memory roofline "
-             f"applies to the larger ones only.")
+    L.append("SciPy tuned: the baseline's default (preallocated arrays, scaled velocity, one `csr_matvec` "
+             "accumulating into the update); SciPy plain: the textbook loop `f = f_ext - K @ w; v += dt f / m; "
+             "w += dt v` (the baseline PERFORMANCE.md describes). Floors are judged against the tuned one.")
     L.append("")
-    L.append(f"Roofline: best STREAM triad in a Taichi kernel during this run, {roof:.1f} GB/s "
-             f"(parallel {res['stream_summary']['parallel_GBps']:.1f}, single thread "
-             f"{res['stream_summary']['single_thread_GBps']:.1f} GB/s). Bytes per node-step are counted like STREAM "
-             f"counts them: each field read or written once per pass ({', '.join(f'{k} {v} B' for k, v in TAICHI_BYTES.items())}); "
-             f"the SciPy baseline moves about {res['plate'][-1]['scipy_bytes_per_node']:.0f} B per node-step "
-             f"(CSR mat-vec plus two vector updates).")
+    L.append(f"Roofline: STREAM triad in a Taichi kernel, {roof:.1f} GB/s with 3 arrays of "
+             f"{res['stream_summary']['dram_arrays_MB'] / 3:.0f} MB (parallel "
+             f"{res['stream_summary']['parallel_GBps']:.1f}, single thread "
+             f"{res['stream_summary']['single_thread_GBps']:.1f} GB/s), and, for the grids from 321 on, a triad with "
+             f"the plate's own footprint ({WORKING_SET_BYTES_PER_NODE} B per node: 6 float64 fields) measured "
+             f"between its repeats. The host's {res['machine']['llc_MB']:.0f} MB L3 is shared with other VMs, "
+             f"so which footprints stay in cache is not known in advance: the same-footprint triad is the "
+             f"bandwidth the plate's data can actually get. Bytes per node-step are counted like STREAM counts "
+             f"them: each field read or written once per pass "
+             f"({', '.join(f'{k} {v} B' for k, v in TAICHI_BYTES.items())}); the SciPy baseline moves about "
+             f"{res['plate'][-1]['scipy_bytes_per_node']:.0f} B per node-step (CSR mat-vec plus two vector updates).")
     imp = res["impact"]
     L.append("")
     L.append("Ball impact, Table 1 of the paper (21 x 21, plasticity, fracture, Hertz contact, dt = 1e-7 s, "
@@ -375,20 +386,28 @@ def chart(res, path):
     rows = res["plate"]
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    w = 0.27
-    ax.bar(x - w, [r["taichi_fused_Mnups"] for r in rows], w, label="taichi_dem, fused (serial launch)")
-    ax.bar(x, [r["taichi_per_step_Mnups"] for r in rows], w, label="taichi_dem, per_step (parallel)")
-    ax.bar(x + w, [r["scipy_Mnups"] for r in rows], w, color="gray", label="SciPy baseline (CSR mat-vec)")
+    w = 0.2
+    ax.bar(x - 1.5 * w, [r["taichi_fused_Mnups"] for r in rows], w, label="taichi_dem, fused (serial launch)")
+    ax.bar(x - 0.5 * w, [r["taichi_per_step_Mnups"] for r in rows], w, label="taichi_dem, per_step (parallel)")
+    ax.bar(x + 0.5 * w, [r["scipy_Mnups"] for r in rows], w, color="0.35", label="SciPy baseline, tuned")
+    ax.bar(x + 1.5 * w, [r["scipy_plain_Mnups"] for r in rows], w, color="0.7", label="SciPy baseline, plain")
     roof = res["roofline_GBps"] * 1e9 / TAICHI_BYTES_PER_NODE / 1e6
     ax.axhline(roof, color="k", ls="--", lw=1,
-               label=f"bandwidth ceiling: STREAM {res['roofline_GBps']:.0f} GB/s / {TAICHI_BYTES_PER_NODE} B")
+               label=f"bandwidth ceiling: STREAM (1.6 GB) {res['roofline_GBps']:.0f} GB/s / {TAICHI_BYTES_PER_NODE} B")
+    for xi, r in zip(x, rows):
+        if "stream_same_footprint_GBps" in r:
+            c = r["stream_same_footprint_GBps"] * 1e9 / TAICHI_BYTES_PER_NODE / 1e6
+            ax.plot([xi - 2 * w, xi + 2 * w], [c, c], color="C3", lw=1.5,
+                    label="ceiling at the plate's own footprint" if xi == x[-1] else None)
     for xi, r in zip(x, rows):
         ax.text(xi, r["taichi_best_Mnups"] * 1.03, f"{r['ratio_to_scipy']:.1f}x", ha="center", fontsize=8)
     ax.set_xticks(x, [f"{r['n']}x{r['n']}" for r in rows])
     ax.set_ylabel("million node-updates per second")
     ax.set_title("Elastic plate step, float64, CPU (min of repeats)")
-    ax.legend(fontsize=7.5, loc="upper right")
-    ax.set_ylim(0, max(max(r["taichi_best_Mnups"] for r in rows), roof) * 1.35)
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
+    ax.set_ylim(0, max([r["taichi_best_Mnups"] for r in rows] + [roof]
+                       + [r.get("stream_same_footprint_GBps", 0) * 1e9 / TAICHI_BYTES_PER_NODE / 1e6
+                          for r in rows]) * 1.35)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -418,21 +437,28 @@ def main(argv=None):
     import taichi_dem as td
 
     td.init("cpu")
-    n_stream = (1 << 22) if quick else (1 << 23)   # 3 arrays of 34 / 67 MB: well beyond the caches
-    streams = [stream(ti, repeats, n_stream)]
-    print(f"STREAM triad: {streams[0]['parallel_GBps']:.1f} GB/s parallel, "
+    # The memory roofline: a STREAM triad far beyond any cache share (3 arrays of 0.5 GB; the host's
+    # L3 is large and shared, so a VM's share of it is unknown), and one with the same footprint as
+    # each large plate (3 arrays, 48 B per plate node in all), measured interleaved with that plate.
+    n_dram = (1 << 24) if quick else (1 << 26)
+    streams = [dict(stream(ti, repeats, n_dram), footprint="dram")]
+    print(f"STREAM triad ({3 * streams[0]['array_MB']:.0f} MB): {streams[0]['parallel_GBps']:.1f} GB/s parallel, "
           f"{streams[0]['single_thread_GBps']:.1f} GB/s one thread", flush=True)
     plate_rows = []
     for n in sizes:
-        stream_fn = (lambda: stream(ti, 2, n_stream)) if n == max(sizes) and not quick else None
+        n_same = 2 * n * n
+        stream_fn = (lambda n_same=n_same: stream(ti, 2, n_same)) if n >= 321 else None
         r = plate_throughput(td, n, repeats, target_s, stream_fn)
-        streams += r.pop("stream_during", [])
+        same = r.pop("stream_during", [])
+        if same:
+            r["stream_same_footprint_GBps"] = max(max(x["parallel_GBps"], x["single_thread_GBps"]) for x in same)
+            streams += [dict(x, footprint=f"plate {n}") for x in same]
         plate_rows.append(r)
         print(f"{n:5d} x {n:<5d} taichi fused {r['taichi_fused_Mnups']:7.1f}  per_step {r['taichi_per_step_Mnups']:7.1f}"
-              f"  scipy {r['scipy_Mnups']:6.1f} M node-updates/s  ratio {r['ratio_to_scipy']:.2f}  "
+              f"  scipy {r['scipy_Mnups']:6.1f} (plain {r['scipy_plain_Mnups']:6.1f}) M node-updates/s  ratio {r['ratio_to_scipy']:.2f}  "
               f"(agree {r['agreement_with_scipy']:.1e})", flush=True)
-    streams.append(stream(ti, repeats, n_stream))
-    roof = max(max(s["parallel_GBps"], s["single_thread_GBps"]) for s in streams)
+    streams.append(dict(stream(ti, repeats, n_dram), footprint="dram"))
+    roof = max(max(s["parallel_GBps"], s["single_thread_GBps"]) for s in streams if s["footprint"] == "dram")
     print(f"ball impact (Table 1) ... ({time.perf_counter() - t_start:.0f} s)", flush=True)
     imp = impact(td, 2 if quick else 3)
     print(f"  done at {time.perf_counter() - t_start:.0f} s", flush=True)
@@ -443,17 +469,21 @@ def main(argv=None):
                     "llc_MB": _llc_bytes() / 1e6},
         "taichi_bytes_per_node_step": TAICHI_BYTES_PER_NODE, "taichi_bytes_breakdown": TAICHI_BYTES,
         "stream": streams,
-        "stream_summary": {"parallel_GBps": max(s["parallel_GBps"] for s in streams),
-                           "single_thread_GBps": max(s["single_thread_GBps"] for s in streams)},
+        "stream_summary": {"parallel_GBps": max(s["parallel_GBps"] for s in streams if s["footprint"] == "dram"),
+                           "single_thread_GBps": max(s["single_thread_GBps"] for s in streams
+                                                     if s["footprint"] == "dram"),
+                           "dram_arrays_MB": 3 * streams[0]["array_MB"]},
         "roofline_GBps": roof,
         "plate": plate_rows, "impact": imp, "startup": start,
         "floors": {"ratio": FLOORS, "roofline_fraction_at_1281": ROOFLINE_FLOOR},
     }
     for r in plate_rows:
-        r["roofline_fraction"] = r["taichi_GBps"] / roof
-        r["from_memory"] = bool(r["nodes"] * WORKING_SET_BYTES_PER_NODE > res["machine"]["llc_MB"] * 1e6)
+        r["roofline_fraction_dram"] = r["taichi_GBps"] / roof
+        if "stream_same_footprint_GBps" in r:
+            r["roofline_fraction"] = r["taichi_GBps"] / r["stream_same_footprint_GBps"]
         if r["n"] in FLOORS:
             r["meets_floor"] = bool(r["ratio_to_scipy"] >= FLOORS[r["n"]])
+            r["meets_floor_vs_plain"] = bool(r["ratio_to_scipy_plain"] >= FLOORS[r["n"]])
     res["wall_time_s"] = time.perf_counter() - t_start
     with atomic_write(register_output(out, "benchmark.json")) as f:
         json.dump(res, f, indent=1)

@@ -62,6 +62,6 @@ class PointLoad:
         else:
             out = np.interp(t, f[:, 0], f[:, 1])
         if not np.all(np.isfinite(out)):
-            bad = t[~np.isfinite(out)].ravel()[0]
+            bad = float(t[~np.isfinite(out)].ravel()[0])
             raise ValueError(f"PointLoad.force returned a non-finite value at t = {bad!r} s")
         return out

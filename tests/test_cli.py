@@ -93,9 +93,10 @@ def test_usage(capsys, argv, status, message):
 
 # --------------------------------------------------------------------------------------------- bad values
 @pytest.mark.parametrize("scene, options, status, message", [
-    ("cantilever_step", ["--frames", "abc"], 2, "argument --frames: invalid int value: 'abc'"),
+    ("cantilever_step", ["--frames", "abc"], 2, "argument --frames: 'abc' is not a whole number"),
     ("cantilever_step", ["--bogus"], 2, "unrecognized arguments: --bogus"),
-    ("cantilever_step", ["--frames", "-1"], 1, "frames must be an integer >= 0, got -1"),
+    ("cantilever_step", ["--frames", "-1"], 2, "argument --frames: -1 is negative"),
+    ("ballistic_limit", ["--frames", "3"], 2, "unrecognized arguments: --frames 3"),
     ("cantilever_step", ["--arch", "tpu"], 1, "arch must be one of ['cpu', 'gpu', 'cuda', 'vulkan'"),
     ("ball_impact", ["--fracture-mode", "crack"], 2, "argument --fracture-mode: invalid choice: 'crack'"),
     ("ball_impact", ["--speed", "fast"], 2, "argument --speed: invalid float value: 'fast'"),

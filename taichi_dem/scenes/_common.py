@@ -8,11 +8,24 @@ from pathlib import Path
 log = logging.getLogger("taichi_dem")
 
 
-def parser(name: str, description: str, default_out: str, default_frames: int) -> argparse.ArgumentParser:
+def frame_count(text: str) -> int:
+    """argparse type of --frames: a whole number >= 0, refused before any work starts."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number (allowed: 0, 1, 2, ...)") from None
+    if k < 0:
+        raise argparse.ArgumentTypeError(f"{k} is negative (allowed: 0 for no frames, or more)")
+    return k
+
+
+def parser(name: str, description: str, default_out: str, default_frames: int | None) -> argparse.ArgumentParser:
+    """The options every scene takes; default_frames=None: the scene writes no frames (no --frames)."""
     p = argparse.ArgumentParser(prog=name, description=description)
     p.add_argument("--out", default=default_out, help=f"output folder (default: {default_out})")
-    p.add_argument("--frames", type=int, default=default_frames,
-                   help=f"VTU frames per run, 0 for none (default: {default_frames})")
+    if default_frames is not None:
+        p.add_argument("--frames", type=frame_count, default=default_frames,
+                       help=f"VTU frames per run, 0 for none (default: {default_frames})")
     p.add_argument("--arch", default="cpu", help="Taichi backend: cpu, gpu, cuda, vulkan, metal (default: cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--keep", action="store_true",

@@ -127,7 +127,7 @@ def report(s: dict) -> str:
 
 
 def main(argv=None):
-    p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, 0)
+    p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, None)   # a sweep writes no frames
     p.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="impact speeds [m/s]")
     p.add_argument("--options", nargs="+", default=[f"{m}/{c}" for m, c in OPTIONS],
                    help="fracture_mode/contact_law pairs, e.g. joint/hertz element/linear")
@@ -138,7 +138,7 @@ def main(argv=None):
         if mode not in ("joint", "element") or law not in ("hertz", "linear"):
             p.error(f"--options {o!r}: use fracture_mode/contact_law with joint|element and hertz|linear")
         opts.append((mode, law))
-    summary = run(args.out, args.frames, args.arch, tuple(args.speeds), tuple(opts), keep=args.keep,
+    summary = run(args.out, 0, args.arch, tuple(args.speeds), tuple(opts), keep=args.keep,
                   progress=False if args.no_progress else None)
     print(report(summary))
     return summary

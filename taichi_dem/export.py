@@ -243,13 +243,33 @@ def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool = False) -> Path
         try:
             old = _read_marker(out)
         except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
-            raise RuntimeError(
-                f"cannot read the marker {str(marker)!r} ({exc}); refusing to guess which "
-                "files to delete. Remove the old results by hand or choose another folder."
+            raise FileExistsError(
+                f"output folder {str(out)!r} holds an earlier run whose marker {str(marker)!r} cannot "
+                f"be read ({exc}); refusing to guess which files to delete. Remove the old results "
+                "by hand or choose another folder."
             ) from exc
         _remove_manifest_files(out, old)
     _write_marker(out, _new_marker())
     return out
+
+
+def clear_out_dir(out_dir: str | os.PathLike) -> bool:
+    """Remove an earlier taichi_dem run from *out_dir*: the files its marker lists, the marker,
+    and the folder itself if nothing else is left in it. Returns True if there was such a run.
+
+    For a scene whose new run writes nothing there (e.g. frames turned off), so that stale
+    frames of an earlier run are not left next to the new results.
+    """
+    out = Path(out_dir)
+    if not _marker_path(out).exists():
+        return False
+    prepare_out_dir(out, overwrite=True)   # deletes the listed files (or refuses clearly)
+    _marker_path(out).unlink()
+    try:
+        out.rmdir()
+    except OSError:
+        pass   # other files are there: leave them
+    return True
 
 
 def register_output(out_dir: str | os.PathLike, relpath: str, pattern: bool = False) -> Path:

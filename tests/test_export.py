@@ -313,3 +313,26 @@ def test_paraview_opens_pvd_series(tmp_path):
     assert {"w", "v", "theta_x", "broken"} <= set(result["point_arrays"])
     assert "theta_twist" in result["cell_arrays"]
     assert result["n_points"] == NX * NY
+
+
+def test_unreadable_marker_is_refused_as_a_folder_error_and_nothing_is_deleted(tmp_path):
+    prepare_out_dir(tmp_path)
+    keep = tmp_path / "data.vtu"
+    keep.write_text("earlier result")
+    (tmp_path / MARKER_NAME).write_text("{not json")
+    with pytest.raises(FileExistsError, match="cannot be read"):
+        prepare_out_dir(tmp_path, overwrite=True)
+    assert keep.read_text() == "earlier result"
+
+
+def test_clear_out_dir_removes_an_earlier_run_and_keeps_foreign_files(tmp_path):
+    run = tmp_path / "run"
+    prepare_out_dir(run)
+    with atomic_write(register_output(run, "frame_0.vtu")) as fh:
+        fh.write("frame")
+    assert export.clear_out_dir(run) and not run.exists()
+    assert not export.clear_out_dir(run)              # nothing there any more
+    prepare_out_dir(run)
+    (run / "notes.txt").write_text("mine")
+    assert export.clear_out_dir(run)
+    assert (run / "notes.txt").read_text() == "mine" and not (run / MARKER_NAME).exists()

@@ -24,6 +24,10 @@ def test_cantilever_and_plate_scenes_write_csv_png_and_frames(tmp_path):
         assert len(list(ET.parse(out / "n11" / "plate.pvd").getroot().iter("DataSet"))) == 3
         assert 0 < summary["runs"][0]["max_error"] < 0.2
         assert "max error" in mod.report(summary)
+    # run again without frames: the earlier frames go, nothing stale is left next to the new CSV
+    cantilever_step.run(tmp_path / "cantilever_step", frames=0, resolutions=(11,))
+    assert not (tmp_path / "cantilever_step" / "n11").exists()
+    assert (tmp_path / "cantilever_step" / "cantilever_step_n11.csv").exists()
 
 
 def test_ball_impact_scene_writes_plate_and_ball_series_and_ledger(tmp_path):

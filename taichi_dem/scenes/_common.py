@@ -90,6 +90,10 @@ def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, kee
     fig, ax = plt.subplots(figsize=(7, 4))
     summary = {"scene": name, "runs": []}
     for k, n in enumerate(resolutions):
+        if not frames and not keep:
+            from ..export import clear_out_dir
+
+            clear_out_dir(folder / f"n{n}")   # no stale frames of an earlier run next to the new CSV
         tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
                                                 progress=progress, overwrite=not keep)
         err = max_rel_error(wstar, wref)

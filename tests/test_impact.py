@@ -54,3 +54,24 @@ def test_slow_ball_bounces_off_without_plasticity_or_fracture():
     vz = res.ball_velocity[:, 2]
     assert vz[-1] > 0 and vz[-1] <= 3.0                    # rebounds, losing energy to plate vibration
     assert np.max(np.abs(s["energy_error"])) < 1e-3
+
+
+def test_table1_is_converged_in_the_time_step():
+    """Halving the paper's dt = 1e-7 s changes neither the outcome nor the damage (a convergence
+    check of the explicit scheme through plasticity, fracture and contact)."""
+    out = []
+    for dt in (1e-7, 5e-8):
+        sim = table1_simulation(200.0, dt=dt)
+        try:
+            res = sim.run(150e-6, samples=150)
+            out.append((res.series, res.ball_velocity[-1, 2], sim.snapshot()["intact_x"]))
+        finally:
+            sim.close()
+    (s1, vz1, ix1), (s2, vz2, ix2) = out
+    assert s1["broken_joints"][-1] == s2["broken_joints"][-1] > 0
+    assert np.array_equal(ix1, ix2)                                  # the same joints broke
+    assert s1["plastic_work"][-1] == pytest.approx(s2["plastic_work"][-1], rel=0.01)
+    assert vz1 == pytest.approx(vz2, abs=0.02 * 200.0)
+    # the ledger's closure error shrinks like dt^2
+    e1, e2 = np.abs(s1["energy_error"]).max(), np.abs(s2["energy_error"]).max()
+    assert e2 < 0.4 * e1

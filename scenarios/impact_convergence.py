@@ -1,0 +1,125 @@
+"""Is the ball impact of Table 1 converged? The same impact with a smaller time step, and on finer grids.
+
+    python scenarios/impact_convergence.py           # about 1 minute
+    python scenarios/impact_convergence.py --quick   # fewer runs
+
+(a) Time step: the 21 x 21 Table 1 plate at dt = 1e-7 s (the paper's), 5e-8 and 2.5e-8 s.
+(b) Grid: the same plate and ball with 21, 31, 41 and 61 points a side (dt = 1e-7 s, 5e-8 s at 61,
+    below each grid's critical step). Everything physical stays the same: the fracture angle
+    theta_d = 2 eps_d d_e / h scales with the spacing, so the critical curvature is the same on
+    every grid; the element spheres (radius dx/2) shrink with the spacing, which changes how the
+    ball meets the plate.
+
+Both at 200 m/s (the paper's speed) and 400 m/s (above every option's ballistic limit). Writes
+``impact_convergence.png`` and ``impact_convergence.json`` to ``outputs/impact_convergence/``.
+"""
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+T_END = 400e-6
+
+
+def impact_run(speed, dt, n, t_end=T_END):
+    """One Table 1 impact; the numbers a user would compare between two set-ups."""
+    from taichi_dem.scenes.ball_impact import outcome, table1_simulation
+
+    sim = table1_simulation(speed, dt=dt, shape=(n, n))
+    t0 = time.perf_counter()
+    res = sim.run(t_end, samples=400)
+    o = outcome(res, sim)
+    s = res.series
+    broken = np.flatnonzero(s["broken_joints"] > 0)
+    row = {"speed": speed, "dt": dt, "points": n, "outcome": o["outcome"],
+           "residual_speed": o["residual_speed"], "final_ball_vz": o["final_ball_vz"],
+           "first_fracture_us": float(res.t[broken[0]] * 1e6) if broken.size else None,
+           "broken_joints": float(s["broken_joints"][-1]), "plastic_work": float(s["plastic_work"][-1]),
+           "fracture_energy": float(s["fracture_energy"][-1]),
+           "max_energy_error": float(np.max(np.abs(s["energy_error"]))),
+           "wall_time_s": time.perf_counter() - t0}
+    sim.close()
+    return row
+
+
+def chart(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from taichi_dem.export import atomic_path
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    for row, (study, key, xlab) in enumerate((("time_step", "dt", "dt [s] (21 x 21)"),
+                                              ("grid", "points", "points a side (dt = 1e-7 s, 5e-8 s at 61)"))):
+        for col, (q, ylab) in enumerate((("final_ball_vz", "ball v_z at 400 us [m/s] (< 0: through)"),
+                                         ("plastic_work", "plastic work [J]"),
+                                         ("broken_joints", "broken joints"))):
+            ax = axes[row, col]
+            for k, v in enumerate(sorted({r["speed"] for r in res[study]})):
+                rows = [r for r in res[study] if r["speed"] == v]
+                ax.plot([r[key] for r in rows], [r[q] for r in rows], "o-", color=f"C{k}",
+                        label=f"{v:.0f} m/s: " + ", ".join(sorted({r['outcome'] for r in rows})))
+            if key == "dt":
+                ax.set_xscale("log")
+            if q == "final_ball_vz":
+                ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_xlabel(xlab)
+            ax.set_ylabel(ylab)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.legend(fontsize=8)
+    axes[0, 1].set_title("(a) smaller time step, same grid: converged", fontsize=10)
+    axes[1, 1].set_title("(b) finer grid, same physics: the outcome holds, the amounts move", fontsize=10)
+    fig.suptitle("Table 1 ball impact: convergence in time step and grid", fontsize=11)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer runs")
+    ap.add_argument("--out", default=str(ROOT / "outputs" / "impact_convergence"), help="output folder")
+    args = ap.parse_args(argv)
+
+    import taichi_dem as td
+    from taichi_dem.export import atomic_write, prepare_out_dir, register_output
+
+    t0 = time.perf_counter()
+    folder = prepare_out_dir(args.out, overwrite=True)
+    td.init("cpu")
+    speeds = (200.0, 400.0)
+    dts = (1e-7, 5e-8) if args.quick else (1e-7, 5e-8, 2.5e-8)
+    grids = (21, 41) if args.quick else (21, 31, 41, 61)
+    res = {"time_step": [], "grid": []}
+    for v in speeds:
+        for dt in dts:
+            res["time_step"].append(impact_run(v, dt, 21))
+        for n in grids:
+            res["grid"].append(res["time_step"][-len(dts)] if n == 21 else impact_run(v, 1e-7 if n < 61 else 5e-8, n))
+    for study in ("time_step", "grid"):
+        for r in res[study]:
+            print(f"({study}) {r['speed']:.0f} m/s, {r['points']} x {r['points']}, dt {r['dt']:.1e} s: {r['outcome']}, "
+                  f"ball v_z {r['final_ball_vz']:+.1f} m/s, first fracture {r['first_fracture_us']} us, "
+                  f"{r['broken_joints']:.0f} broken joints, plastic work {r['plastic_work']:.1f} J, "
+                  f"fracture {r['fracture_energy']:.1f} J, ledger {r['max_energy_error']:.1e}", flush=True)
+    res["wall_time_s"] = time.perf_counter() - t0
+    with atomic_write(register_output(folder, "impact_convergence.json")) as fh:
+        json.dump(res, fh, indent=1)
+        fh.write("\n")
+    chart(res, register_output(folder, "impact_convergence.png"))
+    print(f"wrote {folder}/impact_convergence.png, impact_convergence.json in {res['wall_time_s']:.0f} s")
+    return res
+
+
+if __name__ == "__main__":
+    main()

@@ -253,7 +253,7 @@ def main(argv=None):
         print(json.dumps(taichi_worker(args.worker, problems, resolutions)))
         return None
 
-    from taichi_dem.export import atomic_write, prepare_out_dir, register_output
+    from taichi_dem.export import prepare_out_dir, write_json
 
     t_start = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -268,9 +268,7 @@ def main(argv=None):
     orders = {p: {k: fitted_order(v) for k, v in results[p].items()} for p in problems}
     summary = {"resolutions": list(resolutions), "samples": SAMPLES, "results": results, "fitted_order": orders,
                "peers_measured_separately": PEERS, "wall_time_s": time.perf_counter() - t_start}
-    with atomic_write(register_output(folder, "accuracy_vs_cost.json")) as f:
-        json.dump(summary, f, indent=1)
-        f.write("\n")
+    write_json(folder, "accuracy_vs_cost.json", summary)
     charts(results, folder)
     print()
     for p in problems:

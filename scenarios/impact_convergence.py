@@ -14,7 +14,6 @@ Both at 200 m/s (the paper's speed) and 400 m/s (above every option's ballistic 
 ``impact_convergence.png`` and ``impact_convergence.json`` to ``outputs/impact_convergence/``.
 """
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -92,7 +91,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     import taichi_dem as td
-    from taichi_dem.export import atomic_write, prepare_out_dir, register_output
+    from taichi_dem.export import prepare_out_dir, register_output, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -113,9 +112,7 @@ def main(argv=None):
                   f"{r['broken_joints']:.0f} broken joints, plastic work {r['plastic_work']:.1f} J, "
                   f"fracture {r['fracture_energy']:.1f} J, ledger {r['max_energy_error']:.1e}", flush=True)
     res["wall_time_s"] = time.perf_counter() - t0
-    with atomic_write(register_output(folder, "impact_convergence.json")) as fh:
-        json.dump(res, fh, indent=1)
-        fh.write("\n")
+    write_json(folder, "impact_convergence.json", res)
     chart(res, register_output(folder, "impact_convergence.png"))
     print(f"wrote {folder}/impact_convergence.png, impact_convergence.json in {res['wall_time_s']:.0f} s")
     return res

@@ -20,7 +20,6 @@
 Writes ``stability_map.png`` and ``stability_map.json`` to ``outputs/stability_map/``.
 """
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -231,7 +230,7 @@ def main(argv=None):
     quick = args.quick
 
     import taichi_dem as td
-    from taichi_dem.export import atomic_write, prepare_out_dir, register_output
+    from taichi_dem.export import prepare_out_dir, register_output, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -263,9 +262,7 @@ def main(argv=None):
         print(f"(d) heavy fracture, dt = {sf} x critical: {x['broken_joints'][-1]:.0f} joints broken, energy_error "
               f"in [{x['min_energy_error']:+.1e}, {x['max_energy_error']:+.1e}]", flush=True)
     res["wall_time_s"] = time.perf_counter() - t0
-    with atomic_write(register_output(folder, "stability_map.json")) as fh:
-        json.dump(res, fh, indent=1)
-        fh.write("\n")
+    write_json(folder, "stability_map.json", res)
     chart(res, register_output(folder, "stability_map.png"))
     print(f"wrote {folder}/stability_map.png, stability_map.json in {res['wall_time_s']:.0f} s")
     return res

@@ -272,6 +272,17 @@ def clear_out_dir(out_dir: str | os.PathLike) -> bool:
     return True
 
 
+def write_json(out_dir: str | os.PathLike, name: str, obj) -> Path:
+    """Write *obj* as JSON to out_dir/name: registered in the folder's manifest, atomically."""
+    import json
+
+    path = register_output(out_dir, name)
+    with atomic_write(path) as fh:
+        json.dump(obj, fh, indent=1)
+        fh.write("\n")
+    return path
+
+
 def register_output(out_dir: str | os.PathLike, relpath: str, pattern: bool = False) -> Path:
     """Record *relpath* (or a glob *pattern*) in the folder's manifest; return its path.
 

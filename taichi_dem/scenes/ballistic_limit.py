@@ -5,7 +5,6 @@ moves the result.
 """
 from __future__ import annotations
 
-import json
 
 import numpy as np
 
@@ -81,9 +80,9 @@ def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, opti
         fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
     chart(rows, fits, options, speeds, folder)
     summary = {"scene": NAME, "runs": rows, "fits": fits}
-    with __import__("taichi_dem.export", fromlist=["atomic_write"]).atomic_write(
-            C.output_path(folder, "ballistic_limit.json")) as fh:
-        json.dump(summary, fh, indent=1)
+    from ..export import write_json
+
+    write_json(folder, "ballistic_limit.json", summary)
     return summary
 
 

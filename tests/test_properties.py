@@ -102,7 +102,7 @@ def test_the_automatic_step_is_stable(sim_factory, data):
         force = data.draw(st.floats(0.5, 20.0)) * mat.yield_stress * plate.thickness**2
     sim = sim_factory(plate, loads=[td.PointLoad(at=(plate.x[i], plate.y[j]), force=force)])
     assert 0 < sim.dt == pytest.approx(0.9 * sim.critical_dt, rel=1e-12)
-    res = sim.run(2000 * sim.dt, samples=40)
+    res = sim.run(4000 * sim.dt, samples=40)
     snap = sim.snapshot()
     assert np.all(np.isfinite(snap["w"])) and np.all(np.isfinite(snap["v"]))
     # a closed energy balance: the scheme neither creates nor loses energy (an unstable step would)

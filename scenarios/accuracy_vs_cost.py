@@ -157,9 +157,10 @@ def scipy_runs(problems, resolutions):
             f = np.zeros(asm.nx * asm.ny)
             f[node] = P
             n_steps = int(np.ceil(s["t_end"] / dt - 1e-9))
-            every = max(1, n_steps // SAMPLES)
+            # the steps Simulation.run records with samples=SAMPLES: the same max-error measure
+            rec = np.unique(np.rint(np.linspace(0, n_steps, min(SAMPLES, n_steps) + 1)).astype(int))
             t0 = time.perf_counter()
-            t, w = sb.leapfrog(asm, f, dt, n_steps, record_every=every, probe_index=node)
+            t, w = sb.leapfrog(asm, f, dt, n_steps, probe_index=node, record_steps=rec)
             wall = time.perf_counter() - t0
             err = max_error(w, s["ref"](t))
             rows.append({"points": n, "max_error": err, "wall_time_s": wall, "steps": n_steps, "dt": dt,

@@ -360,7 +360,8 @@ def _probe_position(asm, probe_index):
     return None  # a fixed node: its deflection stays 0
 
 
-def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, method="fast"):
+def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, method="fast",
+             record_steps=None):
     """Central differences from rest under a step load, one CSR mat-vec per step.
 
     Parameters
@@ -376,6 +377,9 @@ def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, 
         Record the probe every this many steps (and at t = 0).
     probe_index : int
         Flattened node index p = i * ny + j of the recorded node.
+    record_steps : array_like of int, optional
+        Record at exactly these steps instead (increasing, 0 .. n_steps; 0 is the initial state),
+        e.g. the steps ``Simulation.run`` samples, for a like-for-like comparison.
     method : "fast" or "plain"
         "plain": the textbook loop ``f = f_ext - Kff @ w; v += dt * f / m; w += dt * v``.
         "fast" (default): the same recurrence written with preallocated arrays: the scaled
@@ -398,8 +402,16 @@ def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, 
     nf = idx.size
     m = asm.mass[idx]
     g_f = np.asarray(f_ext, dtype=float)[idx]
-    n_rec = n_steps // record_every + 1
-    t = np.arange(n_rec) * (record_every * dt)
+    if record_steps is None:
+        stops = np.arange(n_steps // record_every + 1) * record_every
+    else:
+        stops = np.asarray(record_steps, dtype=int)
+        if stops.ndim != 1 or stops.size == 0 or stops[0] != 0 or np.any(np.diff(stops) <= 0) \
+                or stops[-1] > n_steps:
+            raise ValueError("record_steps must increase strictly from 0 and end at or before n_steps")
+    n_rec = stops.size
+    t = stops * dt
+    stops = stops.tolist()   # Python ints: the step loops below compare against them every step
     w_probe = np.zeros(n_rec)
     q = _probe_position(asm, probe_index)
     if nf == 0 or n_steps == 0:
@@ -413,7 +425,7 @@ def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, 
         w += dt * v
         steps = 1
         for r in range(1, n_rec):
-            while steps < r * record_every:
+            while steps < stops[r]:
                 v += dt_m * (g_f - Kff @ w)
                 w += dt * v
                 steps += 1
@@ -441,7 +453,7 @@ def leapfrog(asm: Assembled, f_ext, dt, n_steps, record_every=1, probe_index=0, 
     w += u
     steps = 1
     for r in range(1, n_rec):
-        stop = r * record_every
+        stop = stops[r]
         while steps < stop:
             u += g
             matvec(nf, nf, indptr, indices, data, w, u)

@@ -47,7 +47,7 @@ def test_accuracy_vs_cost_quick_errors_fall_with_resolution(tmp_path):
         e32 = np.array([r["max_error"] for r in runs["taichi_dem float32"]])
         esp = np.array([r["max_error"] for r in runs["SciPy baseline float64"]])
         assert np.allclose(e32, e64, rtol=1e-3)
-        assert np.allclose(esp, e64, rtol=0.1)          # the max is sampled at slightly different steps
+        assert np.allclose(esp, e64, rtol=1e-4)         # the same scheme, sampled at the same steps
     for name in ("accuracy_vs_cost.png", "convergence.png", "accuracy_vs_cost.json"):
         assert (tmp_path / name).exists()
 

@@ -41,6 +41,33 @@ def test_joint_at_the_fracture_angle_breaks_and_carries_no_moment(sim_factory):
     assert np.all(sim._solver.force.to_numpy() == 0.0)
 
 
+def test_element_mode_fails_the_whole_element_and_releases_what_its_joints_held(sim_factory):
+    """fracture_mode="element": the middle point's joint reaches theta_d, so every joint that
+    involves that point (its own and its two neighbours') breaks at once and it is detached."""
+    mat = td.Material(young=70e9, density=2700.0, fracture_strain=0.05)
+    plate = td.Plate(size=(0.4, 0.01), shape=(5, 1), thickness=0.004, material=mat,
+                     edges={"x0": "simply_supported", "x1": "simply_supported"})
+    dx = plate.dx
+    theta_d = 2 * 0.05 * dx / 0.004
+    w0 = np.zeros((5, 1))
+    w0[2, 0] = -0.5 * (1.0 + 1e-9) * theta_d * dx      # theta at node 2: -2 w2/dx = theta_d (+)
+    theta = np.zeros(5)
+    theta[1:4] = (w0[2:5, 0] - 2 * w0[1:4, 0] + w0[0:3, 0]) / dx
+    k = plate.rigidity * plate.size[1] / dx
+    held = 0.5 * k * np.sum(theta[1:4] ** 2)            # joints 1, 2, 3 (joints 1 and 3 below theta_d)
+    assert abs(theta[1]) < theta_d and abs(theta[3]) < theta_d
+    sim = sim_factory(plate, initial_deflection=w0, fracture_mode="element")
+    snap = sim.snapshot()
+    assert not snap["intact_x"][1:4, 0].any()
+    assert snap["detached"][2, 0]
+    en = sim.energies()
+    assert en["elastic_energy"] == 0.0
+    assert en["fracture_energy"] == pytest.approx(held, rel=1e-9)
+    # joint mode breaks the middle joint only
+    joint = sim_factory(plate, initial_deflection=w0, fracture_mode="joint").snapshot()["intact_x"][:, 0]
+    assert list(joint[1:4]) == [True, False, True]
+
+
 def test_detached_point_moves_ballistically(sim_factory):
     sim, _ = three_point_beam(sim_factory, 1.5, velocity=-3.0)
     w_start = sim.snapshot()["w"][1, 0]

@@ -75,3 +75,16 @@ def test_table1_is_converged_in_the_time_step():
     # the ledger's closure error shrinks like dt^2
     e1, e2 = np.abs(s1["energy_error"]).max(), np.abs(s2["energy_error"]).max()
     assert e2 < 0.4 * e1
+
+
+def test_element_mode_impact_closes_its_ledger_and_stays_symmetric():
+    sim = table1_simulation(300.0, fracture_mode="element")
+    try:
+        res = sim.run(120e-6, samples=120)
+        s = sim.snapshot()
+    finally:
+        sim.close()
+    assert res.series["broken_joints"][-1] > 0
+    assert np.abs(res.series["energy_error"]).max() < 1e-3
+    assert np.array_equal(s["intact_x"], s["intact_x"][::-1, :])
+    assert np.array_equal(s["intact_x"], s["intact_y"].T)

@@ -693,13 +693,17 @@ class PlateSolver:
         for s in range(n):
             self._all_stages(STEP, k0 + s, n_global + s)
 
-    @ti.kernel
-    def diagnose(self):
-        """Energies, counters and total nodal force at the current time (state unchanged)."""
+    @ti.func
+    def _diagnostics(self):
         for q in ti.static(range(N_DIAG)):
             if ti.static(q not in _CUMULATIVE):
                 self.diag[q] = 0.0
         self._all_stages(DIAGNOSE, 0, 0)
+
+    @ti.kernel
+    def diagnose(self):
+        """Energies, counters and total nodal force at the current time (state unchanged)."""
+        self._diagnostics()
 
     @ti.kernel
     def diagnose_serial(self):
@@ -707,10 +711,7 @@ class PlateSolver:
         cost a thread-pool dispatch (~0.2 ms per sample in all); used with stepping="fused"."""
         ti.loop_config(serialize=True)
         for _ in range(1):
-            for q in ti.static(range(N_DIAG)):
-                if ti.static(q not in _CUMULATIVE):
-                    self.diag[q] = 0.0
-            self._all_stages(DIAGNOSE, 0, 0)
+            self._diagnostics()
 
     @ti.kernel
     def elastic_force(self):

@@ -51,11 +51,16 @@ class PointLoad:
                 raise ValueError("PointLoad.force table times (first column) must be strictly increasing")
             object.__setattr__(self, "force", table)
 
+    @property
+    def is_step(self) -> bool:
+        """True for a number: a step load, the same force at every t >= 0."""
+        return isinstance(self.force, float)
+
     def values(self, t) -> np.ndarray:
         """Force [N] at the times ``t`` (array)."""
         t = np.asarray(t, dtype=float)
         f = self.force
-        if isinstance(f, float):
+        if self.is_step:
             return np.full(t.shape, f)
         if callable(f):
             out = np.array([float(f(float(ti))) for ti in t.ravel()]).reshape(t.shape)

@@ -139,6 +139,8 @@ class Simulation:
             s.ball_v[None] = ball.velocity
         self.step_count = 0
         self._started = False
+        # step loads only: their table is the same for every chunk and is uploaded once
+        self._loads_constant = all(ld.is_step for ld in self.loads)
         self._constant_loads_uploaded = False
         self._e0 = None
         self._scale = 0.0
@@ -270,9 +272,9 @@ class Simulation:
     def _upload_loads(self, n0: int, k_steps: int):
         if not self.loads:
             return
-        # step loads (numbers) are constant from t = 0: their table is uploaded once (the upload is
-        # a kernel launch, which would otherwise cost every sample and chunk ~0.2 ms)
-        constant = all(isinstance(ld.force, float) for ld in self.loads)
+        # a constant table is uploaded once (the upload is a kernel launch, which would otherwise
+        # cost every sample and chunk ~0.2 ms)
+        constant = self._loads_constant
         if constant and self._constant_loads_uploaded:
             return
         if constant:

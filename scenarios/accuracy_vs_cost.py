@@ -193,7 +193,7 @@ def charts(results, folder):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import atomic_path, register_output
+    from taichi_dem.export import save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     for ax, prob in zip(axes, ("cantilever", "plate")):
@@ -214,9 +214,7 @@ def charts(results, folder):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.suptitle("Accuracy against cost (load-point deflection vs exact solution; CPU, 2 cores)", fontsize=11)
-    with atomic_path(register_output(folder, "accuracy_vs_cost.png")) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, folder, "accuracy_vs_cost.png")
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     for ax, prob in zip(axes, ("cantilever", "plate")):
@@ -234,9 +232,7 @@ def charts(results, folder):
         ax.legend(fontsize=7.5)
     fig.suptitle("Convergence with the number of points (fitted order over all but the coarsest grid)",
                  fontsize=11)
-    with atomic_path(register_output(folder, "convergence.png")) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, folder, "convergence.png")
 
 
 def main(argv=None):

@@ -375,13 +375,13 @@ def markdown(res) -> str:
     return "\n".join(L) + "\n"
 
 
-def chart(res, path):
+def chart(res, folder):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import atomic_path
+    from taichi_dem.export import save_figure
 
     rows = res["plate"]
     x = np.arange(len(rows))
@@ -408,9 +408,7 @@ def chart(res, path):
     ax.set_ylim(0, max([r["taichi_best_Mnups"] for r in rows] + [roof]
                        + [r.get("stream_same_footprint_GBps", 0) * 1e9 / TAICHI_BYTES_PER_NODE / 1e6
                           for r in rows]) * 1.35)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, folder, "benchmark.png")
 
 
 def main(argv=None):
@@ -489,7 +487,7 @@ def main(argv=None):
     md = markdown(res)
     with atomic_write(register_output(out, "benchmark.md")) as f:
         f.write(md)
-    chart(res, register_output(out, "benchmark.png"))
+    chart(res, out)
     print()
     print(md)
     print(f"wrote {out}/benchmark.json, benchmark.md, benchmark.png in {res['wall_time_s']:.0f} s")

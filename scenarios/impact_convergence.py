@@ -47,13 +47,13 @@ def impact_run(speed, dt, n, t_end=T_END):
     return row
 
 
-def chart(res, path):
+def chart(res, folder):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import atomic_path
+    from taichi_dem.export import save_figure
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
     for row, (study, key, xlab) in enumerate((("time_step", "dt", "dt [s] (21 x 21)"),
@@ -79,9 +79,7 @@ def chart(res, path):
     axes[1, 1].set_title("(b) finer grid, same physics: the outcome holds, the amounts move", fontsize=10)
     fig.suptitle("Table 1 ball impact: convergence in time step and grid", fontsize=11)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, folder, "impact_convergence.png", dpi=100)
 
 
 def main(argv=None):
@@ -91,7 +89,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     import taichi_dem as td
-    from taichi_dem.export import prepare_out_dir, register_output, write_json
+    from taichi_dem.export import prepare_out_dir, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -113,7 +111,7 @@ def main(argv=None):
                   f"fracture {r['fracture_energy']:.1f} J, ledger {r['max_energy_error']:.1e}", flush=True)
     res["wall_time_s"] = time.perf_counter() - t0
     write_json(folder, "impact_convergence.json", res)
-    chart(res, register_output(folder, "impact_convergence.png"))
+    chart(res, folder)
     print(f"wrote {folder}/impact_convergence.png, impact_convergence.json in {res['wall_time_s']:.0f} s")
     return res
 

@@ -142,13 +142,13 @@ def fracture_run(td, safety, n=21, t_end=300e-6):
 
 
 # ----------------------------------------------------------------------------- chart
-def chart(res, path):
+def chart(res, folder):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import atomic_path
+    from taichi_dem.export import save_figure
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.6))
     # (a)
@@ -217,9 +217,7 @@ def chart(res, path):
     ax.set_title("(d) heavy fracture: Table 1 plate, fracture strain 1 %, 200 m/s kick", fontsize=9.5)
     ax.legend(fontsize=7.5, loc="center right")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, folder, "stability_map.png")
 
 
 def main(argv=None):
@@ -230,7 +228,7 @@ def main(argv=None):
     quick = args.quick
 
     import taichi_dem as td
-    from taichi_dem.export import prepare_out_dir, register_output, write_json
+    from taichi_dem.export import prepare_out_dir, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -263,7 +261,7 @@ def main(argv=None):
               f"in [{x['min_energy_error']:+.1e}, {x['max_energy_error']:+.1e}]", flush=True)
     res["wall_time_s"] = time.perf_counter() - t0
     write_json(folder, "stability_map.json", res)
-    chart(res, register_output(folder, "stability_map.png"))
+    chart(res, folder)
     print(f"wrote {folder}/stability_map.png, stability_map.json in {res['wall_time_s']:.0f} s")
     return res
 

@@ -240,17 +240,22 @@ def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool = False) -> Path
                 f"run (marker {MARKER_NAME}). Pass overwrite=True to replace them (the scenes and "
                 "taichi-dem run replace them unless given --keep), or choose another output folder."
             )
-        try:
-            old = _read_marker(out)
-        except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
-            raise FileExistsError(
-                f"output folder {str(out)!r} holds an earlier run whose marker {str(marker)!r} cannot "
-                f"be read ({exc}); refusing to guess which files to delete. Remove the old results "
-                "by hand or choose another folder."
-            ) from exc
-        _remove_manifest_files(out, old)
+        _remove_earlier_run(out)
     _write_marker(out, _new_marker())
     return out
+
+
+def _remove_earlier_run(out: Path) -> None:
+    """Delete the files the marker of *out* lists (refusing clearly if it cannot be read)."""
+    try:
+        old = _read_marker(out)
+    except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
+        raise FileExistsError(
+            f"output folder {str(out)!r} holds an earlier run whose marker {str(_marker_path(out))!r} "
+            f"cannot be read ({exc}); refusing to guess which files to delete. Remove the old results "
+            "by hand or choose another folder."
+        ) from exc
+    _remove_manifest_files(out, old)
 
 
 def clear_out_dir(out_dir: str | os.PathLike) -> bool:
@@ -263,7 +268,7 @@ def clear_out_dir(out_dir: str | os.PathLike) -> bool:
     out = Path(out_dir)
     if not _marker_path(out).exists():
         return False
-    prepare_out_dir(out, overwrite=True)   # deletes the listed files (or refuses clearly)
+    _remove_earlier_run(out)
     _marker_path(out).unlink()
     try:
         out.rmdir()
@@ -274,12 +279,24 @@ def clear_out_dir(out_dir: str | os.PathLike) -> bool:
 
 def write_json(out_dir: str | os.PathLike, name: str, obj) -> Path:
     """Write *obj* as JSON to out_dir/name: registered in the folder's manifest, atomically."""
-    import json
-
     path = register_output(out_dir, name)
     with atomic_write(path) as fh:
         json.dump(obj, fh, indent=1)
         fh.write("\n")
+    return path
+
+
+def save_figure(fig, out_dir: str | os.PathLike, name: str, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as out_dir/name (registered, atomically) and close it."""
+    import logging
+
+    import matplotlib.pyplot as plt
+
+    path = register_output(out_dir, name)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    logging.getLogger("taichi_dem").info("wrote %s", path)
     return path
 
 

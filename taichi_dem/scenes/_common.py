@@ -47,17 +47,10 @@ def output_path(folder: Path, name: str) -> Path:
 
 
 def save_figure(fig, folder: Path, name: str) -> Path:
-    """Save a matplotlib figure atomically as folder/name and close it."""
-    import matplotlib.pyplot as plt
+    """Save a matplotlib figure atomically as folder/name and close it (export.save_figure)."""
+    from ..export import save_figure as save
 
-    from ..export import atomic_path
-
-    path = output_path(folder, name)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    log.info("wrote %s", path)
-    return path
+    return save(fig, folder, name)
 
 
 def pyplot():

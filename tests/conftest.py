@@ -1,5 +1,7 @@
 """Shared test set-up: one Taichi initialisation (CPU, float64) with the offline kernel cache in a
 writable folder, so the suite compiles each kernel once."""
+import functools
+import importlib.util
 import os
 import pathlib
 
@@ -31,3 +33,16 @@ def sim_factory():
     yield make
     for sim in made:
         sim.close()
+
+
+@pytest.fixture(scope="session")
+def study():
+    """study(name): the script scenarios/<name>.py as a module (loaded once)."""
+    @functools.lru_cache(maxsize=None)
+    def load(name):
+        spec = importlib.util.spec_from_file_location(name, ROOT / "scenarios" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load

@@ -9,27 +9,19 @@ these checks run the very same set-ups); the checks are against the theory of th
 * fracture releases energy, it never creates it: the ledger's closure error is the scheme's
   second-order time-discretisation error, not a gain that grows with the number of breaks.
 """
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
 import taichi_dem as td
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("stability_map", ROOT / "scenarios" / "stability_map.py")
-SM = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(SM)
-
 
 @pytest.fixture(scope="module")
-def ti_ready():
-    td.init("cpu")
-    return td
+def SM(study):
+    """scenarios/stability_map.py (the CPU backend is initialised by conftest)."""
+    return study("stability_map")
 
 
-def test_the_time_step_limit_is_sharp_at_the_critical_step(ti_ready):
+def test_the_time_step_limit_is_sharp_at_the_critical_step(SM):
     below = SM.time_step_run(td, 0.99, steps=2000, n=11)
     above = SM.time_step_run(td, 1.01, steps=2000, n=11)
     assert below["stable"] and below["growth"] < 1.0 + 1e-9 + 0.02   # energy bounded (oscillates, no growth)
@@ -37,7 +29,7 @@ def test_the_time_step_limit_is_sharp_at_the_critical_step(ti_ready):
     assert not above["stable"] and 0 < above["diverged_at_step"] < 2000
 
 
-def test_thin_plates_are_stable_with_the_automatic_step_and_keep_their_dimensionless_error(ti_ready):
+def test_thin_plates_are_stable_with_the_automatic_step_and_keep_their_dimensionless_error(SM):
     runs = [SM.thin_plate_run(td, hx, n=15) for hx in (1.0, 1e-2, 1e-3)]
     assert all(r["stable"] for r in runs)
     # same dimensionless step, hence the same dimensionless answer (to round-off)
@@ -48,7 +40,7 @@ def test_thin_plates_are_stable_with_the_automatic_step_and_keep_their_dimension
     assert runs[-1]["h"] == pytest.approx(1e-3 * 1.0 / 14)
 
 
-def test_the_automatic_step_follows_a_stiffer_contact_and_stays_stable(ti_ready):
+def test_the_automatic_step_follows_a_stiffer_contact_and_stays_stable(SM):
     soft = SM.contact_run(td, 1.0, n=11, t_end=40e-6)
     stiff = SM.contact_run(td, 1000.0, n=11, t_end=40e-6)
     assert soft["stable"] and stiff["stable"]
@@ -59,7 +51,7 @@ def test_the_automatic_step_follows_a_stiffer_contact_and_stays_stable(ti_ready)
         assert r["max_energy_error"] < 0.05               # bounded: no runaway at the limit
 
 
-def test_heavy_fracture_never_gains_energy(ti_ready):
+def test_heavy_fracture_never_gains_energy(SM):
     coarse = SM.fracture_run(td, 0.9, n=15, t_end=200e-6)
     fine = SM.fracture_run(td, 0.45, n=15, t_end=200e-6)
     for r in (coarse, fine):

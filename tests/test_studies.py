@@ -2,23 +2,12 @@
 write is consistent: the benchmark's paths agree with the SciPy baseline, the accuracy study's
 errors fall with resolution for every solver, the impact study's outcome does not depend on the
 time step. Speed itself is never asserted (these machines are shared and noisy)."""
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-
-def study(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scenarios" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_benchmark_quick_writes_a_consistent_report(tmp_path):
+def test_benchmark_quick_writes_a_consistent_report(tmp_path, study):
     res = study("benchmark").main(["--quick", "--repeats", "1", "--out", str(tmp_path)])
     on_disk = json.loads((tmp_path / "benchmark.json").read_text())
     assert on_disk["plate"][0]["n"] == res["plate"][0]["n"] == 21
@@ -34,7 +23,7 @@ def test_benchmark_quick_writes_a_consistent_report(tmp_path):
     assert (tmp_path / "benchmark.png").stat().st_size > 10_000
 
 
-def test_accuracy_vs_cost_quick_errors_fall_with_resolution(tmp_path):
+def test_accuracy_vs_cost_quick_errors_fall_with_resolution(tmp_path, study):
     summary = study("accuracy_vs_cost").main(["--quick", "--out", str(tmp_path)])
     for prob in ("cantilever", "plate"):
         runs = summary["results"][prob]
@@ -52,7 +41,7 @@ def test_accuracy_vs_cost_quick_errors_fall_with_resolution(tmp_path):
         assert (tmp_path / name).exists()
 
 
-def test_impact_convergence_quick_outcome_does_not_depend_on_the_time_step(tmp_path):
+def test_impact_convergence_quick_outcome_does_not_depend_on_the_time_step(tmp_path, study):
     res = study("impact_convergence").main(["--quick", "--out", str(tmp_path)])
     for v in (200.0, 400.0):
         rows = [r for r in res["time_step"] if r["speed"] == v]

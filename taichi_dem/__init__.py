@@ -5,7 +5,10 @@ Importing has no side effects: Taichi is initialised by :func:`init` (or by the 
 :class:`Simulation`, on the CPU).
 """
 from .backend import init
+from . import stop
 from .ball import RigidBall
+from .case import Case
+from .ensemble import Ensemble
 from .loads import PointLoad
 from .material import Material
 from .plate import Plate
@@ -14,4 +17,4 @@ from .simulation import InstabilityError, Simulation
 
 __version__ = "0.1.0"
 __all__ = ["init", "Material", "Plate", "PointLoad", "RigidBall", "Simulation", "Result",
-           "InstabilityError", "__version__"]
+           "InstabilityError", "Case", "Ensemble", "stop", "__version__"]

@@ -84,6 +84,11 @@ class Simulation:
             raise ValueError(f"stepping = {stepping!r}; allowed: 'auto', 'fused', 'per_step'")
         if dt is not None:
             dt = require_real("dt", dt, positive=True)
+        from .case import Case
+
+        self._case = Case(plate, loads, ball, dt, safety=safety, allow_unstable=allow_unstable,
+                          fracture_mode=fracture_mode, initial_deflection=initial_deflection,
+                          initial_velocity=initial_velocity)
         self.plate = plate
         self.loads = loads
         self.ball = ball
@@ -386,7 +391,7 @@ class Simulation:
     # ------------------------------------------------------------------ run
     def run(self, t_end: float, probes: Optional[Mapping[str, Sequence[float]]] = None, frames: int = 0,
             out_dir=None, *, samples: Optional[int] = None, overwrite: bool = False,
-            progress: Optional[bool] = None, snapshots_at: Sequence[float] = ()) -> Result:
+            progress: Optional[bool] = None, snapshots_at: Sequence[float] = (), stop=None) -> Result:
         """Advance from the current time to ``t_end`` [s] and return the recorded histories.
 
         probes:  {name: (x, y)}: record w at the node nearest each point.
@@ -425,6 +430,8 @@ class Simulation:
             if not now <= ts <= now + n_total * self.dt + 1e-12:
                 raise ValueError(f"snapshots_at[{k}] = {ts!r} s is outside this run [{now!r}, {t_end!r}] s")
             snap_steps.add(int(round((ts - now) / self.dt)))
+        if stop is not None and not callable(stop):
+            raise TypeError(f"stop must be a callable stop(state) -> bool or None, got {stop!r}")
         stops = sorted(rec_steps | frame_steps | snap_steps)
 
         writer = None
@@ -438,12 +445,12 @@ class Simulation:
         snapshots = {}
         wall0 = _time.perf_counter()
         try:
-            for stop in stops:
-                self._advance(n0 + stop - self.step_count)
+            for at in stops:
+                self._advance(n0 + at - self.step_count)
                 bar.update(self.step_count - n0)
                 diag = self._diagnose()
                 self._check_finite(diag)
-                if stop in rec_steps:
+                if at in rec_steps:
                     times.append(self.time)
                     for key, val in diag.items():
                         series.setdefault(key, []).append(val)
@@ -452,9 +459,15 @@ class Simulation:
                     if self.ball is not None:
                         ball_x.append(self._solver.ball_x.to_numpy().copy())
                         ball_v.append(self._ball_velocity())
-                if stop in snap_steps:
+                    if stop is not None:
+                        state = dict(diag, t=self.time, step=self.step_count, case=self._case,
+                                     ball_position=ball_x[-1] if self.ball is not None else None,
+                                     ball_velocity=ball_v[-1] if self.ball is not None else None)
+                        if stop(state):
+                            break
+                if at in snap_steps:
                     snapshots[self.time] = self.snapshot(_diagnosed=True)
-                if stop in frame_steps and writer is not None and \
+                if at in frame_steps and writer is not None and \
                         (writer.n_frames == 0 or self.time > writer.plate.times[-1]):
                     snap = self.snapshot(_diagnosed=True)
                     writer.write_frame(self.time, snap,

@@ -101,14 +101,14 @@ def taichi_worker(precision, problems, resolutions):
                 body, P = CS.beam(n), CS.P
             else:
                 body, P = PS.plate(n), PS.P
+            # compile every kernel of the run before timing it: a first Simulation of the same
+            # structure runs two steps; the timed one below then reuses its compiled program
+            warm = td.Simulation(body, loads=[td.PointLoad(at=s["load_at"], force=P)])
+            warm.run(2 * warm.dt, probes={"p": s["load_at"]}, samples=2)
+            warm.close()
             t0 = time.perf_counter()
             sim = td.Simulation(body, loads=[td.PointLoad(at=s["load_at"], force=P)])
             t_build = time.perf_counter() - t0
-            # compile every kernel of the run before timing it: the half kick and the diagnostics
-            # (a run to the current time), and the step kernel (a launch of zero steps)
-            sim.run(0.0, probes={"p": s["load_at"]}, samples=1)   # (a probe read compiles an accessor)
-            if sim.stepping == "fused":
-                sim._solver.advance_fused(0, 0, 0)
             res = sim.run(s["t_end"], probes={"p": s["load_at"]}, samples=SAMPLES)
             err = max_error(res.probes["p"], s["ref"](res.t))
             rows.append({"points": n, "max_error": err, "wall_time_s": res.info["wall_time_s"],

@@ -10,40 +10,58 @@ from __future__ import annotations
 import numpy as np
 
 
+REORTHOGONALISE_MAX = 50_000   # up to this many unknowns, Lanczos keeps its basis orthogonal
+
+
 def lanczos_lambda_max(matvec, n: int, *, rtol: float = 1e-7, max_iter: int = 300, seed: int = 0) -> float:
-    """Largest eigenvalue of the symmetric operator ``matvec`` (R^n -> R^n)."""
+    """Largest eigenvalue of the symmetric operator ``matvec`` (R^n -> R^n).
+
+    Up to REORTHOGONALISE_MAX unknowns the basis is kept orthogonal (full reorthogonalisation);
+    above, plain three-term Lanczos (memory O(n); lost orthogonality only repeats converged Ritz
+    values, it does not move the largest one).
+    """
     if n == 0:
         return 0.0
     if n <= 64:  # tiny systems: dense
         a = np.column_stack([matvec(e) for e in np.eye(n)])
         return float(np.linalg.eigvalsh(0.5 * (a + a.T))[-1])
+    from scipy.linalg import eigvalsh_tridiagonal
+
+    keep = n <= REORTHOGONALISE_MAX
     rng = np.random.default_rng(seed)
     q = rng.standard_normal(n)
     q /= np.linalg.norm(q)
     q_prev = np.zeros(n)
     beta = 0.0
     alphas, betas = [], []
-    basis = [q]
+    basis = [q] if keep else None
     last = None
     for it in range(max_iter):
         z = matvec(q)
         alpha = float(q @ z)
-        z -= alpha * q + beta * q_prev
-        # full reorthogonalisation keeps the estimate clean (n_iter is small)
-        for b in basis:
-            z -= (b @ z) * b
+        z -= alpha * q
+        z -= beta * q_prev
+        if keep:
+            # full reorthogonalisation keeps the estimate clean (n_iter is small)
+            for b in basis:
+                z -= (b @ z) * b
         alphas.append(alpha)
         beta = float(np.linalg.norm(z))
-        t = np.diag(alphas) + np.diag(betas, 1) + np.diag(betas, -1)
-        lam = float(np.linalg.eigvalsh(t)[-1])
+        if len(alphas) == 1:
+            lam = alpha
+        else:
+            lam = float(eigvalsh_tridiagonal(np.array(alphas), np.array(betas), select="i",
+                                             select_range=(len(alphas) - 1, len(alphas) - 1))[0])
         if last is not None and abs(lam - last) <= rtol * abs(lam) and it > 10:
             return lam
         last = lam
         if beta <= 1e-14 * abs(lam):
             return lam
         betas.append(beta)
-        q_prev, q = q, z / beta
-        basis.append(q)
+        z /= beta
+        q_prev, q = q, z
+        if keep:
+            basis.append(q)
     return float(last)
 
 
@@ -63,3 +81,96 @@ def contact_lambda_bound(k_contact: float, hertz: bool, ball_mass: float, ball_s
     else:
         k_t = k_contact
     return float(k_t * (1.0 / node_mass_min + n_contacts / ball_mass))
+
+
+# ---------------------------------------------------------------------- one estimate per structure
+# For a fixed grid, edge kinds, Poisson's ratio and aspect ratio dy/dx, every entry of M^-1 K is
+# D / (rho h dx^4) times a number of the grid alone, so lambda_max = lam_hat D / (rho h dx^4) with a
+# dimensionless lam_hat estimated once (cached in the process and on disk, beside the kernel cache).
+_LAMBDA_HAT: dict = {}
+_DISK_NAME = "taichi_dem_spectral_radius.json"
+OPERATOR_VERSION = 1     # part of every key: raise it when the assembled operator changes
+
+
+def spectral_key(plate) -> str:
+    """What lam_hat depends on: grid, edges, Poisson's ratio (plates) and dy/dx (plates)."""
+    nu = 0.0 if plate.is_beam else float(plate.material.poisson)
+    aspect = 1.0 if plate.is_beam else float(plate.dy / plate.dx)
+    edges = ",".join(plate.edges[e] for e in ("x0", "x1", "y0", "y1"))
+    return f"v{OPERATOR_VERSION}|{plate.nx}x{plate.ny}|{edges}|nu={nu!r}|dy/dx={aspect!r}"
+
+
+def operator_scale(plate) -> float:
+    """D / (rho h dx^4) [1/s^2]: lambda_max of M^-1 K is lam_hat times this."""
+    return float(plate.rigidity / (plate.material.density * plate.thickness * plate.dx**4))
+
+
+def _disk_path():
+    import os
+
+    folder = os.environ.get("TAICHI_DEM_CACHE")
+    if not folder:
+        try:
+            import taichi as ti
+
+            folder = ti.lang.impl.current_cfg().offline_cache_file_path
+        except Exception:  # noqa: BLE001 - no Taichi running: no disk cache
+            return None
+    return os.path.join(folder, _DISK_NAME) if folder else None
+
+
+def _read_disk() -> dict:
+    import json
+
+    path = _disk_path()
+    if path is None:
+        return {}
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+        return {str(k): float(v) for k, v in data.items()} if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_disk(key: str, value: float) -> None:
+    import json
+    import os
+
+    path = _disk_path()
+    if path is None:
+        return
+    data = _read_disk()
+    data[key] = value
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as fh:
+            json.dump(data, fh, indent=0, sort_keys=True)
+        os.replace(tmp, path)   # atomic: a reader sees the old or the new file, never half of one
+    except OSError:
+        pass
+
+
+def plate_lambda_max(plate, estimate) -> float:
+    """lambda_max(M^-1 K) of ``plate`` [1/s^2]; ``estimate()`` (a Lanczos run on this plate's own
+    operator) is called only when the structure's lam_hat is neither in the process nor on disk."""
+    key = spectral_key(plate)
+    lam_hat = _LAMBDA_HAT.get(key)
+    if lam_hat is None:
+        lam_hat = _read_disk().get(key)
+        if lam_hat is None:
+            lam_hat = float(estimate()) / operator_scale(plate)
+            _write_disk(key, lam_hat)
+        _LAMBDA_HAT[key] = lam_hat
+    return lam_hat * operator_scale(plate)
+
+
+def forget_spectral_radii(disk: bool = False) -> None:
+    """Drop the cached lam_hat values (of the process; with disk=True the file too)."""
+    import os
+
+    _LAMBDA_HAT.clear()
+    path = _disk_path()
+    if disk and path is not None and os.path.exists(path):
+        os.remove(path)

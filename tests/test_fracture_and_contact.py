@@ -37,8 +37,12 @@ def test_joint_at_the_fracture_angle_breaks_and_carries_no_moment(sim_factory):
     en = sim.energies()
     assert en["elastic_energy"] == 0.0
     assert en["fracture_energy"] == pytest.approx(e_stored, rel=1e-6)
-    # no moment: the middle point feels no force
-    assert np.all(sim._solver.force.to_numpy() == 0.0)
+    # no moment: the middle point feels no force, so from rest it stays where it is
+    w_before = snap["w"].copy()
+    sim.run(20 * sim.dt, samples=1)
+    after = sim.snapshot()
+    assert np.array_equal(after["w"], w_before)
+    assert np.all(after["v"] == 0.0)
 
 
 def test_element_mode_fails_the_whole_element_and_releases_what_its_joints_held(sim_factory):

@@ -1,0 +1,575 @@
+"""The compiled program of one :class:`~taichi_dem.structure.Structure`: state fields with a
+leading case axis, per-case parameters, and the kernels, compiled once per process.
+
+A Program holds ``capacity`` case slots. Simulations and Ensembles of the same structure lease
+slots of one Program (:func:`lease`) and upload their parameters and initial state into them;
+nothing is compiled or reloaded for them once the structure has run in the process. Every kernel
+works on the *active* slots (``act[0:n_act]``), set with :meth:`Program.prepare`.
+
+Two ways of stepping, fixed by the structure (``stepping``):
+
+- "fused" (CPU, small and medium grids): one launch runs each active case through all the steps
+  of a chunk, serially, recording the samples inside the launch; the cases are spread over the
+  CPU threads (one per 512-iteration block of the top-level loop).
+- "per_step" (large grids, GPUs): one launch per step, parallel over (case, row).
+
+State a scene does not use is never allocated and its code is never compiled (``ti.static``).
+"""
+import math
+import weakref
+
+import numpy as np
+import taichi as ti
+
+from .stages.bending import BendingJoints
+from .stages.contact import BallContact
+from .stages.geometry import Geometry
+from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
+from .stages.shear import EquivalentShear
+from .stages.twisting import TwistingJoints
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, TH0X, TH0Y
+
+BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
+# columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
+# velocity, then the probes' deflections
+REC_BALL = N_DIAG
+REC_PROBES = N_DIAG + 6
+REC_WIDTH = REC_PROBES + MAX_PROBES
+REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x REC_WIDTH)
+
+
+@ti.data_oriented
+class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentShear):
+    """Fields and kernels of one structure, for ``capacity`` cases."""
+
+    def __init__(self, structure, capacity: int):
+        S = self.structure = structure
+        self.capacity = int(capacity)
+        self.nx, self.ny = S.shape
+        self.beam = S.beam
+        self.e_x0, self.e_x1, self.e_y0, self.e_y1 = S.edges
+        self.cx0, self.cx1, self.cy0, self.cy1 = (S.edge_weight(k) for k in range(4))
+        self.plastic, self.breakable, self.element_mode = S.plastic, S.breakable, S.element_mode
+        self.poisson = S.poisson
+        self.with_ball, self.hertz = S.ball, S.hertz
+        self.n_loads = S.n_loads
+        self.fused = S.stepping == "fused"
+        self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
+        self._free = list(range(self.capacity))
+        self._active = None
+        self._allocate()
+
+    # ------------------------------------------------------------------ fields
+    def _allocate(self):
+        C, nx, ny = self.capacity, self.nx, self.ny
+        fb = ti.FieldsBuilder()
+        # the i32 fields live in a tree of their own: on Taichi's SPIR-V backends (Vulkan, Metal,
+        # OpenGL) fields of mixed i32/f64 trees can alias each other (taichi#8803)
+        fbi = ti.FieldsBuilder()
+        real = ti.lang.impl.get_runtime().default_fp  # f64 (td.init default) or f32 if asked
+
+        def node_field(dtype=real):
+            f = ti.field(dtype)
+            (fbi if dtype == ti.i32 else fb).dense(ti.ijk, (C, nx, ny)).place(f)
+            return f
+
+        def case_field(dtype, *shape):
+            f = ti.field(dtype)
+            (fbi if dtype == ti.i32 else fb).dense(ti.axes(*range(1 + len(shape))), (C,) + shape).place(f)
+            return f
+
+        self.w = node_field()        # deflection w_ij [m] at t_n
+        self.v = node_field()        # velocity [m/s] at t_{n-1/2} (leapfrog)
+        self.force = node_field()    # total nodal force [N] written by the diagnostics/operator passes
+        self.mx = node_field()       # x-bending joint moment, weight included [N m]
+        if not self.beam:
+            self.my = node_field()   # y-bending joint moment [N m]
+            self.mt = ti.field(real)  # twist cell generalised force T = dU/dc [N]
+            fb.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.mt)
+        if self.plastic:
+            self.thp_x = node_field()  # plastic angle of the x joint [rad]
+            self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
+            if not self.beam:
+                self.thp_y = node_field()
+                self.thb_y = node_field()
+        if self.breakable:
+            self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
+            if not self.beam:
+                self.intact_y = node_field(ti.i32)
+                self.intact_t = ti.field(ti.i32)
+                fbi.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.intact_t)
+            if self.element_mode:
+                self.failed = node_field(ti.i32)  # element (node) has failed: all its joints break
+        if self.with_ball:
+            self.fc = node_field()                       # contact force on the node [N] (z)
+            self.ball_x = ti.Vector.field(3, real)       # ball centre [m]
+            self.ball_v = ti.Vector.field(3, real)       # ball velocity [m/s] at t_{n-1/2}
+            self.ball_f = ti.Vector.field(3, real)       # contact force on the ball [N]
+            fb.dense(ti.i, C).place(self.ball_x, self.ball_v, self.ball_f)
+        if self.n_loads:
+            self.load_values = case_field(real, MAX_CHUNK + 1, self.n_loads)  # F_l at steps t0 + k [N]
+            self.load_i = case_field(ti.i32, self.n_loads)                     # node of each load
+            self.load_j = case_field(ti.i32, self.n_loads)
+            self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
+        self.par = case_field(real, N_PARAMS)            # the parameter table (structure.parameters)
+        self.diag = case_field(ti.f64, N_DIAG)           # energies and counters (stages.ledger)
+        self.rec = case_field(ti.f64, self.rec_len, REC_WIDTH)   # samples recorded in a launch
+        self.rec_step = case_field(ti.i32, self.rec_len)  # the steps to record at, ascending
+        self.rec_n = case_field(ti.i32)                   # how many of them
+        self.rec_i = case_field(ti.i32)                   # how many recorded so far in this launch
+        self.probe_i = case_field(ti.i32, MAX_PROBES)
+        self.probe_j = case_field(ti.i32, MAX_PROBES)
+        self.n_probes = case_field(ti.i32)
+        self.step_n = case_field(ti.i32)                  # steps done by the case
+        self.target = case_field(ti.i32)                  # step the case advances to in this launch
+        self.part = case_field(ti.i32)                    # 1: takes part in the current pass
+        self.bad_step = case_field(ti.i32)                # first step with a non-finite deflection
+        self.act = ti.field(ti.i32)                       # the active slots
+        fbi.dense(ti.i, C).place(self.act)
+        self.n_act = ti.field(ti.i32)
+        fbi.place(self.n_act)
+        self._tree = fb.finalize()
+        self._itree = fbi.finalize()
+        # template arguments of the joint law; a scene without the physics passes w, never read
+        for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
+            setattr(self, "_" + name, getattr(self, name, self.w))
+
+    def destroy(self):
+        for name in ("_tree", "_itree"):
+            if getattr(self, name, None) is not None:
+                getattr(self, name).destroy()
+                setattr(self, name, None)
+
+    # ------------------------------------------------------------------ slots
+    def take(self, n: int) -> list:
+        slots, self._free = self._free[:n], self._free[n:]
+        return slots
+
+    def give_back(self, slots) -> None:
+        self._free = sorted(set(self._free) | set(slots))
+        self._active = None
+
+    @property
+    def free(self) -> int:
+        return len(self._free)
+
+    def activate(self, slots) -> None:
+        """Make ``slots`` the active cases of the following launches (uploaded only on a change)."""
+        key = tuple(int(s) for s in slots)
+        if key != self._active:
+            arr = np.zeros(self.capacity, dtype=np.int32)
+            arr[: len(key)] = key
+            self._set_active(arr, len(key))
+            self._active = key
+
+    # ------------------------------------------------------------------ set-up kernels
+    @ti.kernel
+    def _set_active(self, slots: ti.types.ndarray(), n: ti.i32):
+        for q in range(self.capacity):
+            self.act[q] = slots[q]
+        self.n_act[None] = n
+
+    @ti.kernel
+    def reset_slots(self, slots: ti.types.ndarray(), w0: ti.types.ndarray(), v0: ti.types.ndarray(),
+                    prm: ti.types.ndarray(), ball: ti.types.ndarray(), loads: ti.types.ndarray()):
+        """Fresh state of the cases ``slots[q]``: w0, v0 [m, m/s] (nx, ny), parameters, ball centre
+        and velocity (6,), load nodes (n_loads, 2)."""
+        for q, i, j in ti.ndrange(slots.shape[0], self.nx, self.ny):
+            c = slots[q]
+            self.w[c, i, j] = w0[q, i, j]
+            self.v[c, i, j] = v0[q, i, j]
+            self.force[c, i, j] = 0.0
+            self.mx[c, i, j] = 0.0
+            if ti.static(not self.beam):
+                self.my[c, i, j] = 0.0
+                if i < self.nx - 1 and j < self.ny - 1:
+                    self.mt[c, i, j] = 0.0
+                    if ti.static(self.breakable):
+                        self.intact_t[c, i, j] = 1
+            if ti.static(self.plastic):
+                self.thp_x[c, i, j] = 0.0
+                self.thb_x[c, i, j] = prm[q, TH0X]
+                if ti.static(not self.beam):
+                    self.thp_y[c, i, j] = 0.0
+                    self.thb_y[c, i, j] = prm[q, TH0Y]
+            if ti.static(self.breakable):
+                self.intact_x[c, i, j] = 1
+                if ti.static(not self.beam):
+                    self.intact_y[c, i, j] = 1
+                if ti.static(self.element_mode):
+                    self.failed[c, i, j] = 0
+            if ti.static(self.with_ball):
+                self.fc[c, i, j] = 0.0
+        for q in range(slots.shape[0]):
+            c = slots[q]
+            for k in ti.static(range(N_PARAMS)):
+                self.par[c, k] = prm[q, k]
+            for k in ti.static(range(N_DIAG)):
+                self.diag[c, k] = 0.0
+            if ti.static(self.with_ball):
+                self.ball_x[c] = ti.Vector([ball[q, 0], ball[q, 1], ball[q, 2]])
+                self.ball_v[c] = ti.Vector([ball[q, 3], ball[q, 4], ball[q, 5]])
+                self.ball_f[c] = ti.Vector([0.0, 0.0, 0.0])
+            for l in ti.static(range(self.n_loads)):
+                self.load_i[c, l] = loads[q, l, 0]
+                self.load_j[c, l] = loads[q, l, 1]
+            self.bad_step[c] = NO_BAD_STEP
+            self.step_n[c] = 0
+            self.rec_n[c] = 0
+            self.rec_i[c] = 0
+            self.n_probes[c] = 0
+
+    @ti.kernel
+    def set_loads(self, slots: ti.types.ndarray(), table: ti.types.ndarray(), t0: ti.types.ndarray()):
+        """Load table of the cases slots[q]: table[q, k, l] = F_l at step t0[q] + k [N]."""
+        for q, k in ti.ndrange(slots.shape[0], MAX_CHUNK + 1):
+            c = slots[q]
+            for l in ti.static(range(self.n_loads)):
+                self.load_values[c, k, l] = table[q, k, l]
+            if k == 0:
+                self.load_t0[c] = t0[q]
+
+    @ti.kernel
+    def prepare(self, target: ti.types.ndarray(), rec_steps: ti.types.ndarray(), rec_n: ti.types.ndarray(),
+                probes: ti.types.ndarray(), n_probes: ti.types.ndarray()):
+        """For the active case q: advance to step target[q], record at rec_steps[q, :rec_n[q]] and
+        the deflections at the nodes probes[q, :n_probes[q]]."""
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                self.target[c] = target[q]
+                self.rec_n[c] = rec_n[q]
+                self.rec_i[c] = 0
+                for r in range(rec_n[q]):
+                    self.rec_step[c, r] = rec_steps[q, r]
+                self.n_probes[c] = n_probes[q]
+                for p in range(n_probes[q]):
+                    self.probe_i[c, p] = probes[q, p, 0]
+                    self.probe_j[c, p] = probes[q, p, 1]
+
+    @ti.kernel
+    def read_records(self, out: ti.types.ndarray(), info: ti.types.ndarray()):
+        """Samples of the last launch of the active case q into out[q, :rec_i]; info[q] =
+        (steps done, first non-finite step, samples recorded)."""
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                for r in range(self.rec_i[c]):
+                    for k in range(REC_WIDTH):
+                        out[q, r, k] = self.rec[c, r, k]
+                info[q, 0] = self.step_n[c]
+                info[q, 1] = self.bad_step[c]
+                info[q, 2] = self.rec_i[c]
+
+    @ti.kernel
+    def read_diag(self, out: ti.types.ndarray()):
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                for k in range(N_DIAG):
+                    out[q, k] = self.diag[c, k]
+
+    # ------------------------------------------------------------------ helpers of the drivers
+    @ti.func
+    def _params(self, c):
+        return ti.Vector([self.par[c, k] for k in ti.static(range(N_PARAMS))])
+
+    @ti.func
+    def _due(self, c):
+        """1 when the case is at a step it must record."""
+        d = 0
+        r = self.rec_i[c]
+        if r < self.rec_n[c]:
+            if self.rec_step[c, r] == self.step_n[c]:
+                d = 1
+        return d
+
+    @ti.func
+    def _record(self, c, prm):
+        """The diagnostics, ball state and probes of case c into its next sample."""
+        r = self.rec_i[c]
+        for k in ti.static(range(N_DIAG)):
+            self.rec[c, r, k] = self.diag[c, k]
+        if ti.static(self.with_ball):
+            xb = self.ball_x[c]
+            vb = self.ball_v[c] + 0.5 * prm[DT] * self.ball_f[c] / prm[BALL_M]
+            for k in ti.static(range(3)):
+                self.rec[c, r, REC_BALL + k] = xb[k]
+                self.rec[c, r, REC_BALL + 3 + k] = vb[k]
+        for p in range(self.n_probes[c]):
+            self.rec[c, r, REC_PROBES + p] = self.w[c, self.probe_i[c, p], self.probe_j[c, p]]
+        self.rec_i[c] = r + 1
+
+    @ti.func
+    def _load_row(self, c):
+        """Row of case c's load table at its current step (a constant table, t0 < 0: row 0)."""
+        k = 0
+        if ti.static(self.n_loads > 0):
+            if self.load_t0[c] >= 0:
+                k = self.step_n[c] - self.load_t0[c]
+        return k
+
+    @ti.func
+    def _reset_diag(self, c):
+        for k in ti.static(range(N_DIAG)):
+            if ti.static(k not in CUMULATIVE):
+                self.diag[c, k] = 0.0
+
+    # ------------------------------------------------------------------ one case, serially (fused)
+    @ti.func
+    def _case_moments(self, c, prm, record: ti.template(), linear: ti.template(), inner: ti.template()):
+        if ti.static(self.element_mode and not linear):
+            for i in range(self.nx):
+                self._mark_failed_row(c, prm, i)
+        for i in range(self.nx):
+            self._bending_row(c, prm, i, record, linear, inner)
+        if ti.static(record and self.breakable):
+            for i in range(self.nx):
+                self._count_broken_row(c, i)
+        if ti.static(not self.beam):
+            for i in range(self.nx - 1):
+                self._twisting_row(c, prm, i, record, linear)
+
+    @ti.func
+    def _case_stages(self, c, prm, mode: ti.template()):
+        """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
+        rec = ti.static(mode == DIAGNOSE)
+        lin = ti.static(mode == OPERATOR)
+        # the time step of an elastic plate takes the edge-free inner loops
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        if ti.static(rec):
+            self._reset_diag(c)
+        self._case_moments(c, prm, rec, lin, inner)
+        if ti.static(self.with_ball and not lin):
+            self._ball_contact(c, prm, mode)
+        k = self._load_row(c)
+        bad = 0
+        for i in range(self.nx):
+            bad |= self._shear_row(c, prm, i, mode, k)
+        return bad
+
+    # ------------------------------------------------------------------ all active cases, in parallel
+    @ti.func
+    def _parallel_stages(self, mode: ti.template()):
+        """All stages of the active cases with part[c] == 1, parallel over (case, row)."""
+        rec = ti.static(mode == DIAGNOSE)
+        lin = ti.static(mode == OPERATOR)
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        if ti.static(rec):
+            for q in range(self.capacity):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._reset_diag(c)
+        if ti.static(self.element_mode and not lin):
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._mark_failed_row(c, self._params(c), i)
+        for q, i in ti.ndrange(self.capacity, self.nx):
+            c = self._slot(q)
+            if c >= 0 and self.part[c] == 1:
+                self._bending_row(c, self._params(c), i, rec, lin, inner)
+        if ti.static(rec and self.breakable):
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._count_broken_row(c, i)
+        if ti.static(not self.beam):
+            for q, i in ti.ndrange(self.capacity, self.nx - 1):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._twisting_row(c, self._params(c), i, rec, lin)
+        if ti.static(self.with_ball and not lin):
+            for q in range(self.capacity):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._ball_contact(c, self._params(c), mode)
+        for q, i in ti.ndrange(self.capacity, self.nx):
+            c = self._slot(q)
+            if c >= 0 and self.part[c] == 1:
+                k = self._load_row(c)
+                bad = self._shear_row(c, self._params(c), i, mode, k)
+                if bad != 0:
+                    # a plain min-store, not ti.atomic_min: every writer of one launch stores the
+                    # same value, and an i32 atomic next to the f64 atomic add above cuts this
+                    # loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
+                    self.bad_step[c] = ti.min(self.bad_step[c], self.step_n[c])
+
+    @ti.func
+    def _parallel_moments(self, linear: ti.template()):
+        for q, i in ti.ndrange(self.capacity, self.nx):
+            c = self._slot(q)
+            if c >= 0:
+                self._bending_row(c, self._params(c), i, False, linear, False)
+        if ti.static(not self.beam):
+            for q, i in ti.ndrange(self.capacity, self.nx - 1):
+                c = self._slot(q)
+                if c >= 0:
+                    self._twisting_row(c, self._params(c), i, False, linear)
+
+    @ti.func
+    def _slot(self, q):
+        """The slot of the q-th active case, -1 past the last one. (Parallel loops run over the
+        capacity, a compile-time bound: a runtime bound makes the SPIR-V backends launch a large
+        default grid, 50 ms a loop on Mesa's lavapipe.)"""
+        c = -1
+        if q < self.n_act[None]:
+            c = self.act[q]
+        return c
+
+    @ti.func
+    def _all_take_part(self):
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                self.part[c] = 1
+
+    # ------------------------------------------------------------------ kernels
+    @ti.kernel
+    def start(self):
+        """Half kick v_{-1/2} = v_0 - dt/2 a_0 that starts the leapfrog, for the active cases."""
+        if ti.static(self.fused):
+            for qq in range(self.n_act[None] * BLOCK):
+                if qq % BLOCK == 0:
+                    c = self.act[qq // BLOCK]
+                    prm = self._params(c)
+                    if ti.static(self.breakable):
+                        # the elastic moments of the initial state first: a joint that breaks right
+                        # away releases the energy it holds (_bending_joint reads the moment last applied)
+                        self._case_moments(c, prm, False, True, False)
+                    self._case_stages(c, prm, START)
+        else:
+            self._all_take_part()
+            if ti.static(self.breakable):
+                self._parallel_moments(True)
+            self._parallel_stages(START)
+
+    @ti.kernel
+    def advance_fused(self):
+        """Each active case advances to its target step, recording on the way (fused stepping)."""
+        for qq in range(self.n_act[None] * BLOCK):
+            if qq % BLOCK == 0:
+                c = self.act[qq // BLOCK]
+                prm = self._params(c)
+                while True:
+                    if self._due(c) == 1:
+                        self._case_stages(c, prm, DIAGNOSE)
+                        self._record(c, prm)
+                    if self.step_n[c] >= self.target[c] or self.bad_step[c] != NO_BAD_STEP:
+                        break
+                    if self._case_stages(c, prm, STEP) != 0:
+                        self.bad_step[c] = self.step_n[c]
+                    self.step_n[c] += 1
+
+    @ti.kernel
+    def advance_one(self):
+        """One step of every active case that has not reached its target (per-step stepping)."""
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                self.part[c] = int(self.step_n[c] < self.target[c])
+        self._parallel_stages(STEP)
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0 and self.part[c] == 1:
+                self.step_n[c] += 1
+
+    @ti.kernel
+    def diagnose(self, due_only: ti.i32):
+        """The diagnostics of the active cases at their current state (the state is not advanced);
+        with due_only, only of the cases at a step they record, and those record it."""
+        if ti.static(self.fused):
+            for qq in range(self.n_act[None] * BLOCK):
+                if qq % BLOCK == 0:
+                    c = self.act[qq // BLOCK]
+                    due = self._due(c)
+                    if due_only == 0 or due == 1:
+                        prm = self._params(c)
+                        self._case_stages(c, prm, DIAGNOSE)
+                        if due == 1:
+                            self._record(c, prm)
+        else:
+            for q in range(self.capacity):
+                c = self._slot(q)
+                if c >= 0:
+                    self.part[c] = int(due_only == 0 or self._due(c) == 1)
+            self._parallel_stages(DIAGNOSE)
+            for q in range(self.capacity):
+                c = self._slot(q)
+                if c >= 0 and self._due(c) == 1:
+                    self._record(c, self._params(c))
+
+    @ti.kernel
+    def apply_stiffness(self, u: ti.types.ndarray(), out: ti.types.ndarray()):
+        """out = -force = K u for the first active case (w is overwritten with u; no loads)."""
+        for i, j in ti.ndrange(self.nx, self.ny):
+            self.w[self.act[0], i, j] = u[i, j]
+        if ti.static(self.fused):
+            for _ in range(1):
+                c = self.act[0]
+                self._case_stages(c, self._params(c), OPERATOR)
+        else:
+            self._all_take_part()
+            self._parallel_stages(OPERATOR)
+        for i, j in ti.ndrange(self.nx, self.ny):
+            out[i, j] = -self.force[self.act[0], i, j]
+
+    @ti.kernel
+    def joint_angles(self, c: ti.i32, tx: ti.types.ndarray(), ty: ti.types.ndarray(), tt: ti.types.ndarray()):
+        """Bending angles per node and twist angle c/dy per cell of case c, for output."""
+        for i, j in ti.ndrange(self.nx, self.ny):
+            prm = self._params(c)
+            tx[i, j] = self._theta_x(c, prm, i, j)
+            if ti.static(not self.beam):
+                ty[i, j] = self._theta_y(c, prm, i, j)
+        if ti.static(not self.beam):
+            for i, j in ti.ndrange(self.nx - 1, self.ny - 1):
+                tt[i, j] = self._twist(c, i, j) / self.par[c, DY]
+
+
+# ---------------------------------------------------------------------- the process-wide cache
+_POOL: dict = {}
+_RUNTIME = {"prog": None}
+BUILT = {"programs": 0}      # how many Programs this process has built (each one a compile or reload)
+SMALL_GRID_NODES = 200_000   # capacity of a first Program: up to 8 cases, within this many nodes
+
+
+def _pool():
+    prog = ti.lang.impl.get_runtime().prog
+    if _RUNTIME["prog"] is not prog:   # Taichi was (re-)initialised: earlier programs are gone
+        _POOL.clear()
+        _RUNTIME["prog"] = prog
+    return _POOL
+
+
+class Lease:
+    """Slots of one Program held by a Simulation or Ensemble; released on close or collection."""
+
+    def __init__(self, program: Program, slots: list):
+        self.program = program
+        self.slots = slots
+        self._finalizer = weakref.finalize(self, program.give_back, list(slots))
+
+    def release(self):
+        self._finalizer()
+
+
+def lease(structure, n: int) -> Lease:
+    """n slots of a Program of ``structure``; builds one (compile or cache reload) only when no
+    Program of the structure has n free slots."""
+    pool = _pool().setdefault(structure, [])
+    for prog in pool:
+        if prog.free >= n:
+            return Lease(prog, prog.take(n))
+    default = max(1, min(8, 2 ** int(math.log2(max(1, SMALL_GRID_NODES // structure.nodes)))))
+    largest = max((p.capacity for p in pool), default=0)
+    capacity = max(2 ** math.ceil(math.log2(n)), default, min(2 * largest, default))
+    prog = Program(structure, capacity)
+    BUILT["programs"] += 1
+    pool.append(prog)
+    return Lease(prog, prog.take(n))
+
+
+def programs_of(structure) -> list:
+    """The Programs of ``structure`` built in this process (for tests and benchmarks)."""
+    return list(_pool().get(structure, []))

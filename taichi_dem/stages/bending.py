@@ -1,0 +1,188 @@
+"""Bending joints: theta from w, M = k theta or the plastic return map, fracture (eqs. 1, 3, 8-14)."""
+import taichi as ti
+
+from ..plasticity import return_map
+from ..structure import D_DX, D_DY, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X, TH0Y, THDX, THDY, DX, DY
+from .ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
+
+
+class BendingJoints:
+    @ti.func
+    def _bending_joint(self, c, theta, cw, k, i, j, tp: ti.template(), tb: ti.template(),
+                       intact: ti.template(), mom: ti.template(), breaks, theta0, m0, linear: ti.template()):
+        """Moment of one bending joint (weight excluded) and its energy bookkeeping.
+
+        breaks: 1 when the joint breaks now (eq. 14: its angle reached theta_d, or in element mode
+        a neighbouring element failed). A broken joint carries no moment and its plastic state is
+        frozen. The energy it releases is what it held at the previous step plus the work done on
+        it since, by the leapfrog's own (trapezoidal) rule: 1/2 M_n (theta_{n+1} - theta_p), with
+        M_n the moment it last applied (still in mom). This closes the energy ledger of the
+        discrete scheme; 1/2 M_{n+1}^2 / k would count energy that was never put into the joint.
+        """
+        m = k * theta
+        live = 1
+        if ti.static(self.breakable and not linear):
+            live = intact[c, i, j]
+        if live == 1:
+            if ti.static(self.breakable and not linear):
+                if breaks == 1:
+                    intact[c, i, j] = 0
+                    if ti.static(not self.poisson):
+                        tpv = 0.0
+                        if ti.static(self.plastic):
+                            tpv = tp[c, i, j]
+                        self.diag[c, FRACTURE] += 0.5 * mom[c, i, j] * (theta - tpv)   # mom holds c M_n
+                    else:   # Poisson coupling: the joint's energy is not separable; its elastic part
+                        self.diag[c, FRACTURE] += cw * 0.5 * m * theta
+                    m = 0.0
+            if ti.static(self.plastic and not linear):
+                if breaks == 0:
+                    r = return_map(theta, tp[c, i, j], tb[c, i, j], k, theta0, m0)
+                    m = r[0]
+                    tp[c, i, j] = r[1]
+                    tb[c, i, j] = r[2]
+                    self.diag[c, PLASTIC_WORK] += cw * r[3]
+        else:
+            m = 0.0
+        return m
+
+    @ti.func
+    def _breaks_now(self, c, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
+        """1 if the joint (axis 0: x, 1: y) at node (i, j) breaks at this step (see _bending_joint)."""
+        b = 0
+        if ti.static(self.breakable and not linear):
+            if ti.static(self.element_mode):
+                b = self.failed[c, i, j]
+                if ti.static(axis == 0):
+                    if i > 0:
+                        b |= self.failed[c, i - 1, j]
+                    if i < self.nx - 1:
+                        b |= self.failed[c, i + 1, j]
+                else:
+                    if j > 0:
+                        b |= self.failed[c, i, j - 1]
+                    if j < self.ny - 1:
+                        b |= self.failed[c, i, j + 1]
+            elif ti.abs(theta) >= theta_d:
+                b = 1
+        return b
+
+    @ti.func
+    def _bending_joints_at(self, c, prm, i, j, tx, ty, interior: ti.template(), record: ti.template(),
+                           linear: ti.template()):
+        """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
+
+        interior (compile time): 0 < i < nx-1 and 0 < j < ny-1, full joints and tributary lengths.
+        """
+        cx = 1.0
+        a = prm[DX]
+        b = prm[DY]
+        if ti.static(not interior):
+            cx = self._cx(i)
+            a = self._a(prm, i)
+            b = self._b(prm, j)
+        kx = prm[D_DX] * b   # D b_j / dx
+        mx = 0.0
+        if cx > 0.0:
+            if ti.static(self.plastic or self.breakable):
+                bx = self._breaks_now(c, tx, prm[THDX], i, j, 0, linear)
+                mx = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
+                                         self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
+            else:
+                mx = kx * tx
+        if ti.static(not self.beam):
+            cy = 1.0
+            if ti.static(not interior):
+                cy = self._cy(j)
+            ky = prm[D_DY] * a   # D a_i / dy
+            my = 0.0
+            if cy > 0.0:
+                if ti.static(self.plastic or self.breakable):
+                    by = self._breaks_now(c, ty, prm[THDY], i, j, 1, linear)
+                    my = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
+                                             self.my, by, prm[TH0Y], prm[M0W] * a, linear)
+                else:
+                    my = ky * ty
+            if ti.static(self.poisson):  # Poisson coupling (elastic plates only)
+                if cx > 0.0 and cy > 0.0:
+                    cpl = prm[NU_D_DXDY] * a * b   # nu D a_i b_j / (dx dy)
+                    mx += cpl * ty * (1.0 / cx)
+                    my += cpl * tx * (1.0 / cy)
+            self.my[c, i, j] = cy * my
+            if ti.static(record):
+                if cy > 0.0:
+                    if ti.static(not self.poisson):
+                        self.diag[c, ELASTIC] += 0.5 * cy * my * my / ky
+                    else:
+                        self.diag[c, ELASTIC] += 0.5 * cy * my * ty
+        self.mx[c, i, j] = cx * mx
+        if ti.static(record):
+            if cx > 0.0:
+                if ti.static(not self.poisson):
+                    self.diag[c, ELASTIC] += 0.5 * cx * mx * mx / kx
+                else:
+                    self.diag[c, ELASTIC] += 0.5 * cx * mx * tx
+            if ti.static(self.plastic):
+                if self.thb_x[c, i, j] > prm[TH0X]:
+                    self.diag[c, YIELDED] += 1.0
+                if ti.static(not self.beam):
+                    if self.thb_y[c, i, j] > prm[TH0Y]:
+                        self.diag[c, YIELDED] += 1.0
+
+    @ti.func
+    def _bending_row(self, c, prm, i, record: ti.template(), linear: ti.template(), inner: ti.template()):
+        """The bending joints of row i (eqs. 1, 3, 8-14).
+
+        inner (compile time; the time step of an elastic plate): the inner nodes of a row run
+        through a loop without edge tests, which LLVM vectorises; the other modes, and the joint
+        law with plasticity or fracture, compile the general loop only (less to compile).
+        """
+        if ti.static(not self.beam and inner):
+            if 0 < i and i < self.nx - 1:
+                last = self.ny - 1
+                inv_dx = prm[INV_DX]
+                inv_dy = prm[INV_DY]
+                self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
+                                        False, record, linear)
+                for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
+                    w_c = self.w[c, i, j]
+                    tx = (self.w[c, i + 1, j] - 2.0 * w_c + self.w[c, i - 1, j]) * inv_dx
+                    ty = (self.w[c, i, j + 1] - 2.0 * w_c + self.w[c, i, j - 1]) * inv_dy
+                    self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
+                self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
+                                        self._theta_y(c, prm, i, last), False, record, linear)
+            else:
+                for j in range(self.ny):
+                    self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                                            False, record, linear)
+        elif ti.static(not self.beam):
+            for j in range(self.ny):
+                self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                                        False, record, linear)
+        else:
+            self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), 0.0, False, record, linear)
+
+    @ti.func
+    def _count_broken_row(self, c, i):
+        """Broken bending joints of row i into the BROKEN counter."""
+        for j in range(self.ny):
+            if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 0:
+                self.diag[c, BROKEN] += 1.0
+            if ti.static(not self.beam):
+                if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 0:
+                    self.diag[c, BROKEN] += 1.0
+
+    @ti.func
+    def _mark_failed_row(self, c, prm, i):
+        """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
+        every joint that involves a failed element then breaks (_breaks_now)."""
+        for j in range(self.ny):
+            f = self.failed[c, i, j]
+            if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 1:
+                if ti.abs(self._theta_x(c, prm, i, j)) >= prm[THDX]:
+                    f = 1
+            if ti.static(not self.beam):
+                if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 1:
+                    if ti.abs(self._theta_y(c, prm, i, j)) >= prm[THDY]:
+                        f = 1
+            self.failed[c, i, j] = f

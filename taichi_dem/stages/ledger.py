@@ -1,0 +1,10 @@
+"""Indices of the per-case diagnostics vector (the energy ledger and counters)."""
+
+KE, KE_MOD, ELASTIC, PLASTIC_WORK, FRACTURE, CONTACT_E, EXT_WORK, BALL_KE, BALL_KE_MOD, \
+    CONTACT_FORCE, YIELDED, BROKEN, N_DIAG = range(13)
+CUMULATIVE = (PLASTIC_WORK, FRACTURE, EXT_WORK)   # summed over the run; the others are recomputed
+
+# modes of the stages: the half kick that starts the leapfrog, a time step, the diagnostics at
+# the current state (the state is not advanced), the linear elastic operator (force = -K w)
+START, STEP, DIAGNOSE, OPERATOR = range(4)
+NO_BAD_STEP = 2**31 - 1

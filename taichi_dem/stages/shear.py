@@ -1,0 +1,156 @@
+"""Equivalent shear and the leapfrog (eqs. 5-7): nodal force from the joint moments, loads and
+contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
+import taichi as ti
+
+from ..plate import CLAMPED
+from ..structure import DT, DX, DY, INV_DX, INV_DY, RHO_H
+from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, START, STEP
+
+
+class EquivalentShear:
+    @ti.func
+    def _y_bending_and_twist_sums(self, c, i, j):
+        """y-bending moment difference and twist-cell sum acting on node (i, j) (any node of a plate)."""
+        dym = 1.0
+        dyp = 1.0
+        if ti.static(self.e_y0 == CLAMPED):
+            if j == 1:
+                dym = 2.0   # d(theta at the clamped edge joint)/dw = 2/dy
+        if ti.static(self.e_y1 == CLAMPED):
+            if j == self.ny - 2:
+                dyp = 2.0
+        s = -2.0 * self.my[c, i, j]
+        if j > 0:
+            s += dym * self.my[c, i, j - 1]
+        if j < self.ny - 1:
+            s += dyp * self.my[c, i, j + 1]
+        t = 0.0
+        if i > 0 and j > 0:
+            t += self.mt[c, i - 1, j - 1]
+        if i < self.nx - 1 and j < self.ny - 1:
+            t += self.mt[c, i, j]
+        if i > 0 and j < self.ny - 1:
+            t -= self.mt[c, i - 1, j]
+        if i < self.nx - 1 and j > 0:
+            t -= self.mt[c, i, j - 1]
+        return s, t
+
+    @ti.func
+    def _node_update(self, c, prm, i, j, s_y, t, interior: ti.template(), mode: ti.template(), k):
+        """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
+        and contact, then the leapfrog update. Returns 1 if the new deflection is not finite.
+
+        interior (compile time): 0 < i < nx-1, 0 < j < ny-1 and no point load on row i.
+        k: index of the current step in the case's load table.
+        """
+        fixed = 0
+        a = prm[DX]
+        b = prm[DY]
+        if ti.static(not interior):
+            fixed = self._fixed(i, j)
+            a = self._a(prm, i)
+            b = self._b(prm, j)
+        f = 0.0
+        if fixed == 0:
+            dxm = 1.0
+            dxp = 1.0
+            if ti.static(self.e_x0 == CLAMPED):
+                if i == 1:
+                    dxm = 2.0   # d(theta at the clamped edge joint)/dw = 2/dx
+            if ti.static(self.e_x1 == CLAMPED):
+                if i == self.nx - 2:
+                    dxp = 2.0
+            s = -2.0 * self.mx[c, i, j]
+            if ti.static(interior):
+                s += dxm * self.mx[c, i - 1, j]
+                s += dxp * self.mx[c, i + 1, j]
+            else:
+                if i > 0:
+                    s += dxm * self.mx[c, i - 1, j]
+                if i < self.nx - 1:
+                    s += dxp * self.mx[c, i + 1, j]
+            f = -s * prm[INV_DX]
+            if ti.static(not self.beam):
+                f -= s_y * prm[INV_DY]
+                f -= t
+        if ti.static(mode != OPERATOR):
+            if ti.static(self.with_ball):
+                f += self.fc[c, i, j]
+                self.fc[c, i, j] = 0.0
+            if ti.static(not interior):
+                for l in ti.static(range(self.n_loads)):
+                    if i == self.load_i[c, l] and j == self.load_j[c, l]:
+                        f += self.load_values[c, k, l]
+        if fixed == 1:
+            f = 0.0
+        m = prm[RHO_H] * a * b
+        dt = prm[DT]
+        bad = 0
+        if ti.static(mode == START):
+            self.v[c, i, j] -= 0.5 * dt * f / m
+        if ti.static(mode == STEP):
+            vn = self.v[c, i, j] + f * (dt / m)
+            wn = self.w[c, i, j] + dt * vn
+            self.v[c, i, j] = vn
+            self.w[c, i, j] = wn
+            if ti.static(not interior):
+                for l in ti.static(range(self.n_loads)):
+                    if i == self.load_i[c, l] and j == self.load_j[c, l]:
+                        self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, l] + self.load_values[c, k + 1, l]) \
+                            * dt * vn
+            bad = int(not (ti.abs(wn) <= 1e100))
+        if ti.static(mode == DIAGNOSE):
+            vh = self.v[c, i, j]
+            vs = vh + 0.5 * dt * f / m
+            self.diag[c, KE] += 0.5 * m * vs * vs
+            self.diag[c, KE_MOD] += 0.5 * m * vh * (vh + dt * f / m)
+            self.force[c, i, j] = f
+        if ti.static(mode == OPERATOR):
+            self.force[c, i, j] = f
+        return bad
+
+    @ti.func
+    def _plain_row(self, c, i):
+        """1 for a row whose inner nodes take the edge-free path: not an edge row, no point load."""
+        plain = int(0 < i and i < self.nx - 1)
+        for l in ti.static(range(self.n_loads)):
+            if i == self.load_i[c, l]:
+                plain = 0
+        return plain
+
+    @ti.func
+    def _shear_row(self, c, prm, i, mode: ti.template(), k):
+        """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
+
+        In the time step the inner nodes of a plain row run through a loop without edge tests,
+        which LLVM vectorises; the other modes compile the general loop only.
+        """
+        bad = 0
+        if ti.static(not self.beam and mode == STEP):
+            if self._plain_row(c, i) == 1:
+                last = self.ny - 1
+                s_y, t = self._y_bending_and_twist_sums(c, i, 0)
+                bad |= self._node_update(c, prm, i, 0, s_y, t, False, mode, k)
+                dym = 1.0
+                dyp = 1.0
+                for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
+                    if ti.static(self.e_y0 == CLAMPED):
+                        dym = 1.0 + float(j == 1)   # 2 next to a clamped edge, as above
+                    if ti.static(self.e_y1 == CLAMPED):
+                        dyp = 1.0 + float(j == last - 1)
+                    s_y = -2.0 * self.my[c, i, j] + dym * self.my[c, i, j - 1] + dyp * self.my[c, i, j + 1]
+                    t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
+                    bad |= self._node_update(c, prm, i, j, s_y, t, True, mode, k)
+                s_y, t = self._y_bending_and_twist_sums(c, i, last)
+                bad |= self._node_update(c, prm, i, last, s_y, t, False, mode, k)
+            else:
+                for j in range(self.ny):
+                    s_y, t = self._y_bending_and_twist_sums(c, i, j)
+                    bad |= self._node_update(c, prm, i, j, s_y, t, False, mode, k)
+        elif ti.static(not self.beam):
+            for j in range(self.ny):
+                s_y, t = self._y_bending_and_twist_sums(c, i, j)
+                bad |= self._node_update(c, prm, i, j, s_y, t, False, mode, k)
+        else:
+            bad |= self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k)
+        return bad

@@ -1,0 +1,128 @@
+"""What decides the generated code (Structure) and what only sets numbers in it (parameters).
+
+Plain Python/NumPy, no Taichi. A :class:`Structure` is frozen and hashable: it is the key of the
+compiled-program cache (taichi_dem.program), so every case with the same structure runs on one
+compiled program. The per-case parameter table (time step, stiffnesses, masses, yield moments,
+fracture angles, contact constants) is computed here, in one place, by :func:`parameters`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plate import CLAMPED, FREE
+
+MAX_CHUNK = 4096      # steps per launch at most (the length of a case's load table)
+MAX_PROBES = 32       # probes recorded inside a launch
+
+# columns of the per-case parameter table (the field Program.par)
+(DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, N_PARAMS) = range(23)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """The compile-time description of a scene.
+
+    shape: (nx, ny); edges: codes of x0, x1, y0, y1 (plate.FREE, SIMPLY_SUPPORTED, CLAMPED; a
+    beam's y edges are FREE); plastic, breakable, element_mode: which joint law is compiled;
+    poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
+    ball, hertz: whether a rigid ball is there and its contact law; n_loads: number of point loads;
+    stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
+    per step); precision: "f64" or "f32" (Taichi's default_fp).
+    """
+
+    shape: tuple
+    edges: tuple
+    plastic: bool
+    breakable: bool
+    element_mode: bool
+    poisson: bool
+    ball: bool
+    hertz: bool
+    n_loads: int
+    stepping: str
+    precision: str = "f64"
+
+    @property
+    def nx(self) -> int:
+        return self.shape[0]
+
+    @property
+    def ny(self) -> int:
+        return self.shape[1]
+
+    @property
+    def beam(self) -> bool:
+        return self.shape[1] == 1
+
+    @property
+    def nodes(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    def edge_weight(self, k: int) -> float:
+        """Weight of the bending joint on edge k (0: x0, 1: x1, 2: y0, 3: y1): 1/2 clamped, else 0."""
+        return 0.5 if self.edges[k] == CLAMPED else 0.0
+
+
+def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
+    """The :class:`Structure` of a :class:`~taichi_dem.Case`."""
+    p = case.plate
+    mat = p.material
+    beam = p.is_beam
+    edges = (p.edge_code("x0"), p.edge_code("x1"),
+             FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
+    ball = case.ball is not None
+    return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
+                     element_mode=bool(case.breaks_elements), poisson=(not beam and mat.poisson != 0.0),
+                     ball=ball, hertz=bool(ball and case.ball.contact_law == "hertz"),
+                     n_loads=len(case.loads), stepping=stepping, precision=precision)
+
+
+def contact_constant(case) -> float:
+    """K of F = K delta^(3/2) (Hertz: 4/3 E* sqrt(R*)) or k of F = k delta (linear) [N/m^1.5 or N/m]."""
+    ball, p = case.ball, case.plate
+    if ball.contact_law != "hertz":
+        return float(ball.contact_stiffness)
+    nu = 0.0 if p.is_beam else p.material.poisson
+    e_star = ball.contact_modulus if ball.contact_modulus is not None else p.material.young / (1.0 - nu**2)
+    r_e = case.element_radius
+    r_star = ball.radius * r_e / (ball.radius + r_e)
+    return float(4.0 / 3.0 * e_star * math.sqrt(r_star))
+
+
+def parameters(case, dt: float) -> np.ndarray:
+    """The parameter row of one case (N_PARAMS floats; see the column names above)."""
+    p = case.plate
+    mat = p.material
+    beam = p.is_beam
+    dx, dy, h, D = float(p.dx), float(p.dy), float(p.thickness), float(p.rigidity)
+    nu = 0.0 if beam else float(mat.poisson)
+    row = np.zeros(N_PARAMS)
+    row[DX], row[DY] = dx, dy
+    row[INV_DX], row[INV_DY] = 1.0 / dx, 1.0 / dy
+    row[D_DX], row[D_DY] = D / dx, D / dy
+    row[NU_D_DXDY] = nu * D / (dx * dy)
+    row[KT] = 2.0 * (1.0 - nu) * D / (dx * dy)      # twist: T = kt * c [N]
+    row[RHO_H] = mat.density * h
+    row[LY] = float(p.size[1])
+    row[DT] = float(dt)
+    if mat.plastic:
+        # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
+        row[M0W] = mat.yield_stress * h**2 / 6.0
+        row[TH0X] = row[M0W] * dx / D
+        row[TH0Y] = row[M0W] * dy / D
+    if mat.breakable:
+        # theta_d = 2 eps_d d_e / h   (eq. 14)
+        row[THDX] = 2.0 * mat.fracture_strain * dx / h
+        row[THDY] = 2.0 * mat.fracture_strain * dy / h
+    if case.ball is not None:
+        b = case.ball
+        row[BALL_R], row[BALL_M], row[R_E] = b.radius, b.mass, case.element_radius
+        row[K_C] = contact_constant(case)
+        reach = b.radius + case.element_radius
+        row[WIN] = math.ceil(reach / dx) + 1
+        row[WIN_Y] = 0 if beam else math.ceil(reach / dy) + 1
+    return row

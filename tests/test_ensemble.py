@@ -1,0 +1,236 @@
+"""Ensembles: many cases in one launch give what each case gives alone; one compile per structure."""
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem import program as P
+from taichi_dem.scenes.ball_impact import TABLE1, table1_simulation
+
+SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
+T_IMPACT = 300 * TABLE1["dt"]      # 30 us: contact, yield and the first broken joints
+
+
+def impact_case(speed, **kw):
+    sim = table1_simulation(speed, **kw)   # the scene's Case (its Simulation is closed at once)
+    case = sim.case
+    sim.close()
+    return case
+
+
+def elastic_case(force, at=(0.5, 0.4), **kw):
+    mat = td.Material(young=70e9, density=2700.0, poisson=0.3)
+    plate = td.Plate(size=(1.0, 0.8), shape=(9, 7), thickness=0.01, material=mat,
+                     edges={"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "free"})
+    return td.Case(plate, loads=[td.PointLoad(at=at, force=force), td.PointLoad(at=(0.75, 0.2), force=-0.5)], **kw)
+
+
+def assert_same_result(a, b, rtol=1e-12):
+    assert np.array_equal(a.t, b.t)
+    assert a.series.keys() == b.series.keys()
+    for name in a.series:
+        x, y = a.series[name], b.series[name]
+        if name in ("broken_joints", "yielded_joints"):
+            assert np.array_equal(x, y), name
+        else:
+            scale = max(np.abs(x).max(), np.abs(y).max(), 1e-300)
+            if name == "energy_error":
+                scale = 1.0
+            assert np.abs(x - y).max() <= rtol * scale, name
+    for name in a.probes:
+        assert np.abs(a.probes[name] - b.probes[name]).max() <= rtol * np.abs(b.probes[name]).max()
+    if b.ball_position is not None:
+        assert np.abs(a.ball_position - b.ball_position).max() <= rtol * np.abs(b.ball_position).max()
+        assert np.abs(a.ball_velocity - b.ball_velocity).max() <= rtol * np.abs(b.ball_velocity).max()
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    """Impacts at three speeds (joint and element fracture) and two elastic plates under point
+    loads (one a ramp table): three structures in one Ensemble, and the same cases alone."""
+    cases = [impact_case(150.0), elastic_case(1.0), impact_case(250.0),
+             impact_case(200.0, fracture_mode="element"), impact_case(300.0),
+             elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6)]
+    probes = {"centre": (0.06, 0.06)}
+    ens = td.Ensemble(cases)
+    t_end = T_IMPACT
+    together = ens.run(t_end, probes=probes, samples=30)
+    alone = []
+    for c in cases:
+        sim = td.Simulation.from_case(c)
+        alone.append(sim.run(t_end, probes=probes, samples=30))
+        sim.close()
+    yield cases, ens, together, alone
+    ens.close()
+
+
+def test_mixed_ensemble_equals_the_cases_run_alone(mixed):
+    cases, ens, together, alone = mixed
+    assert len(ens.structures) == 3
+    assert len(together) == len(cases)
+    for a, b in zip(together, alone):
+        assert_same_result(a, b)
+    # the impacts did what they are there for: contact, yield and (at 250 m/s and up) fracture
+    assert together[2].series["broken_joints"][-1] > 0
+    assert together[4].series["broken_joints"][-1] >= together[2].series["broken_joints"][-1]
+    assert together[0].series["plastic_work"][-1] > 0
+    assert np.abs(together[1].series["energy_error"]).max() < 1e-12
+
+
+def test_each_case_keeps_its_own_time_step(mixed):
+    cases, ens, together, alone = mixed
+    assert ens.dt.shape == (len(cases),)
+    assert ens.dt[5] == 2e-6 and ens.dt[0] == TABLE1["dt"]
+    # the elastic plates' automatic step is 0.9 of their critical step, as a Simulation's
+    assert ens.dt[1] == pytest.approx(0.9 * ens.critical_dt[1], rel=1e-15)
+    sim = td.Simulation.from_case(cases[1])
+    assert sim.critical_dt == ens.critical_dt[1]
+    sim.close()
+    for k, r in enumerate(together):
+        assert r.info["dt"] == ens.dt[k]
+
+
+def test_snapshot_of_a_case_equals_its_simulation(mixed):
+    cases, ens, together, alone = mixed
+    sim = td.Simulation.from_case(cases[3])
+    sim.run(T_IMPACT, samples=30)
+    a, b = ens.snapshot(3), sim.snapshot()
+    sim.close()
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.allclose(a[k], b[k], rtol=1e-12, atol=0), k
+
+
+def test_a_second_simulation_of_a_structure_compiles_nothing():
+    mat = td.Material(young=70e9, density=2700.0)
+    plate = td.Plate(size=(0.5, 0.5), shape=(11, 11), thickness=0.004, material=mat, edges=SS)
+    first = td.Simulation(plate, loads=[td.PointLoad(at=(0.25, 0.25), force=1.0)])
+    first.run(10 * first.dt)
+    built = P.BUILT["programs"]
+    thicker = td.Plate(size=(0.7, 0.7), shape=(11, 11), thickness=0.006, material=mat, edges=SS)
+    second = td.Simulation(thicker, loads=[td.PointLoad(at=(0.3, 0.2), force=-3.0)])
+    second.run(10 * second.dt)
+    assert second.program is first.program          # the same compiled kernels, other parameters
+    assert P.BUILT["programs"] == built
+    ens = td.Ensemble([second.case] * 8)            # more cases than free slots: one new program
+    assert P.BUILT["programs"] == built + 1
+    ens.close()
+    ens = td.Ensemble([second.case] * 8)            # ... which the next ensemble reuses
+    assert P.BUILT["programs"] == built + 1
+    ens.close()
+    first.close()
+    second.close()
+
+
+def test_a_stopped_case_freezes_at_its_stop_time():
+    cases = [impact_case(v) for v in (100.0, 120.0)]
+    ens = td.Ensemble(cases)
+    res = ens.run(250e-6, samples=50, stop=td.stop.ball_decided)
+    times = [r.t[-1] for r in res]
+    for r in res:
+        assert r.info["stopped"]
+        state = {"case": cases[0], "ball_position": r.ball_position[-1], "ball_velocity": r.ball_velocity[-1],
+                 "contact_force": r.series["contact_force"][-1]}
+        assert td.stop.ball_outcome(state) == "stopped"
+        assert r.t[-1] < 250e-6
+    # its state is that of a run of the same case to its stop time, and it no longer moves
+    for k, case in enumerate(cases):
+        sim = td.Simulation.from_case(case)
+        ref = sim.run(times[k], samples=int(round(times[k] / 250e-6 * 50)))
+        assert_same_result(res[k], ref)
+        a, b = ens.snapshot(k), sim.snapshot()
+        assert np.array_equal(a["w"], b["w"]) and np.array_equal(a["ball_center"], b["ball_center"])
+        sim.close()
+    assert list(ens.time) == times
+    ens.close()
+
+
+def test_one_unstable_case_is_named_and_the_others_are_whole():
+    mat = td.Material(young=70e9, density=2700.0)
+    plate = td.Plate(size=(0.5, 0.5), shape=(9, 9), thickness=0.004, material=mat, edges=SS)
+    load = [td.PointLoad(at=(0.25, 0.25), force=1.0)]
+    ok = td.Case(plate, load)
+    crit = td.Simulation.from_case(ok)
+    dt_c = crit.critical_dt
+    crit.close()
+    bad = td.Case(plate, load, dt=1.5 * dt_c, allow_unstable=True)
+    ens = td.Ensemble([ok, bad, ok])
+    with pytest.raises(td.InstabilityError, match="case 1") as info:
+        ens.run(400 * dt_c, samples=20)
+    err = info.value
+    assert err.case == 1 and err.results[1] is None
+    assert err.step > 0
+    alone = td.Simulation.from_case(ok)
+    ref = alone.run(400 * dt_c, samples=20)
+    alone.close()
+    for k in (0, 2):
+        assert_same_result(err.results[k], ref)
+    ens.close()
+
+
+def test_scaled_critical_step_equals_a_fresh_estimate(monkeypatch):
+    from taichi_dem import stability
+
+    edges = {"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "clamped"}
+    base = td.Plate(size=(0.3, 0.2), shape=(13, 9), thickness=0.005, material=td.Material(70e9, 2700.0, 0.25),
+                    edges=edges)
+    other = td.Plate(size=(0.6, 0.4), shape=(13, 9), thickness=0.011, material=td.Material(2e11, 7800.0, 0.25),
+                     edges=edges)
+    monkeypatch.setattr(stability, "_disk_path", lambda: None)   # the process cache only
+    stability.forget_spectral_radii()
+    td.Simulation(base).close()                     # estimates lam_hat for the structure
+    scaled = td.Simulation(other)                   # scales it
+    stability.forget_spectral_radii()
+    fresh = td.Simulation(other)                    # a fresh Lanczos estimate on this plate
+    assert scaled.critical_dt == pytest.approx(fresh.critical_dt, rel=1e-6)
+    assert scaled.critical_dt != pytest.approx(td.Simulation(base).critical_dt, rel=1e-2)
+    scaled.close()
+    fresh.close()
+
+
+def test_the_spectral_radius_is_cached_on_disk(tmp_path, monkeypatch):
+    from taichi_dem import stability
+
+    monkeypatch.setenv("TAICHI_DEM_CACHE", str(tmp_path))
+    plate = td.Plate(size=(0.3, 0.3), shape=(10, 10), thickness=0.005, material=td.Material(70e9, 2700.0),
+                     edges=SS)
+    stability.forget_spectral_radii()
+    first = td.Simulation(plate)
+    assert (tmp_path / "taichi_dem_spectral_radius.json").exists()
+    stability.forget_spectral_radii()
+    calls = []
+    original = stability.lanczos_lambda_max
+    monkeypatch.setattr(stability, "lanczos_lambda_max", lambda *a, **k: calls.append(1) or original(*a, **k))
+    second = td.Simulation(plate)
+    assert calls == [] and second.critical_dt == first.critical_dt
+    first.close()
+    second.close()
+
+
+@pytest.mark.parametrize("cases, exc, message", [
+    ([], ValueError, "cases is empty"),
+    (["not a case"], TypeError, r"cases\[0\] must be a taichi_dem.Case"),
+    (None, TypeError, "cases must be a list of taichi_dem.Case"),
+])
+def test_bad_case_lists_are_refused(cases, exc, message):
+    with pytest.raises(exc, match=message):
+        td.Ensemble(cases)
+
+
+def test_bad_run_inputs_are_refused_before_any_work():
+    ens = td.Ensemble([elastic_case(1.0)])
+    with pytest.raises(TypeError, match="stop must be a callable"):
+        ens.run(1e-4, stop="yes")
+    with pytest.raises(ValueError, match="lies outside the plate"):
+        ens.run(1e-4, probes={"far": (3.0, 0.1)})
+    with pytest.raises(ValueError, match="frame_cases"):
+        ens.run(1e-4, frames=2, out_dir="unused", frame_cases=[4])
+    assert ens.time[0] == 0.0
+    ens.close()
+
+
+def test_frames_of_the_cases_asked_land_in_their_folders(tmp_path):
+    ens = td.Ensemble([elastic_case(1.0), elastic_case(2.0)])
+    ens.run(20 * ens.dt.max(), frames=2, out_dir=tmp_path, frame_cases=[1])
+    assert (tmp_path / "case_1" / "plate.pvd").exists()
+    assert not (tmp_path / "case_0").exists()
+    ens.close()

@@ -10,6 +10,13 @@ What ``init`` adds to ``ti.init``:
 - OpenGL is probed in a child process first: Taichi 1.7's OpenGL probe kills the whole process
   (segmentation fault) on a machine without a display;
 - "gpu" means CUDA, Metal or Vulkan, whichever Taichi finds first, then OpenGL (probed as above);
+- Taichi's CPU (LLVM) runtime may only allocate fields on the thread that initialised it (it
+  asserts ``llvm_context.cpp add_struct_module: this_thread == main_thread_id_`` otherwise). A
+  Dask worker runs its tasks on an executor thread, while a script imported there (``td.init()``
+  at its top level) initialised Taichi on the worker's main thread. So ``init`` and
+  :func:`ensure_initialized` remember the thread that initialised Taichi, and a call from another
+  thread re-initialises it there (same backend and options; what was built before on the other
+  thread is no longer usable);
 - Taichi's own start-up lines ("[Taichi] version ...", "[Taichi] Starting on arch=...") stay off
   standard output (which is the scenes' report); the ``taichi_dem`` logger says at level INFO
   which Taichi runs on which backend.
@@ -22,13 +29,14 @@ import logging
 import os
 import subprocess
 import sys
+import threading
 import warnings
 
 log = logging.getLogger("taichi_dem")
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal", "opengl")
 GPU_ORDER = ("cuda", "metal", "vulkan")   # then opengl, probed in a child process
-_state = {"arch": None, "requested": None, "resolved": {}}
+_state = {"arch": None, "requested": None, "resolved": {}, "thread": None, "kwargs": {}}
 
 
 def _ti_arch(ti, name):
@@ -168,7 +176,10 @@ def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None
     available (or has no float64) falls back to the CPU with a ``RuntimeWarning``; the return
     value says which backend runs ("cpu", "cuda", "vulkan", "metal" or "opengl").
     Calling init again with the same arch (or with the backend already running) does nothing;
-    another arch re-initialises Taichi, which invalidates Simulations built before.
+    another arch re-initialises Taichi, which invalidates Simulations built before. So does a call
+    from another thread than the one that initialised Taichi (its CPU runtime allocates fields
+    only on that thread), e.g. on a Dask worker's executor thread after a script imported on the
+    worker's main thread called ``td.init()``.
     The offline kernel cache lives in ``cache_dir`` (default: $TAICHI_DEM_CACHE or Taichi's own).
     Further keyword arguments go to ``ti.init``.
     """
@@ -178,7 +189,8 @@ def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None
     ti = _import_taichi()
     current = _state["arch"]
     running = current is not None and _alive(ti)
-    if running and (arch == current or _state["resolved"].get(arch) == current):
+    same_thread = _state["thread"] == threading.get_ident()
+    if running and same_thread and (arch == current or _state["resolved"].get(arch) == current):
         return current   # same request again (or the backend it resolved to): nothing to do
 
     cache = cache_dir or os.environ.get("TAICHI_DEM_CACHE")
@@ -187,7 +199,10 @@ def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None
         os.makedirs(cache, exist_ok=True)
         opts["offline_cache_file_path"] = cache
     opts.update(kwargs)
-    if running:
+    if running and not same_thread:
+        log.info("re-initialising Taichi (arch=%s) on thread %s: it was initialised on thread %s, and its "
+                 "runtime allocates fields only there", arch, threading.current_thread().name, _state["thread"])
+    elif running:
         log.warning("re-initialising Taichi for arch=%s: Simulations built before are no longer usable", arch)
 
     name, why_not = _select(ti, arch)
@@ -205,6 +220,8 @@ def init(arch: str = "cpu", *, debug: bool = False, cache_dir: str | None = None
     _state["arch"] = used
     _state["requested"] = arch
     _state["resolved"][arch] = used
+    _state["thread"] = threading.get_ident()
+    _state["kwargs"] = dict(debug=debug, cache_dir=cache_dir, **kwargs)
     log.info("Taichi %s initialised: requested %s, running on %s (float64)", _taichi_version(ti), arch, used)
     return used
 
@@ -214,14 +231,25 @@ def current_arch() -> str | None:
     return _state["arch"]
 
 
+def initialized_here() -> bool:
+    """True when Taichi runs and was initialised (by :func:`init`) on the calling thread."""
+    return _state["arch"] is not None and _state["thread"] == threading.get_ident() and _alive(_import_taichi())
+
+
 def ensure_initialized() -> str:
-    """The backend in use; initialises the CPU backend if Taichi is not running yet."""
+    """The backend in use; initialises the CPU backend if Taichi is not running yet.
+
+    Called from another thread than the one that initialised Taichi, it re-initialises Taichi on
+    this thread with the backend asked for then (see :func:`init`)."""
     ti = _import_taichi()
     if _state["arch"] is not None and _alive(ti):
+        if _state["thread"] not in (None, threading.get_ident()):
+            return init(_state["requested"] or _state["arch"], **_state["kwargs"])
         return _state["arch"]
     if _state["arch"] is None and _alive(ti) and ti.lang.impl.current_cfg().default_fp == ti.f64:
         # Taichi was started by the caller (ti.init(..., default_fp=ti.f64)): use it as it is
         used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
         _state["arch"] = {"x64": "cpu", "arm64": "cpu"}.get(used, used)
+        _state["thread"] = None   # started by the caller on a thread we do not know: leave it alone
         return _state["arch"]
     return init("cpu")

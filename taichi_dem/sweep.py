@@ -1,0 +1,685 @@
+"""Parameter studies as data: rows of parameters in, the same rows with what was measured out.
+
+    from taichi_dem import sweep
+
+    rows = sweep.grid(speed=[150.0, 200.0, 250.0], fracture_mode=["joint", "element"])
+    rows += sweep.sample(40, seed=1, speed=sweep.uniform(150.0, 250.0),
+                         yield_stress=sweep.normal(505e6, cov=0.05))
+    table = sweep.run(make_case, rows, t_end=400e-6, out="runs.csv")
+
+``make_case(**row)`` returns a :class:`~taichi_dem.Case`; the rows run in batches, each batch one
+:class:`~taichi_dem.Ensemble`. Each returned dict is the row, what ``measure(result, case)``
+returned and ``"error"`` (None, or the error of a row whose case is invalid or unstable).
+
+Resume: with ``out="runs.csv"`` every finished batch is appended to that CSV (one complete
+line per row, flushed and fsynced) under a key that hashes the row and ``t_end``. Running the same
+sweep with the same ``out`` again skips the rows already there, so an interrupted or killed sweep
+loses at most the batches in flight and a rerun completes it, every row once.
+
+Executors: ``executor="local"`` runs the batches one after another in this process;
+``executor="dask"`` runs each batch as one task on a Dask cluster (``pip install
+"taichi-dem[cluster]"``): ``scheduler`` is an address ("tcp://host:8786"), a
+``distributed.Client``, a cluster object (``dask_jobqueue.SLURMCluster``, ``LocalCluster``, ...),
+or None for a ``LocalCluster`` with one single-threaded worker process per core. A task whose
+worker dies is run again elsewhere; the rows equal the local executor's.
+
+A script that starts a LocalCluster must keep its work under ``if __name__ == "__main__":``
+(the worker processes import the script; ``td.init()`` at its top level is fine: taichi_dem
+re-initialises Taichi on the worker's task thread, see :func:`taichi_dem.init`)::
+
+    import taichi_dem as td
+    from taichi_dem import sweep
+    td.init()
+
+    def make_case(speed): ...
+
+    if __name__ == "__main__":
+        sweep.run(make_case, sweep.grid(speed=[100.0, 200.0]), t_end=4e-4, executor="dask")
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import inspect
+import io
+import itertools
+import json
+import logging
+import math
+import numbers
+import os
+import sys
+from pathlib import Path
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from ._checks import require_int, require_real
+
+log = logging.getLogger("taichi_dem")
+
+EXECUTORS = ("local", "dask")
+#: columns every sweep file has, before the row's and the measure's
+RESERVED = ("row_key", "t_end", "error")
+#: default rows per batch (one Ensemble each) with the local executor
+LOCAL_BATCH = 16
+#: seconds to wait for a Dask scheduler given by address
+CONNECT_TIMEOUT = 10.0
+
+
+# ----------------------------------------------------------------------------------------- rows
+def _scalar(where: str, value):
+    """A row or measure value as a plain Python scalar (numbers, strings, True/False, None)."""
+    if isinstance(value, np.ndarray) and value.size == 1:
+        value = value.reshape(()).item()
+    elif isinstance(value, np.generic):
+        value = value.item()
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    raise TypeError(f"{where} = {value!r}: a sweep row holds numbers, strings, True/False or None "
+                    f"(give a vector as one entry per component)")
+
+
+def _values(name: str, values) -> list:
+    if isinstance(values, (str, bytes, Mapping)) or not hasattr(values, "__iter__"):
+        raise TypeError(f"grid({name}=...) needs a list of values, got {values!r} (use [{values!r}] for one value)")
+    vals = [_scalar(f"grid({name}=...) item", v) for v in values]
+    if not vals:
+        raise ValueError(f"grid({name}=[]) is empty: give at least one value")
+    return vals
+
+
+def grid(**lists) -> list[dict]:
+    """Every combination of the given values: ``grid(a=[1, 2], b=["x", "y"])`` -> 4 rows (the
+    last name varies fastest)."""
+    if not lists:
+        raise ValueError("grid() needs at least one parameter, e.g. grid(speed=[100.0, 200.0])")
+    names = list(lists)
+    values = [_values(n, lists[n]) for n in names]
+    return [dict(zip(names, combo)) for combo in itertools.product(*values)]
+
+
+class Distribution:
+    """A random parameter for :func:`sample` (see :func:`uniform`, :func:`normal`, ...)."""
+
+    def __init__(self, name: str, draw: Callable, text: str):
+        self.name, self._draw, self._text = name, draw, text
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        return self._draw(rng, n)
+
+    def __repr__(self):
+        return self._text
+
+
+def _spread(kind: str, mean, std, cov):
+    mean = require_real(f"{kind}(mean)", mean)
+    if (std is None) == (cov is None):
+        raise ValueError(f"{kind}(mean={mean!r}, ...) needs exactly one of std= (standard deviation) "
+                         f"or cov= (coefficient of variation, std / |mean|)")
+    if cov is not None:
+        cov = require_real(f"{kind}(cov)", cov, nonnegative=True)
+        std = cov * abs(mean)
+    else:
+        std = require_real(f"{kind}(std)", std, nonnegative=True)
+    return mean, std
+
+
+def uniform(lo, hi) -> Distribution:
+    """Uniform on [lo, hi)."""
+    lo, hi = require_real("uniform(lo)", lo), require_real("uniform(hi)", hi)
+    if not hi >= lo:
+        raise ValueError(f"uniform(lo={lo!r}, hi={hi!r}) needs hi >= lo")
+    return Distribution("uniform", lambda rng, n: rng.uniform(lo, hi, n), f"uniform({lo!r}, {hi!r})")
+
+
+def normal(mean, std=None, *, cov=None) -> Distribution:
+    """Normal with the given mean and std, or coefficient of variation ``cov`` (std = cov |mean|)."""
+    mean, std = _spread("normal", mean, std, cov)
+    return Distribution("normal", lambda rng, n: rng.normal(mean, std, n), f"normal({mean!r}, std={std!r})")
+
+
+def lognormal(mean, std=None, *, cov=None) -> Distribution:
+    """Log-normal with the given mean (> 0) and std (or ``cov``) of the variable itself."""
+    mean, std = _spread("lognormal", mean, std, cov)
+    if not mean > 0:
+        raise ValueError(f"lognormal(mean={mean!r}) needs mean > 0")
+    s2 = math.log1p((std / mean) ** 2)
+    mu = math.log(mean) - 0.5 * s2
+    return Distribution("lognormal", lambda rng, n: rng.lognormal(mu, math.sqrt(s2), n),
+                        f"lognormal({mean!r}, std={std!r})")
+
+
+def choice(values, p=None) -> Distribution:
+    """One of ``values`` (with probabilities ``p``, default equal)."""
+    vals = _values("choice", values)
+    if p is not None:
+        p = np.asarray(p, float)
+        if p.shape != (len(vals),) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
+            raise ValueError(f"choice(p={p!r}) needs {len(vals)} probabilities >= 0 that sum to 1")
+
+    def draw(rng, n):
+        idx = rng.choice(len(vals), size=n, p=p)
+        return [vals[i] for i in idx]
+
+    return Distribution("choice", draw, f"choice({vals!r})")
+
+
+def sample(n: int, seed: int, **dists) -> list[dict]:
+    """``n`` random rows: each keyword is a :class:`Distribution` (``uniform``, ``normal``,
+    ``lognormal``, ``choice``) or a fixed value. The same ``seed`` gives the same rows (drawn in
+    the order the keywords are given), so a resumed sweep finds its rows again."""
+    n = require_int("sample(n)", n, low=1)
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"sample(seed=...) must be an integer (the same seed gives the same rows), got {seed!r}")
+    if not dists:
+        raise ValueError("sample() needs at least one parameter, e.g. sample(10, seed=0, speed=uniform(100, 300))")
+    rng = np.random.default_rng(int(seed))
+    cols = {}
+    for name, d in dists.items():
+        if isinstance(d, Distribution):
+            cols[name] = [_scalar(f"sample({name}=...)", v) for v in d.draw(rng, n)]
+        elif isinstance(d, (list, tuple, np.ndarray)):
+            raise TypeError(f"sample({name}={d!r}): a list is not a distribution; use sweep.choice({d!r}) "
+                            f"or sweep.grid for every value")
+        else:
+            cols[name] = [_scalar(f"sample({name}=...)", d)] * n
+    return [{name: cols[name][k] for name in dists} for k in range(n)]
+
+
+def row_key(row: Mapping, t_end: float) -> str:
+    """The key of a row in a sweep file: a hash of the row's names and values and of t_end."""
+    payload = json.dumps({"row": {k: row[k] for k in sorted(row)}, "t_end": float(t_end)}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def _check_rows(make_case, rows) -> list[dict]:
+    if isinstance(rows, Mapping):
+        raise TypeError("rows must be a list of dicts (one per case), got one dict; use [row] or sweep.grid(...)")
+    try:
+        rows = list(rows)
+    except TypeError:
+        raise TypeError(f"rows must be a list of dicts, got {rows!r}") from None
+    if not rows:
+        raise ValueError("rows is empty: a sweep needs at least one row (see sweep.grid, sweep.sample)")
+    clean = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, Mapping):
+            raise TypeError(f"rows[{i}] must be a dict of parameters, got {row!r}")
+        r = {}
+        for k, v in row.items():
+            if not isinstance(k, str) or not k:
+                raise TypeError(f"rows[{i}] has the key {k!r}; parameter names are non-empty strings")
+            if k in RESERVED:
+                raise ValueError(f"rows[{i}] uses the reserved name {k!r} (reserved: {list(RESERVED)})")
+            r[k] = _scalar(f"rows[{i}][{k!r}]", v)
+        clean.append(r)
+    try:
+        sig = inspect.signature(make_case)
+    except (TypeError, ValueError):
+        return clean   # no signature to check against (a builtin); make_case's own errors will say
+    params = sig.parameters.values()
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return clean
+    names = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    required = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+                and p.default is p.empty]
+    what = getattr(make_case, "__qualname__", repr(make_case))
+    for i, r in enumerate(clean):
+        unknown = [k for k in r if k not in names]
+        if unknown:
+            raise ValueError(f"rows[{i}] has {unknown} that make_case ({what}) does not take; "
+                             f"it takes {names}")
+        missing = [k for k in required if k not in r]
+        if missing:
+            raise ValueError(f"rows[{i}] lacks {missing}, which make_case ({what}) requires")
+    return clean
+
+
+# ------------------------------------------------------------------------------------ measuring
+def final_state(result, case) -> dict:
+    """The state of a case at its last sample, as a stop condition sees it (see taichi_dem.stop)."""
+    state = {k: float(v[-1]) for k, v in result.series.items()}
+    state.update(t=float(result.t[-1]), step=None, case=case,
+                 ball_position=None if result.ball_position is None else np.asarray(result.ball_position[-1]),
+                 ball_velocity=None if result.ball_velocity is None else np.asarray(result.ball_velocity[-1]))
+    return state
+
+
+def default_measure(result, case) -> dict:
+    """What a sweep records by default: the end time ``t``, the final kinetic energy, plastic
+    work, fracture energy and broken joints, and ``energy_error``, the ledger's closure (max
+    |energy error| over the run). With a ball also ``outcome`` ("perforation", "stopped" or
+    "embedded", see :func:`taichi_dem.stop.ball_outcome`), ``residual_speed`` (the ball's speed
+    after a perforation, else 0) and its final velocity ``ball_vx``, ``ball_vy``, ``ball_vz`` and
+    height ``ball_z``."""
+    from .stop import ball_outcome
+
+    s = result.series
+
+    def last(name, kind=float):
+        return kind(s[name][-1]) if name in s and len(s[name]) else None
+
+    m = {"t": float(result.t[-1]), "kinetic_energy": last("kinetic_energy"), "plastic_work": last("plastic_work"),
+         "fracture_energy": last("fracture_energy"), "broken_joints": last("broken_joints", int),
+         "energy_error": float(np.max(np.abs(s["energy_error"]))) if "energy_error" in s else None}
+    if case.ball is not None and result.ball_velocity is not None:
+        state = final_state(result, case)
+        outcome = ball_outcome(state)
+        v = state["ball_velocity"]
+        m.update(outcome=outcome, residual_speed=float(np.linalg.norm(v)) if outcome == "perforation" else 0.0,
+                 ball_vx=float(v[0]), ball_vy=float(v[1]), ball_vz=float(v[2]),
+                 ball_z=float(state["ball_position"][2]))
+    return m
+
+
+def default_stop(state) -> bool:
+    """Ends a case with a ball once its outcome is decided (:func:`taichi_dem.stop.ball_decided`);
+    a case without a ball runs to t_end."""
+    from .stop import ball_decided
+
+    return state.get("ball_position") is not None and ball_decided(state)
+
+
+def _error_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _case_error(exc: BaseException) -> bool:
+    """Is ``exc`` a case's own fault (invalid input, unstable run) rather than a bug?"""
+    from .simulation import InstabilityError
+
+    if type(exc).__module__.startswith("taichi."):
+        return False   # e.g. TaichiTypeError from compiling a kernel: a bug
+    return isinstance(exc, (ValueError, TypeError, InstabilityError))
+
+
+def _run_cases(ensemble_cls, cases, t_end, stop, samples) -> list:
+    """Results (or the error of each failing case) for ``cases`` run as one ensemble; a failing
+    ensemble is split up so that one bad case does not take the others with it."""
+    ens = None
+    try:
+        ens = ensemble_cls(cases)
+        return list(ens.run(t_end, samples=samples, stop=stop))
+    except Exception as exc:  # noqa: BLE001 - sorted below
+        if not _case_error(exc):
+            raise
+        if len(cases) == 1:
+            return [exc]
+        log.info("a batch of %d cases failed (%s); running them one by one", len(cases), _error_text(exc))
+    finally:
+        if ens is not None:
+            ens.close()
+    out = []
+    for c in cases:
+        out += _run_cases(ensemble_cls, [c], t_end, stop, samples)
+    return out
+
+
+def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ensemble=None) -> list[dict]:
+    """Run one batch of rows as one ensemble; return the rows with their measures (or errors).
+    This is the task a Dask worker runs; it needs nothing from the calling process."""
+    from .case import Case
+
+    if ensemble is None:
+        from .ensemble import Ensemble as ensemble
+    measure = measure or default_measure
+    stop = default_stop if stop is None else stop
+    out: list = [None] * len(rows)
+    todo = []
+    for i, row in enumerate(rows):
+        try:
+            case = make_case(**row)
+        except Exception as exc:  # noqa: BLE001 - sorted by _case_error
+            if not _case_error(exc):
+                raise
+            out[i] = {**row, "error": _error_text(exc)}
+            continue
+        if not isinstance(case, Case):
+            raise TypeError(f"make_case(**{row!r}) returned {case!r}; it must return a taichi_dem.Case")
+        todo.append((i, case))
+    if todo:
+        results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples)
+        for (i, case), res in zip(todo, results):
+            row = rows[i]
+            if isinstance(res, BaseException):
+                out[i] = {**row, "error": _error_text(res)}
+                continue
+            m = measure(res, case)
+            if not isinstance(m, Mapping):
+                raise TypeError(f"measure(result, case) must return a dict, got {m!r}")
+            rec = dict(row)
+            for k, v in m.items():
+                if not isinstance(k, str) or not k or k in RESERVED or k in row:
+                    raise ValueError(f"measure returned the key {k!r}; measures need names of their own (not "
+                                     f"the row's {list(row)} nor the reserved {list(RESERVED)})")
+                rec[k] = _scalar(f"measure()[{k!r}]", v)
+            rec["error"] = None
+            out[i] = rec
+    return out
+
+
+# ----------------------------------------------------------------------------------- sweep file
+_ABSENT = object()
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "None"
+    if isinstance(v, bool):
+        return "True" if v else "False"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _parse(text: str):
+    if text == "":
+        return _ABSENT
+    if text == "None":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+class RunsFile:
+    """The CSV of a sweep: header ``row_key,t_end,error,<parameters and measures>``, one complete
+    line per finished row; appended with one write per batch, flushed and fsynced. An incomplete
+    last line (a process killed while writing) is dropped when the file is next written."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise IsADirectoryError(f"out = {str(self.path)!r} is a folder; give the path of a CSV file")
+        self.header: Optional[list] = None
+        self.rows: dict = {}          # row_key -> {column: text}
+        self.needs_repair = False
+        self._load()
+
+    def _load(self):
+        if not self.path.exists():
+            return
+        text = self.path.read_bytes().decode("utf-8")
+        if text and not text.endswith("\n"):
+            self.needs_repair = True
+            text = text[: text.rfind("\n") + 1]
+        lines = list(csv.reader(io.StringIO(text)))
+        if not lines:
+            return
+        header = lines[0]
+        if header[: len(RESERVED)] != list(RESERVED):
+            raise ValueError(f"out = {str(self.path)!r} is not a taichi_dem sweep file (its header starts "
+                             f"{header[:3]}, not {list(RESERVED)}); choose another file")
+        self.header = header
+        for line in lines[1:]:
+            if len(line) != len(header):
+                self.needs_repair = True
+                continue
+            rec = dict(zip(header, line))
+            self.rows.setdefault(rec["row_key"], rec)
+
+    def record(self, key: str, row: Mapping) -> dict:
+        """The stored result of ``row`` (key ``key``): the row itself plus the stored measures."""
+        rec = self.rows[key]
+        out = dict(row)
+        for col, text in rec.items():
+            if col in ("row_key", "t_end") or col in row:
+                continue
+            v = _parse(text)
+            if v is not _ABSENT:
+                out[col] = v
+        out.setdefault("error", None)
+        return out
+
+    def _lines(self, header, recs) -> str:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        for rec in recs:
+            w.writerow([rec.get(c, "") for c in header])
+        return buf.getvalue()
+
+    def _rewrite(self, header):
+        from .export import atomic_write
+
+        with atomic_write(self.path, newline="", fsync=True) as fh:
+            fh.write(self._lines(header, [dict(zip(header, header))] + list(self.rows.values())))
+        self.header = header
+        self.needs_repair = False
+
+    def append(self, results: Sequence[Mapping], t_end: float) -> None:
+        recs = []
+        for res in results:
+            rec = {"row_key": res["_key"], "t_end": repr(float(t_end))}
+            rec.update({k: _cell(v) for k, v in res.items() if k != "_key"})
+            recs.append(rec)
+        header = list(self.header) if self.header else list(RESERVED)
+        for rec in recs:
+            header += [k for k in rec if k not in header]
+        fresh = [rec for rec in recs if rec["row_key"] not in self.rows]
+        if self.needs_repair or (self.header is not None and header != self.header):
+            # new columns, or a torn last line: the whole file again, atomically
+            for rec in fresh:
+                self.rows[rec["row_key"]] = rec
+            self._rewrite(header)
+            return
+        text = self._lines(header, fresh)
+        if self.header is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            text = self._lines(header, [dict(zip(header, header))]) + text
+        self._write(text)     # one write: a batch's lines, after the header of a new file
+        self.header = header
+        for rec in fresh:
+            self.rows[rec["row_key"]] = rec
+
+    def _write(self, text: str):
+        data = memoryview(text.encode("utf-8"))
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            while data:
+                n = os.write(fd, data)
+                data = data[n:]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+# ------------------------------------------------------------------------------------ executors
+def _in_worker_import() -> bool:
+    """True while a child process (multiprocessing spawn, e.g. a LocalCluster worker) imports the
+    user's script as ``__mp_main__``."""
+    main = sys.modules.get("__main__")
+    return getattr(main, "__name__", None) == "__mp_main__"
+
+
+def connect(scheduler=None, *, timeout: float = CONNECT_TIMEOUT):
+    """(client, things to close afterwards) for ``executor="dask"``; see the module docstring."""
+    try:
+        import distributed
+    except ImportError:
+        raise ImportError('executor="dask" needs the distributed package: pip install "taichi-dem[cluster]"') from None
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, []
+    if scheduler is None:
+        cluster = distributed.LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
+        client = distributed.Client(cluster)
+        return client, [client, cluster]
+    if isinstance(scheduler, (str, os.PathLike)):
+        addr = os.fspath(scheduler)
+        try:
+            client = distributed.Client(addr, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConnectionError(f"scheduler = {addr!r}: no Dask scheduler answered within {timeout:g} s "
+                                  f"({exc.__class__.__name__}: {exc}); start one (dask scheduler) or give "
+                                  f"another address, a distributed.Client or a cluster object") from None
+        return client, [client]
+    if hasattr(scheduler, "scheduler_address"):   # LocalCluster, dask_jobqueue.SLURMCluster / PBSCluster, ...
+        client = distributed.Client(scheduler, timeout=timeout)
+        return client, [client]
+    raise TypeError(f"scheduler = {scheduler!r}: give an address ('tcp://host:8786'), a distributed.Client, "
+                    f"a cluster object (e.g. dask_jobqueue.SLURMCluster) or None for a LocalCluster")
+
+
+def _workers(client) -> int:
+    try:
+        return max(1, len(client.scheduler_info()["workers"]))
+    except Exception:  # noqa: BLE001
+        return 1
+
+
+class _Bar:
+    """Progress over rows: tqdm (shown when ``progress`` is True, or None and stderr is a
+    terminal) or the user's ``progress(done, total)``."""
+
+    def __init__(self, progress, total, done):
+        self.fn = progress if callable(progress) else None
+        self.tqdm = None
+        self.done, self.total = done, total
+        if self.fn is None:
+            show = sys.stderr.isatty() if progress is None else bool(progress)
+            if show:
+                from tqdm.auto import tqdm
+
+                self.tqdm = tqdm(total=total, initial=done, unit="case", desc="sweep", file=sys.stderr,
+                                 dynamic_ncols=True)
+
+    def update(self, n):
+        self.done += n
+        if self.tqdm is not None:
+            self.tqdm.update(n)
+        if self.fn is not None:
+            self.fn(self.done, self.total)
+
+    def close(self):
+        if self.tqdm is not None:
+            self.tqdm.close()
+
+
+def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] = None,
+        stop: Optional[Callable] = None, out=None, executor: str = "local", scheduler=None,
+        batch: Optional[int] = None, progress=None, samples: Optional[int] = 200, ensemble=None,
+        retries: int = 2, connect_timeout: float = CONNECT_TIMEOUT) -> list[dict]:
+    """Run ``make_case(**row)`` for every row to ``t_end`` [s]; return one dict per row, in order:
+    the row, what ``measure(result, case)`` returns (default :func:`default_measure`) and
+    ``"error"`` (None; or "ValueError: ..." for a row whose case is invalid or unstable: the
+    others still run).
+
+    stop:     ``stop(state) -> bool`` ends a case early (default :func:`default_stop`: a case with
+              a ball ends once its outcome is decided).
+    out:      a CSV path: finished batches are appended there and rows already there are skipped
+              (resume; see the module docstring). None keeps nothing.
+    executor: "local" (this process) or "dask" (``scheduler``: address, Client, cluster or None).
+    batch:    rows per ensemble (default 16 locally; on Dask about two batches per worker, <= 16).
+    progress: None (a tqdm bar when stderr is a terminal), True, False, or ``progress(done, total)``
+              called after each batch.
+    samples:  recorded samples per case (stop conditions are checked at each).
+    ensemble: the class that runs a batch (default :class:`taichi_dem.Ensemble`; same interface).
+    retries:  times a Dask task that raised is tried again (a task whose worker died is always
+              rescheduled, up to Dask's ``distributed.scheduler.allowed-failures``).
+    """
+    if not callable(make_case):
+        raise TypeError(f"make_case must be a callable make_case(**row) -> taichi_dem.Case, got {make_case!r}")
+    rows = _check_rows(make_case, rows)
+    t_end = require_real("t_end", t_end, positive=True)
+    for name, fn in (("measure", measure), ("stop", stop), ("ensemble", ensemble)):
+        if fn is not None and not callable(fn):
+            raise TypeError(f"{name} must be callable or None, got {fn!r}")
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor = {executor!r}; allowed: {list(EXECUTORS)}")
+    if executor == "local" and scheduler is not None:
+        raise ValueError(f"scheduler = {scheduler!r} is only for executor='dask' (executor is 'local')")
+    if batch is not None:
+        batch = require_int("batch", batch, low=1)
+    if samples is not None:
+        samples = require_int("samples", samples, low=1)
+    retries = require_int("retries", retries, low=0)
+    connect_timeout = require_real("connect_timeout", connect_timeout, positive=True)
+    if progress is not None and not isinstance(progress, bool) and not callable(progress):
+        raise TypeError(f"progress must be None, True, False or a callable progress(done, total), got {progress!r}")
+    if executor == "dask" and scheduler is None and _in_worker_import():
+        raise RuntimeError("sweep.run(executor='dask') was called while a worker process imports the script: "
+                           "put the sweep under `if __name__ == \"__main__\":` (workers import the script)")
+
+    keys = [row_key(r, t_end) for r in rows]
+    file = RunsFile(out) if out is not None else None
+    results: dict = {}
+    if file is not None:
+        for k, r in zip(keys, rows):
+            if k in file.rows and k not in results:
+                results[k] = file.record(k, r)
+    todo, seen = [], set(results)
+    for k, r in zip(keys, rows):
+        if k not in seen:
+            seen.add(k)
+            todo.append((k, r))
+    n_unique = len(set(keys))
+    if file is not None and results:
+        log.info("sweep: %d of %d rows already in %s; running %d", len(results), n_unique, file.path, len(todo))
+
+    if todo:
+        client, owned = (None, [])
+        if executor == "dask":
+            client, owned = connect(scheduler, timeout=connect_timeout)
+        try:
+            if batch is None:
+                batch = LOCAL_BATCH if client is None else \
+                    max(1, min(LOCAL_BATCH, math.ceil(len(todo) / (2 * _workers(client)))))
+            batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]
+            bar = _Bar(progress, n_unique, len(results))
+            try:
+                for got in _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries):
+                    if file is not None:
+                        file.append(got, t_end)
+                    for rec in got:
+                        k = rec.pop("_key")
+                        results[k] = rec
+                    bar.update(len(got))
+            finally:
+                bar.close()
+        finally:
+            for thing in owned:
+                try:
+                    thing.close()
+                except Exception:  # noqa: BLE001 - closing must not hide the real error
+                    log.debug("closing %r failed", thing, exc_info=True)
+    return [dict(results[k]) for k in keys]
+
+
+def _keyed(batch, got):
+    for (k, _), rec in zip(batch, got):
+        rec["_key"] = k
+    return got
+
+
+def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries):
+    """Yield each finished batch's records (with "_key"), locally in order or from Dask as done."""
+    if client is None:
+        for b in batches:
+            yield _keyed(b, run_batch(make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble))
+        return
+    import distributed
+
+    futures = {}
+    for b in batches:
+        fut = client.submit(run_batch, make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
+                            pure=False, retries=retries)
+        futures[fut] = b
+    try:
+        for fut in distributed.as_completed(list(futures)):
+            yield _keyed(futures[fut], fut.result())
+    finally:
+        pending = [f for f in futures if not f.done()]
+        if pending:
+            client.cancel(pending)

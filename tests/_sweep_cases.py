@@ -1,0 +1,72 @@
+"""Cases for the sweep tests, importable by Dask workers (the tests put this folder on their
+PYTHONPATH): a tiny real impact, and a synthetic ensemble whose ballistic limit is known."""
+import os
+import time
+
+import numpy as np
+
+import taichi_dem as td
+from taichi_dem.results import Result
+
+SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
+
+# synthetic truth: perforation above V_BL, residual speed A (v^P - V_BL^P)^(1/P)
+V_BL, A, P = 237.3, 0.8, 2.5
+
+
+def tiny_case(speed, offset_x=0.0, yield_stress=300e6, fracture_strain=0.05, dt=1e-6):
+    """A 7 x 7 breakable plate (6 cm, 3 mm) hit at its centre by a 5 g ball. The fixed dt lets
+    every case share the compiled kernels."""
+    mat = td.Material(young=70e9, density=2700.0, yield_stress=yield_stress, fracture_strain=fracture_strain)
+    plate = td.Plate(size=(0.06, 0.06), shape=(7, 7), thickness=0.003, material=mat, edges=SS)
+    r_e = 0.5 * plate.dx
+    ball = td.RigidBall(radius=0.005, mass=0.005, center=(0.03 + offset_x, 0.03, 0.005 + r_e + 1e-4),
+                        velocity=(0.0, 0.0, -float(speed)))
+    return td.Case(plate, ball=ball, dt=dt)
+
+
+def synthetic_case(speed, tag=0):
+    """A real (valid, cheap to build) Case whose speed the SyntheticEnsemble reads; ``tag`` only
+    makes rows distinct. A negative speed is an invalid case (the ball would start moving away:
+    refused here like a Case refuses bad input)."""
+    if speed < 0:
+        raise ValueError(f"speed = {speed!r} must be >= 0")
+    return tiny_case(speed)
+
+
+def residual(v):
+    v = np.asarray(v, float)
+    return np.where(v > V_BL, A * np.maximum(v**P - V_BL**P, 0.0) ** (1.0 / P), 0.0)
+
+
+class SyntheticEnsemble:
+    """The Ensemble interface, no Taichi: a ball perforates iff its speed exceeds V_BL.
+    $SWEEP_TEST_DELAY seconds of sleep per case (to kill things mid-sweep)."""
+
+    launched = []
+
+    def __init__(self, cases):
+        self.cases = list(cases)
+        type(self).launched.append(len(self.cases))
+
+    def run(self, t_end, probes=None, samples=None, stop=None):
+        time.sleep(float(os.environ.get("SWEEP_TEST_DELAY", "0")) * len(self.cases))
+        out = []
+        for c in self.cases:
+            v = -c.ball.velocity[2]
+            vr = float(residual(v))
+            through = v > V_BL
+            z = -0.05 if through else 0.01
+            vz = -vr if through else 0.1 * v
+            t = np.array([0.0, t_end])
+            series = {"kinetic_energy": np.array([0.5 * c.ball.mass * v**2, 0.5 * c.ball.mass * vz**2]),
+                      "plastic_work": np.array([0.0, 1e-3 * v]), "broken_joints": np.array([0.0, 4.0 * through]),
+                      "energy_error": np.array([0.0, 1e-4]), "contact_force": np.zeros(2),
+                      "fracture_energy": np.array([0.0, 1e-4 * through])}
+            out.append(Result(t=t, probes={}, series=series,
+                              ball_position=np.array([c.ball.center, (c.ball.center[0], c.ball.center[1], z)]),
+                              ball_velocity=np.array([c.ball.velocity, (0.0, 0.0, vz)])))
+        return out
+
+    def close(self):
+        pass

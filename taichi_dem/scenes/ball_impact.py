@@ -28,16 +28,21 @@ PAPER_EVENTS = {
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 
 
-def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint", contact_law: str = "hertz",
-                      dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
-                      contact_modulus=None, gap: float = 1e-4, **sim_kwargs):
-    """The Table 1 scene as a Simulation (ball above the centre, moving down at ``speed`` m/s)."""
+def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint", contact_law: str = "hertz",
+                dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
+                contact_modulus=None, gap: float = 1e-4, offset_x: float = 0.0, offset_y: float = 0.0,
+                yield_stress=None, fracture_strain=None, **case_kwargs):
+    """The Table 1 scene as a :class:`~taichi_dem.Case`: the ball above the centre (moved by
+    ``offset_x``, ``offset_y`` [m]), moving down at ``speed`` m/s. ``yield_stress`` [Pa] and
+    ``fracture_strain`` replace Table 1's values (for scattered inputs); further keywords go to
+    the Case (safety, allow_unstable, initial_deflection, initial_velocity)."""
     import taichi_dem as td
 
     p = TABLE1
-    mat = td.Material(young=p["young"], density=p["density"],
-                      yield_stress=p["yield_stress"] if plastic else None,
-                      fracture_strain=p["fracture_strain"] if breakable else None)
+    ys = p["yield_stress"] if yield_stress is None else yield_stress
+    ef = p["fracture_strain"] if fracture_strain is None else fracture_strain
+    mat = td.Material(young=p["young"], density=p["density"], yield_stress=ys if plastic else None,
+                      fracture_strain=ef if breakable else None)
     plate = td.Plate(size=(p["size"], p["size"]), shape=shape, thickness=p["thickness"], material=mat, edges=SS)
     r_e = 0.5 * plate.dx
     c = 0.5 * p["size"]
@@ -48,9 +53,24 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
         delta = (2.5 * 0.5 * p["ball_mass"] * speed**2 / k_h) ** 0.4
         extra["contact_stiffness"] = float(k_h * np.sqrt(delta))
     ball = td.RigidBall(radius=p["ball_radius"], mass=p["ball_mass"],
-                        center=(c, c, p["ball_radius"] + r_e + gap), velocity=(0.0, 0.0, -float(speed)),
+                        center=(c + offset_x, c + offset_y, p["ball_radius"] + r_e + gap),
+                        velocity=(0.0, 0.0, -float(speed)),
                         contact_law=contact_law, contact_modulus=contact_modulus, **extra)
-    return td.Simulation(plate, ball=ball, dt=dt, fracture_mode=fracture_mode, **sim_kwargs)
+    return td.Case(plate, ball=ball, dt=dt, fracture_mode=fracture_mode, **case_kwargs)
+
+
+def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint", contact_law: str = "hertz",
+                      dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
+                      contact_modulus=None, gap: float = 1e-4, stepping: str = "auto", **case_kwargs):
+    """The Table 1 scene as a Simulation, built from :func:`table1_case` (same keywords)."""
+    import taichi_dem as td
+
+    case = table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, dt=dt, shape=shape,
+                       plastic=plastic, breakable=breakable, contact_modulus=contact_modulus, gap=gap, **case_kwargs)
+    return td.Simulation(case.plate, case.loads, case.ball, case.dt, safety=case.safety,
+                         allow_unstable=case.allow_unstable, fracture_mode=case.fracture_mode,
+                         initial_deflection=case.initial_deflection, initial_velocity=case.initial_velocity,
+                         stepping=stepping)
 
 
 def outcome(res, sim) -> dict:

@@ -1,0 +1,358 @@
+"""The ballistic limit as it is measured: bracketed and bisected in ensemble batches, the
+Recht-Ipson fit of the residual speeds, and V50 from runs with scattered inputs.
+
+    from taichi_dem import ballistic
+    from taichi_dem.ballistic import table1_row
+
+    lim = ballistic.limit(table1_row, speeds=(50.0, 800.0), tol=2.0, t_end=800e-6, grid=21)
+    lim["v_bl"], lim["bracket"], lim["a"], lim["p"]
+
+    rows = sweep.sample(40, seed=0, speed=sweep.uniform(0.85 * lim["v_bl"], 1.15 * lim["v_bl"]),
+                        yield_stress=sweep.normal(505e6, cov=0.05), grid=21)
+    fit = ballistic.v50(sweep.run(table1_row, rows, t_end=800e-6))
+    fit["v50"], fit["ci95"], fit["sigma"], fit["v10"], fit["v90"]
+
+A run perforates when its outcome is "perforation" (see :func:`taichi_dem.stop.ball_outcome`);
+"stopped" and "embedded" (the ball still in the plate at t_end) count as not perforated.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from . import sweep
+from ._checks import require_int, require_real
+
+MODELS = ("probit", "logit")
+CHI2_95_1 = 3.841458820694124      # chi-square quantile 0.95, 1 degree of freedom
+CHI2_95_2 = 5.991464547107979      # ... 2 degrees of freedom (the band of the curve)
+
+
+def table1_row(speed: float, fracture_mode: str = "joint", contact_law: str = "hertz", grid: int = 21,
+               offset_x: float = 0.0, offset_y: float = 0.0, yield_stress: Optional[float] = None,
+               fracture_strain: Optional[float] = None):
+    """The Table 1 impact as a sweep's make_case: scalar parameters only (``grid`` nodes a side;
+    the impact point moved by ``offset_x``, ``offset_y`` [m]; Table 1's yield stress and fracture
+    strain unless given)."""
+    from .scenes.ball_impact import table1_case
+
+    grid = require_int("grid", grid, low=3)
+    return table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, shape=(grid, grid),
+                       offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,
+                       fracture_strain=fracture_strain)
+
+
+def _perforated(run: Mapping) -> bool:
+    return run.get("outcome") == "perforation"
+
+
+def _ok_runs(runs, speed_key):
+    good = []
+    for k, r in enumerate(runs):
+        if not isinstance(r, Mapping):
+            raise TypeError(f"runs[{k}] must be a dict (a sweep row), got {r!r}")
+        if r.get("error"):
+            continue
+        if speed_key not in r or "outcome" not in r:
+            raise ValueError(f"runs[{k}] has no {speed_key!r} or 'outcome': {sorted(r)}")
+        good.append(r)
+    return good
+
+
+# ------------------------------------------------------------------------------ Recht-Ipson fit
+def recht_ipson_curve(v, a, p, v_bl):
+    """v_r = a (v^p - v_bl^p)^(1/p) above v_bl, 0 below."""
+    v = np.asarray(v, float)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        ratio = np.where(v > v_bl, v_bl / np.where(v > 0, v, 1.0), 1.0)
+        g = np.where(v > v_bl, v * np.maximum(1.0 - ratio**p, 0.0) ** (1.0 / p), 0.0)
+    return a * g
+
+
+def recht_ipson(v_i, v_r, v_bl: float) -> dict:
+    """Nonlinear least squares (SciPy) of v_r = a (v_i^p - v_bl^p)^(1/p) over (a, p) with v_bl
+    given, on the perforating runs (v_r > 0, v_i > v_bl). Returns a, p, rms [m/s] and n."""
+    from scipy.optimize import least_squares
+
+    v_i, v_r = np.asarray(v_i, float), np.asarray(v_r, float)
+    use = (v_r > 0) & (v_i > v_bl)
+    n = int(use.sum())
+    if n < 2:
+        return {"a": None, "p": None, "rms": None, "n": n,
+                "note": f"{n} perforating run(s) above v_bl: the fit needs at least 2"}
+    v, r = v_i[use], v_r[use]
+
+    def resid(x):
+        return recht_ipson_curve(v, x[0], x[1], v_bl) - r
+
+    best = None
+    for p0 in (1.5, 2.0, 3.0, 5.0):
+        g = recht_ipson_curve(v, 1.0, p0, v_bl)
+        a0 = float(g @ r / (g @ g)) if g @ g > 0 else 1.0
+        sol = least_squares(resid, x0=[max(a0, 1e-3), p0], bounds=([1e-6, 0.5], [10.0, 50.0]), x_scale="jac")
+        if best is None or sol.cost < best.cost:
+            best = sol
+    a, p = (float(x) for x in best.x)
+    return {"a": a, "p": p, "rms": float(np.sqrt(np.mean(best.fun**2))), "n": n}
+
+
+# -------------------------------------------------------------------------------- bracketing
+def _bracket(runs, speed_key):
+    """(highest not-perforating speed below the lowest perforating one, lowest perforating speed)."""
+    perf = sorted(r[speed_key] for r in runs if _perforated(r))
+    nope = sorted(r[speed_key] for r in runs if not _perforated(r))
+    if not perf:
+        return None, None
+    hi = perf[0]
+    below = [v for v in nope if v < hi]
+    return (below[-1] if below else None), hi
+
+
+def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end: float,
+          per_round: Optional[int] = None, max_rounds: int = 40, speed_key: str = "speed",
+          measure: Optional[Callable] = None, stop: Optional[Callable] = None, out=None,
+          executor: str = "local", scheduler=None, progress=None, samples: Optional[int] = 200,
+          ensemble=None, **fixed_row) -> dict:
+    """The ballistic limit v_bl of ``make_case(speed=v, **fixed_row)`` between ``speeds = (lo, hi)``.
+
+    A coarse batch of ``per_round`` speeds from lo to hi brackets it; then each round runs one
+    ensemble of ``per_round`` speeds evenly inside the bracket (batched bisection) until the
+    bracket is at most 2 ``tol`` wide. Returns ``v_bl`` (the bracket's midpoint), ``bracket``
+    (highest stopped speed, lowest perforating speed), ``runs`` (every sweep row, by speed),
+    ``rounds``, the Recht-Ipson fit ``a``, ``p``, ``rms`` of the perforating runs (with v_bl
+    fixed), and ``note`` (None, or what limits the result: no perforation up to hi, perforation
+    already at lo, a stopped run above a perforating one).
+
+    The remaining keywords are sweep.run's (``out`` makes the search resumable: a rerun finds its
+    runs there).
+    """
+    if not isinstance(speeds, (tuple, list)) or len(speeds) != 2:
+        raise ValueError(f"speeds = {speeds!r}: give (lo, hi), the speeds [m/s] that bracket the search")
+    lo = require_real("speeds[0]", speeds[0], nonnegative=True)
+    hi = require_real("speeds[1]", speeds[1], positive=True)
+    if not hi > lo:
+        raise ValueError(f"speeds = {speeds!r}: needs lo < hi")
+    tol = require_real("tol", tol, positive=True)
+    if per_round is None:
+        per_round = 5
+    per_round = require_int("per_round", per_round, low=2)
+    max_rounds = require_int("max_rounds", max_rounds, low=0)
+    if speed_key in fixed_row:
+        raise ValueError(f"{speed_key}={fixed_row[speed_key]!r} is given as a fixed value; limit() varies it")
+    opts = dict(t_end=t_end, measure=measure, stop=stop, out=out, executor=executor, scheduler=scheduler,
+                batch=per_round, progress=progress, samples=samples, ensemble=ensemble)
+
+    def batch(vs):
+        rows = [{**fixed_row, speed_key: float(v)} for v in vs]
+        got = sweep.run(make_case, rows, **opts)
+        bad = [r for r in got if r.get("error")]
+        if bad:
+            raise ValueError(f"the case at {speed_key} = {bad[0][speed_key]!r} failed: {bad[0]['error']}")
+        return got
+
+    runs = batch(np.linspace(lo, hi, per_round))
+    rounds = 0
+    b_lo, b_hi = _bracket(runs, speed_key)
+    note = None
+    while b_lo is not None and b_hi is not None and b_hi - b_lo > 2 * tol and rounds < max_rounds:
+        runs += batch(np.linspace(b_lo, b_hi, per_round + 2)[1:-1])
+        rounds += 1
+        b_lo, b_hi = _bracket(runs, speed_key)
+    runs.sort(key=lambda r: r[speed_key])
+    if b_hi is None:
+        note = f"no perforation up to {hi:g} m/s: v_bl > {hi:g}"
+    elif b_lo is None:
+        note = f"perforation already at {lo:g} m/s: v_bl < {lo:g}"
+    elif b_hi - b_lo > 2 * tol:
+        note = f"max_rounds = {max_rounds} reached with the bracket {b_hi - b_lo:.3g} m/s wide"
+    above = [r[speed_key] for r in runs if not _perforated(r) and b_hi is not None and r[speed_key] > b_hi]
+    if above:
+        note = ((note + "; ") if note else "") + \
+            f"not monotone: no perforation at {above} m/s, above the perforation at {b_hi:g} m/s"
+    v_bl = 0.5 * (b_lo + b_hi) if b_lo is not None and b_hi is not None else None
+    out_d = {"v_bl": v_bl, "bracket": [b_lo, b_hi], "tol": tol, "rounds": rounds, "runs": runs, "note": note}
+    if v_bl is not None:
+        fit = recht_ipson([r[speed_key] for r in runs], [r.get("residual_speed", 0.0) or 0.0 for r in runs], v_bl)
+    else:
+        fit = {"a": None, "p": None, "rms": None, "n": 0}
+    out_d.update({k: fit.get(k) for k in ("a", "p", "rms")}, recht_ipson_runs=fit["n"])
+    return out_d
+
+
+# ------------------------------------------------------------------------------------------ V50
+def _logcdf(model):
+    from scipy.special import log_ndtr
+
+    if model == "probit":
+        return log_ndtr
+    return lambda z: -np.logaddexp(0.0, -z)
+
+
+def _ppf(model, q):
+    from scipy.special import ndtri
+
+    return float(ndtri(q)) if model == "probit" else math.log(q / (1.0 - q))
+
+
+def _nll(v, y, logcdf, v50, log_s):
+    z = (v - v50) / math.exp(log_s)
+    return -float(np.sum(np.where(y, logcdf(z), logcdf(-z))))
+
+
+def v50(runs: Sequence[Mapping], model: str = "probit", *, speed_key: str = "speed") -> dict:
+    """Maximum-likelihood fit of P(perforation | v) = F((v - V50) / sigma) to perforate / not
+    against speed, F the standard normal CDF ("probit") or the logistic function ("logit").
+
+    Returns ``v50``, ``sigma`` (the normal's standard deviation; for "logit" the logistic scale s,
+    whose standard deviation is s pi / sqrt 3), ``ci95`` (the likelihood-ratio 95 % interval of
+    V50: where twice the profile log-likelihood drop stays below the chi-square(1) quantile),
+    ``v10``, ``v90`` (speeds with 10 % and 90 % probability), ``n``, ``perforated``, ``loglik``,
+    ``model`` and ``note``. Rows with an error are left out. Completely separated outcomes (every
+    run below some speed stopped, every one above perforated) have no finite sigma: then sigma = 0,
+    v50 is the middle of the gap and ci95 the gap itself.
+    """
+    from scipy.optimize import brentq, minimize, minimize_scalar
+
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}; allowed: {list(MODELS)}")
+    if isinstance(runs, Mapping):
+        raise TypeError("runs must be a list of sweep rows (dicts), got one dict")
+    runs = _ok_runs(list(runs), speed_key)
+    if not runs:
+        raise ValueError("runs is empty (or every run failed): v50 needs runs with a speed and an outcome")
+    v = np.array([float(r[speed_key]) for r in runs])
+    y = np.array([_perforated(r) for r in runs])
+    n, k = len(v), int(y.sum())
+    base = {"model": model, "n": n, "perforated": k}
+    if k == 0 or k == n:
+        raise ValueError(f"v50 needs both outcomes: {'every' if k else 'none'} of the {n} runs perforated "
+                         f"(speeds {v.min():g} to {v.max():g} m/s); add runs {'below' if k else 'above'} them")
+    if v[~y].max() < v[y].min():
+        lo, hi = float(v[~y].max()), float(v[y].min())
+        mid = 0.5 * (lo + hi)
+        return {**base, "v50": mid, "sigma": 0.0, "ci95": [lo, hi], "v10": mid, "v90": mid, "loglik": 0.0,
+                "note": "completely separated outcomes: sigma is 0 (no overlap of stopped and perforating speeds)"}
+    logcdf = _logcdf(model)
+    scale = float(np.std(v)) or 1.0
+    x0 = [0.5 * (v[~y].max() + v[y].min()), math.log(0.5 * scale)]
+    best = None
+    for start in (x0, [float(np.median(v)), math.log(scale)]):
+        sol = minimize(lambda x: _nll(v, y, logcdf, x[0], x[1]), start, method="Nelder-Mead",
+                       options={"xatol": 1e-9 * scale, "fatol": 1e-12, "maxiter": 20000})
+        if best is None or sol.fun < best.fun:
+            best = sol
+    m50, log_s = float(best.x[0]), float(best.x[1])
+    nll_min = float(best.fun)
+    s = math.exp(log_s)
+
+    def profile(c):
+        r = minimize_scalar(lambda ls: _nll(v, y, logcdf, c, ls), bounds=(log_s - 12.0, log_s + 8.0),
+                            method="bounded", options={"xatol": 1e-10})
+        return 2.0 * (min(r.fun, _nll(v, y, logcdf, c, log_s)) - nll_min) - CHI2_95_1
+
+    ci = []
+    for sign in (-1.0, 1.0):
+        step, inner, outer = max(s, 1e-6 * scale), m50, None
+        for _ in range(60):
+            cand = m50 + sign * step
+            if profile(cand) > 0:
+                outer = cand
+                break
+            inner, step = cand, 2.0 * step
+        ci.append(float(brentq(profile, min(inner, outer), max(inner, outer), xtol=1e-9 * scale))
+                  if outer is not None else (-math.inf if sign < 0 else math.inf))
+    return {**base, "v50": m50, "sigma": s, "ci95": ci, "v10": m50 + s * _ppf(model, 0.1),
+            "v90": m50 + s * _ppf(model, 0.9), "loglik": -nll_min, "note": None}
+
+
+def probability_band(runs, fit: Mapping, speeds, *, speed_key: str = "speed", n_grid: int = 61):
+    """(P, lower, upper) of perforation at ``speeds``: the fitted curve and the envelope of the
+    curves whose (V50, sigma) lie in the joint likelihood-ratio 95 % region."""
+    model = fit["model"]
+    vv = np.asarray(speeds, float)
+    cdf = (lambda z: np.exp(_logcdf(model)(z)))
+    if not fit["sigma"]:
+        p = (vv > fit["v50"]).astype(float)
+        lo, hi = fit["ci95"]
+        return p, (vv > hi).astype(float), (vv > lo).astype(float)
+    runs = _ok_runs(list(runs), speed_key)
+    v = np.array([float(r[speed_key]) for r in runs])
+    y = np.array([_perforated(r) for r in runs])
+    logcdf = _logcdf(model)
+    m, s = fit["v50"], fit["sigma"]
+    nll_min = -fit["loglik"]
+    width = (fit["ci95"][1] - fit["ci95"][0]) if np.all(np.isfinite(fit["ci95"])) else 4 * s
+    p = cdf((vv - m) / s)
+    lower, upper = p.copy(), p.copy()
+    for c in np.linspace(m - 1.5 * width, m + 1.5 * width, n_grid):
+        for ls in np.linspace(math.log(s) - 2.5, math.log(s) + 2.5, n_grid):
+            if 2.0 * (_nll(v, y, logcdf, c, ls) - nll_min) <= CHI2_95_2:
+                q = cdf((vv - c) / math.exp(ls))
+                lower, upper = np.minimum(lower, q), np.maximum(upper, q)
+    return p, lower, upper
+
+
+# ---------------------------------------------------------------------------------- reporting
+def report_table(runs, *, speed_key: str = "speed") -> str:
+    """The test report: one line per run (speed, outcome, residual speed), by speed."""
+    lines = [f"{'speed [m/s]':>12}  {'outcome':<12}  {'residual speed [m/s]':>20}"]
+    for r in sorted(runs, key=lambda r: r[speed_key]):
+        if r.get("error"):
+            lines.append(f"{r[speed_key]:12.2f}  {'error':<12}  {r['error']}")
+        else:
+            lines.append(f"{r[speed_key]:12.2f}  {r['outcome']:<12}  {r.get('residual_speed') or 0.0:20.2f}")
+    return "\n".join(lines)
+
+
+def chart(entries: Mapping[str, Mapping], folder, name: str = "ballistic_limit.png", *, speed_key: str = "speed"):
+    """ballistic_limit.png: residual speed against impact speed with the Recht-Ipson curves (left)
+    and, where there are scattered runs, the probability of perforation with its 95 % band and the
+    runs as ticks (right). ``entries``: option -> {"limit": limit() dict, "v50": v50() dict or
+    None, "scatter_runs": rows}."""
+    from .scenes._common import pyplot, save_figure
+
+    plt = pyplot()
+    has_p = any(e.get("v50") for e in entries.values())
+    fig, axes = plt.subplots(1, 2 if has_p else 1, figsize=(13 if has_p else 7, 4.6), squeeze=False)
+    ax = axes[0, 0]
+    all_v = [r[speed_key] for e in entries.values() for r in e["limit"]["runs"] + e.get("scatter_runs", [])]
+    vmax = max(all_v) if all_v else 1.0
+    vv = np.linspace(0.0, vmax, 400)
+    for key, e in entries.items():
+        lim = e["limit"]
+        pts = [r for r in lim["runs"] if not r.get("error")]
+        label = f"{key}: v_bl = {lim['v_bl']:.1f} m/s" if lim["v_bl"] is not None else f"{key}: no v_bl"
+        line, = ax.plot([r[speed_key] for r in pts], [r.get("residual_speed") or 0.0 for r in pts], "o", ms=4,
+                        label=label)
+        if lim.get("a") is not None:
+            ax.plot(vv, recht_ipson_curve(vv, lim["a"], lim["p"], lim["v_bl"]), "-", lw=1, color=line.get_color())
+        if lim["v_bl"] is not None:
+            ax.axvspan(*lim["bracket"], color=line.get_color(), alpha=0.15)
+    ax.plot(vv, vv, "k:", lw=0.8, label="v_r = v_i (no plate)")
+    ax.set_xlabel("impact speed v_i [m/s]")
+    ax.set_ylabel("residual speed v_r [m/s]")
+    ax.set_title("Residual speed and Recht-Ipson fits")
+    ax.legend(fontsize=7, loc="upper left")
+    if has_p:
+        ax = axes[0, 1]
+        for key, e in entries.items():
+            fit, runs = e.get("v50"), e.get("scatter_runs", [])
+            if not fit:
+                continue
+            sp = np.array([r[speed_key] for r in runs if not r.get("error")])
+            grid_v = np.linspace(sp.min() - 0.1 * np.ptp(sp), sp.max() + 0.1 * np.ptp(sp), 300)
+            p, lo, hi = probability_band(runs, fit, grid_v, speed_key=speed_key)
+            line, = ax.plot(grid_v, p, "-", label=f"{key}: V50 = {fit['v50']:.1f} m/s "
+                                                  f"[{fit['ci95'][0]:.1f}, {fit['ci95'][1]:.1f}]")
+            ax.fill_between(grid_v, lo, hi, color=line.get_color(), alpha=0.2)
+            yy = np.array([_perforated(r) for r in runs if not r.get("error")], float)
+            ax.plot(sp, yy, "|", ms=12, color=line.get_color())
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("impact speed v_i [m/s]")
+        ax.set_ylabel("probability of perforation")
+        ax.set_title("V50: probit fit, 95 % likelihood-ratio band; runs as ticks")
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return save_figure(fig, folder, name)

@@ -356,3 +356,235 @@ def chart(entries: Mapping[str, Mapping], folder, name: str = "ballistic_limit.p
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     return save_figure(fig, folder, name)
+
+
+# ------------------------------------------------------------------------------ the study (CLI)
+OPTIONS = ("joint/hertz", "element/hertz", "joint/linear", "element/linear")
+SCATTER_KEYS = ("offset", "yield", "fracture")
+DEFAULT_OUT = "outputs/ballistic_sweep"
+
+
+def parse_options(text: str) -> list[tuple]:
+    """'joint/hertz,element/linear' -> [("joint", "hertz"), ("element", "linear")]."""
+    opts = []
+    for item in [t.strip() for t in str(text).split(",") if t.strip()]:
+        mode, _, law = item.partition("/")
+        if mode not in ("joint", "element") or law not in ("hertz", "linear"):
+            raise ValueError(f"--options {item!r}: use fracture_mode/contact_law, fracture_mode one of joint, "
+                             f"element and contact_law one of hertz, linear (e.g. joint/hertz,element/hertz)")
+        opts.append((mode, law))
+    if not opts:
+        raise ValueError(f"--options {text!r} names no option (e.g. joint/hertz,element/hertz)")
+    return opts
+
+
+def parse_scatter(text: Optional[str]) -> dict:
+    """'offset=cell,yield=0.05,fracture=0.1' -> {"offset": 1.0 (cells), "yield": 0.05, "fracture": 0.1}:
+    the impact point uniform within ``offset`` cells around the centre ("cell" = 1), yield stress
+    and fracture strain normal with those coefficients of variation."""
+    if text is None:
+        return {}
+    out = {}
+    for item in [t.strip() for t in str(text).split(",") if t.strip()]:
+        key, eq, val = item.partition("=")
+        if key not in SCATTER_KEYS or not eq:
+            raise ValueError(f"--scatter {item!r}: use key=value with keys {list(SCATTER_KEYS)}, e.g. "
+                             f"offset=cell,yield=0.05,fracture=0.1")
+        if key == "offset" and val == "cell":
+            out[key] = 1.0
+            continue
+        try:
+            x = float(val)
+        except ValueError:
+            raise ValueError(f"--scatter {item!r}: {val!r} is not a number"
+                             + (" (or 'cell')" if key == "offset" else "")) from None
+        if not (math.isfinite(x) and x >= 0):
+            what = "cells" if key == "offset" else "coefficient of variation"
+            raise ValueError(f"--scatter {item!r}: the {what} must be >= 0, got {x!r}")
+        out[key] = x
+    if not out:
+        raise ValueError(f"--scatter {text!r} names nothing to scatter (keys {list(SCATTER_KEYS)})")
+    return out
+
+
+def scatter_rows(n: int, seed: int, scatter: Mapping, v_bl: float, spread: float, fixed: Mapping) -> list[dict]:
+    """The randomised runs around v_bl: speed uniform in v_bl (1 -/+ spread), impact point uniform
+    within the asked cells around the centre, yield stress and fracture strain normal with the asked
+    coefficients of variation about Table 1's."""
+    from .scenes.ball_impact import TABLE1
+
+    dx = TABLE1["size"] / (fixed["grid"] - 1)
+    dists = {"speed": sweep.uniform(v_bl * (1.0 - spread), v_bl * (1.0 + spread))}
+    if scatter.get("offset"):
+        half = 0.5 * scatter["offset"] * dx
+        dists["offset_x"] = sweep.uniform(-half, half)
+        dists["offset_y"] = sweep.uniform(-half, half)
+    if scatter.get("yield"):
+        dists["yield_stress"] = sweep.normal(TABLE1["yield_stress"], cov=scatter["yield"])
+    if scatter.get("fracture"):
+        dists["fracture_strain"] = sweep.normal(TABLE1["fracture_strain"], cov=scatter["fracture"])
+    return sweep.sample(n, seed, **dists, **fixed)
+
+
+def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: Optional[int] = None,
+          scatter: Optional[Mapping] = None, seed: int = 0, executor: str = "local", scheduler=None,
+          speeds=(50.0, 800.0), tol: float = 2.0, per_round: Optional[int] = None, t_end: float = 800e-6,
+          spread: float = 0.15, progress=None, samples: int = 200, ensemble=None,
+          make_case: Callable = table1_row) -> dict:
+    """The ballistic limit of the Table 1 plate per modelling option and, with ``scatter``, V50 from
+    ``runs`` randomised impacts per option. Writes into ``out``: runs.csv (every run; a rerun with the
+    same ``out`` resumes from it), ballistic_limit.json, ballistic_limit.png and test_report.txt."""
+    from .export import atomic_write, prepare_out_dir, register_output, write_json
+
+    grid = require_int("grid", grid, low=3)
+    scatter = dict(scatter or {})
+    if runs is not None:
+        runs = require_int("runs", runs, low=2)
+        if not scatter:
+            raise ValueError("runs = %d needs scatter (identical inputs give identical runs); e.g. "
+                             "--scatter offset=cell,yield=0.05,fracture=0.1" % runs)
+    if scatter and runs is None:
+        runs = 40
+    spread = require_real("spread", spread, positive=True, high=1.0, high_open=True)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise TypeError(f"seed must be an integer, got {seed!r}")
+    if executor not in sweep.EXECUTORS:
+        raise ValueError(f"executor = {executor!r}; allowed: {list(sweep.EXECUTORS)}")
+    if executor == "local" and scheduler is not None:
+        raise ValueError(f"scheduler = {scheduler!r} is only for executor='dask'")
+    client, owned = None, []
+    if executor == "dask":
+        # before anything is written: a scheduler that does not answer is an error with no files
+        client, owned = sweep.connect(scheduler)     # one cluster for every round of every option
+    try:
+        folder = prepare_out_dir(out, overwrite=True)   # runs.csv is not in the manifest: it stays for resume
+    except BaseException:
+        for thing in owned:
+            thing.close()
+        raise
+    csv_path = folder / "runs.csv"
+    common = dict(t_end=t_end, out=csv_path, executor=executor, scheduler=client, progress=progress,
+                  samples=samples, ensemble=ensemble)
+    summary, entries = {"grid": grid, "t_end": t_end, "speeds": list(speeds), "tol": tol, "scatter": scatter,
+                        "runs": runs, "seed": seed, "options": {}}, {}
+    try:
+        for mode, law in options:
+            key = f"{mode}/{law}"
+            fixed = {"fracture_mode": mode, "contact_law": law, "grid": grid}
+            lim = limit(make_case, speeds, tol, per_round=per_round, **common, **fixed)
+            entry = {k: lim[k] for k in ("v_bl", "bracket", "a", "p", "rms", "rounds", "note")}
+            entry["runs"] = len(lim["runs"])
+            e = {"limit": lim, "v50": None, "scatter_runs": []}
+            if scatter and lim["v_bl"] is not None:
+                rows = scatter_rows(runs, seed, scatter, lim["v_bl"], spread, fixed)
+                got = sweep.run(make_case, rows, batch=per_round, **common)
+                e["scatter_runs"] = got
+                try:
+                    fit = v50(got)
+                except ValueError as exc:
+                    fit = None
+                    entry["v50_note"] = str(exc)
+                if fit:
+                    e["v50"] = fit
+                    entry.update({k: fit[k] for k in ("v50", "ci95", "sigma", "v10", "v90")})
+                    entry["v50_note"] = fit["note"]
+            summary["options"][key] = entry
+            entries[key] = e
+    finally:
+        for thing in owned:
+            thing.close()
+    write_json(folder, "ballistic_limit.json", summary)
+    chart(entries, folder)
+    text = []
+    for key, e in entries.items():
+        text += [f"== {key}: bisection runs", report_table(e["limit"]["runs"])]
+        if e["scatter_runs"]:
+            text += [f"== {key}: scattered runs", report_table(e["scatter_runs"])]
+    with atomic_write(register_output(folder, "test_report.txt")) as fh:
+        fh.write("\n".join(text) + "\n")
+    summary["out"] = str(folder)
+    return summary
+
+
+def report(summary: Mapping) -> str:
+    L = [f"ballistic limit of the Table 1 plate ({summary['grid']} x {summary['grid']} nodes):"]
+    for key, e in summary["options"].items():
+        if e["v_bl"] is None:
+            L.append(f"  {key:15s}: {e['note']}")
+            continue
+        line = (f"  {key:15s}: v_bl = {e['v_bl']:.1f} m/s (stopped at {e['bracket'][0]:.1f}, perforated at "
+                f"{e['bracket'][1]:.1f}; {e['runs']} runs)")
+        if e["a"] is not None:
+            line += f"; Recht-Ipson a = {e['a']:.3f}, p = {e['p']:.2f}"
+        L.append(line)
+        if "v50" in e:
+            L.append(f"  {'':15s}  V50 = {e['v50']:.1f} m/s, 95 % [{e['ci95'][0]:.1f}, {e['ci95'][1]:.1f}], "
+                     f"sigma {e['sigma']:.1f} m/s, V10 {e['v10']:.1f}, V90 {e['v90']:.1f}")
+        elif e.get("v50_note"):
+            L.append(f"  {'':15s}  V50: {e['v50_note']}")
+        if e.get("note"):
+            L.append(f"  {'':15s}  note: {e['note']}")
+    L.append(f"  files in {summary['out']}: runs.csv, ballistic_limit.json, ballistic_limit.png, test_report.txt")
+    return "\n".join(L)
+
+
+def _arg(fn):
+    """An argparse type that keeps the parser's own message."""
+    import argparse
+
+    def parse(text):
+        try:
+            return fn(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = fn.__name__
+    return parse
+
+
+def parser():
+    import argparse
+
+    p = argparse.ArgumentParser(
+        prog="taichi-dem sweep ballistic-limit",
+        description="Ballistic limit of the Table 1 plate per modelling option: bracketed and bisected in "
+                    "ensemble batches, Recht-Ipson fit; with --scatter also V50 from randomised runs. "
+                    "Rerun with the same --out to resume an interrupted sweep.")
+    p.add_argument("--options", default="joint/hertz", type=_arg(parse_options),
+                   help="fracture_mode/contact_law pairs, comma-separated (default joint/hertz; all: "
+                        + ",".join(OPTIONS) + ")")
+    p.add_argument("--grid", type=int, default=21, help="nodes per plate side (default 21, Table 1)")
+    p.add_argument("--runs", type=int, default=None, help="randomised runs per option with --scatter (default 40)")
+    p.add_argument("--scatter", type=_arg(parse_scatter), default=None,
+                   help="randomised inputs, e.g. offset=cell,yield=0.05,fracture=0.1 (impact point within a cell "
+                        "of the centre; coefficients of variation of yield stress and fracture strain)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the randomised runs (default 0)")
+    p.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (tcp://host:8786); without it --executor dask starts a LocalCluster")
+    p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--speeds", type=float, nargs=2, default=(50.0, 800.0), metavar=("LO", "HI"),
+                   help="speed range of the search [m/s] (default 50 800)")
+    p.add_argument("--tol", type=float, default=2.0, help="half-width of the final bracket [m/s] (default 2)")
+    p.add_argument("--per-round", type=int, default=None, help="speeds per ensemble round (default 5)")
+    p.add_argument("--t-end", type=float, default=800e-6, help="longest simulated time per run [s] (default 8e-4)")
+    p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> dict:
+    from .backend import init
+
+    p = parser()
+    args = p.parse_args(argv)
+    if args.scheduler is not None and args.executor != "dask":
+        p.error("--scheduler needs --executor dask")
+    if args.runs is not None and args.scatter is None:
+        p.error("--runs needs --scatter (identical inputs give identical runs)")
+    init(args.arch)
+    summary = study(args.out, args.options, grid=args.grid, runs=args.runs, scatter=args.scatter, seed=args.seed,
+                    executor=args.executor, scheduler=args.scheduler, speeds=tuple(args.speeds), tol=args.tol,
+                    per_round=args.per_round, t_end=args.t_end, progress=False if args.no_progress else None)
+    print(report(summary))
+    return summary

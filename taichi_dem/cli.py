@@ -2,6 +2,7 @@
 
     taichi-dem list                          the scenes and what they show
     taichi-dem run SCENE [scene options]     run a scene; options go to the scene (see --help)
+    taichi-dem sweep STUDY [study options]   run a parameter study (ballistic-limit); resumable
     taichi-dem --version
 
 ``-v`` / ``--verbose`` (twice for debug output) and ``-q`` / ``--quiet`` set the level of the
@@ -59,7 +60,16 @@ def _parser() -> argparse.ArgumentParser:
                                      f"(`{PROG} run SCENE --help` lists its options).")
     run.add_argument("scene", nargs="?", metavar="SCENE")
     run.add_argument("-h", "--help", action="store_true", dest="run_help")
+    sw = sub.add_parser("sweep", help="run a parameter study (options after STUDY go to the study)", add_help=False,
+                        description="Run a parameter study; everything after STUDY goes to the study "
+                                    f"(`{PROG} sweep STUDY --help` lists its options).")
+    sw.add_argument("scene", nargs="?", metavar="STUDY")
+    sw.add_argument("-h", "--help", action="store_true", dest="run_help")
     return p
+
+
+#: the studies of ``taichi-dem sweep``: name -> module with main(argv)
+STUDIES = {"ballistic-limit": "taichi_dem.ballistic"}
 
 
 def _split_verbosity(args):
@@ -122,17 +132,31 @@ def cmd_run(parser, scene, scene_args, verbosity) -> int:
         parser.error(f"{hint}choose one of: {', '.join(names)} (`{PROG} list` describes them)")
     from .scenes import get
 
-    module = get(scene)
+    return _call(get(scene), scene, scene_args, verbosity)
+
+
+def cmd_sweep(parser, study, study_args, verbosity) -> int:
+    if study not in STUDIES:
+        hint = "sweep needs a STUDY; " if study is None else f"unknown study {study!r}; "
+        parser.error(f"{hint}choose one of: {', '.join(STUDIES)}")
+    from importlib import import_module
+
+    return _call(import_module(STUDIES[study]), study, study_args, verbosity)
+
+
+def _call(module, scene, scene_args, verbosity) -> int:
+    """module.main(scene_args) with a user's errors reported in one line."""
     log = logging.getLogger("taichi_dem")
-    log.info("running scene %s with arguments %s", scene, scene_args)
+    log.info("running %s with arguments %s", scene, scene_args)
     try:
         module.main(scene_args)
     except SystemExit as exc:   # the scene's argparse: --help (0) or a bad option (2)
         return _exit_status(exc)
     except KeyboardInterrupt:
-        log.error("%s interrupted; files written so far are complete (the .pvd lists the frames written)", scene)
+        log.error("%s interrupted; files written so far are complete (the .pvd lists the frames written; "
+                  "a sweep resumes from its runs.csv when rerun with the same --out)", scene)
         return 130
-    except _USER_ERRORS as exc:
+    except (*_USER_ERRORS, ConnectionError) as exc:
         if type(exc).__module__.startswith("taichi."):
             raise   # e.g. TaichiTypeError (a TypeError) from compiling a kernel: a bug, keep the traceback
         if verbosity >= 2:
@@ -175,7 +199,7 @@ def _main(argv) -> int:
     # everything after "run SCENE" belongs to the scene: split it off before argparse sees it
     head, tail = argv, []
     for k, a in enumerate(argv):
-        if a == "run":
+        if a in ("run", "sweep"):
             # -v/-q may also stand between "run" and SCENE ("run -v SCENE ...")
             m = k + 1
             while m < len(argv) and argv[m] in _VERBOSITY_FLAGS:
@@ -198,10 +222,12 @@ def _main(argv) -> int:
     if args.command == "list":
         return cmd_list()
     if args.run_help and args.scene is None:
-        _run_help()
+        _run_help() if args.command == "run" else _sweep_help()
         return 0
     if args.run_help:
         tail = ["--help", *tail]
+    if args.command == "sweep":
+        return cmd_sweep(parser, args.scene, tail, verbosity)
     return cmd_run(parser, args.scene, tail, verbosity)
 
 
@@ -210,6 +236,12 @@ def _run_help() -> None:
     print(f"usage: {PROG} run SCENE [scene options ...]\n\n"
           f"Run a scene; options after SCENE go to the scene ({PROG} run SCENE --help lists them).\n"
           f"Scenes: {names}")
+
+
+def _sweep_help() -> None:
+    print(f"usage: {PROG} sweep STUDY [study options ...]\n\n"
+          f"Run a parameter study; options after STUDY go to it ({PROG} sweep STUDY --help lists them).\n"
+          f"Studies: {', '.join(STUDIES)}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,8 +1,7 @@
-"""A small progress bar on stderr for long runs (simulated time, steps/s, time left)."""
+"""The progress bar of long runs on stderr (tqdm): steps done, simulated time, steps/s, time left."""
 from __future__ import annotations
 
 import sys
-import time
 
 
 class Progress:
@@ -15,27 +14,23 @@ class Progress:
         self.total = total_steps
         self.t_start = t_start
         self.dt = dt
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-        self.min_interval = min_interval
+        self.done = 0
+        self.bar = None
+        if self.enabled:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total_steps, unit="step", unit_scale=True, file=sys.stderr, mininterval=min_interval,
+                            dynamic_ncols=True, leave=True)
 
     def update(self, done: int):
-        if not self.enabled:
+        if self.bar is None:
             return
-        now = time.perf_counter()
-        if now - self.last < self.min_interval and done < self.total:
-            return
-        self.last = now
-        el = now - self.t0
-        rate = done / el if el > 0 else 0.0
-        left = (self.total - done) / rate if rate > 0 else float("nan")
-        frac = done / self.total
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30}] t = {self.t_start + done * self.dt:.4g} s  "
-                         f"{rate:,.0f} steps/s  {left:5.1f} s left ")
-        sys.stderr.flush()
+        if done > self.done:
+            self.bar.set_postfix_str(f"t = {self.t_start + done * self.dt:.4g} s", refresh=False)
+            self.bar.update(done - self.done)
+            self.done = done
 
     def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None

@@ -34,28 +34,35 @@ def synthetic_case(speed, tag=0):
     return tiny_case(speed)
 
 
-def residual(v):
+def residual(v, v_bl=V_BL):
     v = np.asarray(v, float)
-    return np.where(v > V_BL, A * np.maximum(v**P - V_BL**P, 0.0) ** (1.0 / P), 0.0)
+    return np.where(v > v_bl, A * np.maximum(v**P - v_bl**P, 0.0) ** (1.0 / P), 0.0)
 
 
 class SyntheticEnsemble:
-    """The Ensemble interface, no Taichi: a ball perforates iff its speed exceeds V_BL.
-    $SWEEP_TEST_DELAY seconds of sleep per case (to kill things mid-sweep)."""
+    """The Ensemble interface, no Taichi: a ball perforates iff its speed exceeds V_BL (times
+    sqrt(yield stress / YS_REF) when YS_REF is set); a ball at exactly 999 m/s "blows up"
+    (InstabilityError). DELAY (or $SWEEP_TEST_DELAY) seconds of sleep per case."""
 
     launched = []
+    YS_REF = None
+    DELAY = None
 
     def __init__(self, cases):
         self.cases = list(cases)
         type(self).launched.append(len(self.cases))
 
     def run(self, t_end, probes=None, samples=None, stop=None):
-        time.sleep(float(os.environ.get("SWEEP_TEST_DELAY", "0")) * len(self.cases))
+        delay = self.DELAY if self.DELAY is not None else float(os.environ.get("SWEEP_TEST_DELAY", "0"))
+        time.sleep(delay * len(self.cases))
         out = []
         for c in self.cases:
             v = -c.ball.velocity[2]
-            vr = float(residual(v))
-            through = v > V_BL
+            if v == 999.0:
+                raise td.InstabilityError("synthetic blow-up at 999 m/s", step=10, time=1e-6)
+            v_bl = V_BL if self.YS_REF is None else V_BL * (c.plate.material.yield_stress / self.YS_REF) ** 0.5
+            vr = float(residual(v, v_bl))
+            through = v > v_bl
             z = -0.05 if through else 0.01
             vz = -vr if through else 0.1 * v
             t = np.array([0.0, t_end])
@@ -70,3 +77,9 @@ class SyntheticEnsemble:
 
     def close(self):
         pass
+
+
+class SlowSyntheticEnsemble(SyntheticEnsemble):
+    """0.25 s per case: long enough to kill a worker or the client mid-sweep."""
+
+    DELAY = 0.25

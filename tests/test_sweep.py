@@ -1,0 +1,318 @@
+"""taichi_dem.sweep: rows as data, batches, the resumable CSV, local and Dask executors.
+
+The machinery runs on cheap real Cases with a synthetic ensemble (tests/_sweep_cases.py, no
+Taichi; perforation above a known speed); real Taichi impacts (tiny 7 x 7 plates) run where the
+executor itself is the point (a user's script on a LocalCluster)."""
+import csv
+import os
+import pathlib
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+import _sweep_cases as S
+from taichi_dem import sweep
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HERE = pathlib.Path(__file__).resolve().parent
+T_END = 1e-4
+
+
+def worker_env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env.setdefault("TAICHI_DEM_CACHE", str(ROOT / ".taichi_cache"))
+    return env
+
+
+def csv_rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def synthetic(rows, **kw):
+    kw.setdefault("ensemble", S.SyntheticEnsemble)
+    kw.setdefault("progress", False)
+    return sweep.run(S.synthetic_case, rows, t_end=T_END, **kw)
+
+
+SPEEDS = [100.0, 150.0, 200.0, 230.0, 240.0, 260.0, 300.0, 350.0, 400.0]
+
+
+# ----------------------------------------------------------------------------------- rows as data
+def test_grid_is_the_product_in_order_last_name_fastest():
+    rows = sweep.grid(speed=[100, 200.0], mode=["joint", "element"], n=np.array([5, 7]))
+    assert len(rows) == 8
+    assert rows[0] == {"speed": 100, "mode": "joint", "n": 5} and rows[1] == {"speed": 100, "mode": "joint", "n": 7}
+    assert rows[-1] == {"speed": 200.0, "mode": "element", "n": 7}
+    assert type(rows[0]["n"]) is int      # numpy scalars become plain Python values
+
+
+def test_sample_is_seeded_and_draws_the_asked_distributions():
+    a = sweep.sample(4000, 7, speed=sweep.uniform(100.0, 300.0), ys=sweep.normal(505e6, cov=0.05),
+                     ef=sweep.lognormal(0.09, cov=0.1), mode=sweep.choice(["joint", "element"]), grid=21)
+    assert a == sweep.sample(4000, 7, speed=sweep.uniform(100.0, 300.0), ys=sweep.normal(505e6, cov=0.05),
+                             ef=sweep.lognormal(0.09, cov=0.1), mode=sweep.choice(["joint", "element"]), grid=21)
+    assert a != sweep.sample(4000, 8, speed=sweep.uniform(100.0, 300.0), ys=sweep.normal(505e6, cov=0.05),
+                             ef=sweep.lognormal(0.09, cov=0.1), mode=sweep.choice(["joint", "element"]), grid=21)
+    v = np.array([r["speed"] for r in a])
+    ys = np.array([r["ys"] for r in a])
+    ef = np.array([r["ef"] for r in a])
+    assert 100.0 <= v.min() and v.max() < 300.0 and abs(v.mean() - 200.0) < 4.0
+    assert abs(ys.mean() / 505e6 - 1) < 0.005 and abs(ys.std() / ys.mean() - 0.05) < 0.004
+    assert ef.min() > 0 and abs(ef.mean() / 0.09 - 1) < 0.01 and abs(ef.std() / ef.mean() - 0.1) < 0.008
+    assert {r["mode"] for r in a} == {"joint", "element"} and {r["grid"] for r in a} == {21}
+
+
+# --------------------------------------------------------------------------------- the local run
+def test_local_sweep_measures_every_row_against_the_known_step(tmp_path):
+    rows = sweep.grid(speed=SPEEDS)
+    got = synthetic(rows, out=tmp_path / "runs.csv", batch=4)
+    assert [r["speed"] for r in got] == SPEEDS
+    for r in got:
+        through = r["speed"] > S.V_BL
+        assert r["error"] is None
+        assert r["outcome"] == ("perforation" if through else "stopped")
+        assert r["residual_speed"] == pytest.approx(float(S.residual(r["speed"])), rel=1e-12)
+        assert r["ball_vz"] == pytest.approx(-r["residual_speed"] if through else 0.1 * r["speed"])
+        assert r["broken_joints"] == (4 if through else 0) and r["energy_error"] == pytest.approx(1e-4)
+        assert {"ball_vx", "ball_vy", "plastic_work", "t"} <= set(r)
+    stored = csv_rows(tmp_path / "runs.csv")
+    assert len(stored) == len(SPEEDS) and len({s["row_key"] for s in stored}) == len(SPEEDS)
+
+
+def test_an_invalid_or_unstable_case_is_a_row_with_its_error_not_a_failed_sweep(tmp_path):
+    S.SyntheticEnsemble.launched.clear()
+    rows = sweep.grid(speed=[200.0, -5.0, 999.0, 300.0])
+    got = synthetic(rows, out=tmp_path / "runs.csv", batch=4)
+    assert got[1]["error"].startswith("ValueError: speed = -5.0") and "outcome" not in got[1]
+    assert got[2]["error"].startswith("InstabilityError: synthetic blow-up")
+    assert got[0]["outcome"] == "stopped" and got[3]["outcome"] == "perforation"
+    assert got[0]["error"] is None and got[3]["error"] is None
+    # the batch's ensemble of 3 failed, and was split up so that the others still ran
+    assert S.SyntheticEnsemble.launched == [3, 1, 1, 1]
+    assert synthetic(rows, out=tmp_path / "runs.csv") == got      # stored errors are not rerun
+    assert S.SyntheticEnsemble.launched == [3, 1, 1, 1]
+
+
+def test_a_custom_measure_and_stop_reach_the_batches():
+    calls = []
+
+    def measure(res, case):
+        return {"vz0": res.ball_velocity[0, 2], "n_samples": len(res.t)}
+
+    def stop(state):
+        calls.append(state)
+        return False
+
+    got = synthetic(sweep.grid(speed=[120.0]), measure=measure, stop=stop)
+    assert got == [{"speed": 120.0, "vz0": -120.0, "n_samples": 2, "error": None}]
+
+
+# ---------------------------------------------------------------------------- interrupt and resume
+def test_keyboard_interrupt_between_batches_then_rerun_completes_without_duplicates(tmp_path):
+    rows = sweep.grid(speed=SPEEDS)
+    reference = synthetic(rows, out=tmp_path / "whole.csv", batch=2)
+    out = tmp_path / "runs.csv"
+
+    def interrupt(done, total):
+        if done >= 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        synthetic(rows, out=out, batch=2, progress=interrupt)
+    assert len(csv_rows(out)) == 4            # the two finished batches, complete
+    S.SyntheticEnsemble.launched.clear()
+    got = synthetic(rows, out=out, batch=2)
+    assert S.SyntheticEnsemble.launched == [2, 2, 1]      # only the rows not yet there ran
+    assert got == reference
+    stored = csv_rows(out)
+    assert len(stored) == len(rows) and len({s["row_key"] for s in stored}) == len(rows)
+
+
+def test_a_killed_client_process_loses_at_most_its_batch_in_flight(tmp_path):
+    out = tmp_path / "runs.csv"
+    rows = sweep.grid(speed=SPEEDS)
+    script = textwrap.dedent(f"""
+        import _sweep_cases as S
+        from taichi_dem import sweep
+        sweep.run(S.synthetic_case, sweep.grid(speed={SPEEDS!r}), t_end={T_END!r}, out={str(out)!r},
+                  batch=2, progress=False, ensemble=S.SlowSyntheticEnsemble)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], env=worker_env(), cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.exists() and len(out.read_text().splitlines()) >= 3:    # header + 2 rows
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the sweep ended before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    before = csv_rows(out)
+    assert 2 <= len(before) < len(rows)
+    # a kill in the middle of a write leaves a torn last line: the rerun drops it
+    with open(out, "a") as fh:
+        fh.write("0123456789abcdef,0.0001,None,77")
+    got = synthetic(rows, out=out, batch=2)
+    assert got == synthetic(rows, batch=2)
+    stored = csv_rows(out)
+    assert len(stored) == len(rows) and len({s["row_key"] for s in stored}) == len(rows)
+    assert {float(s["speed"]) for s in stored} == set(SPEEDS)
+
+
+def test_another_t_end_is_another_row_and_new_columns_keep_the_file_whole(tmp_path):
+    out = tmp_path / "runs.csv"
+    rows = sweep.grid(speed=[150.0, 250.0])
+    a = sweep.run(S.synthetic_case, rows, t_end=T_END, out=out, ensemble=S.SyntheticEnsemble, progress=False)
+    b = sweep.run(S.synthetic_case, [dict(r, tag=1) for r in rows], t_end=2 * T_END, out=out,
+                  ensemble=S.SyntheticEnsemble, progress=False)
+    assert [r["t"] for r in a] == [T_END] * 2 and [r["t"] for r in b] == [2 * T_END] * 2
+    stored = csv_rows(out)
+    assert len(stored) == 4 and list(stored[0])[:3] == ["row_key", "t_end", "error"] and "tag" in stored[0]
+    assert sweep.run(S.synthetic_case, rows, t_end=T_END, out=out, ensemble=S.SyntheticEnsemble,
+                     progress=False) == a
+
+
+# ----------------------------------------------------------------------------------- bad inputs
+def test_bad_inputs_are_refused_before_any_work(tmp_path):
+    out = tmp_path / "runs.csv"
+    with pytest.raises(ValueError, match=r"\['sped'\].*does not take.*\['speed', 'tag'\]"):
+        synthetic([{"speed": 1.0}, {"sped": 2.0}], out=out)
+    with pytest.raises(ValueError, match=r"lacks \['speed'\]"):
+        synthetic([{"tag": 1}], out=out)
+    with pytest.raises(ValueError, match="rows is empty"):
+        synthetic([], out=out)
+    with pytest.raises(ValueError, match=r"grid\(speed=\[\]\) is empty"):
+        sweep.grid(speed=[])
+    with pytest.raises(TypeError, match="needs a list"):
+        sweep.grid(speed=100.0)
+    with pytest.raises(ValueError, match=r"normal\(cov\) must be >= 0, got -0.05"):
+        sweep.normal(505e6, cov=-0.05)
+    with pytest.raises(ValueError, match=r"lognormal\(cov\) must be >= 0"):
+        sweep.lognormal(0.09, cov=-0.1)
+    with pytest.raises(ValueError, match="hi >= lo"):
+        sweep.uniform(2.0, 1.0)
+    with pytest.raises(TypeError, match="seed"):
+        sweep.sample(3, None, speed=sweep.uniform(1, 2))
+    with pytest.raises(ValueError, match="t_end must be > 0"):
+        sweep.run(S.synthetic_case, [{"speed": 1.0}], t_end=0.0, out=out)
+    with pytest.raises(ValueError, match="executor = 'slurm'"):
+        synthetic([{"speed": 1.0}], executor="slurm", out=out)
+    with pytest.raises(ValueError, match="only for executor='dask'"):
+        synthetic([{"speed": 1.0}], scheduler="tcp://localhost:8786", out=out)
+    with pytest.raises(ValueError, match="reserved name 'error'"):
+        synthetic([{"speed": 1.0, "error": 0}], out=out)
+    assert not out.exists()
+
+
+def test_a_scheduler_that_does_not_answer_is_a_clear_error_in_bounded_time_with_nothing_written(tmp_path):
+    with socket.socket() as s:    # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "runs.csv"
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError, match=rf"scheduler = 'tcp://127.0.0.1:{port}': no Dask scheduler answered "
+                                              r"within 2 s"):
+        synthetic([{"speed": 1.0}], executor="dask", scheduler=f"tcp://127.0.0.1:{port}", out=out,
+                  connect_timeout=2.0)
+    assert time.monotonic() - t0 < 15
+    assert not out.exists() and not any(tmp_path.iterdir())
+
+
+# ------------------------------------------------------------------------------------------ Dask
+@pytest.fixture(scope="module")
+def dask_client():
+    distributed = pytest.importorskip("distributed")
+    saved = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = worker_env()["PYTHONPATH"]    # the workers import _sweep_cases
+    try:
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
+    finally:
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def test_dask_and_local_sweeps_give_equal_rows(dask_client, tmp_path):
+    rows = sweep.grid(speed=SPEEDS + [-5.0])
+    local = synthetic(rows, batch=3)
+    dask = synthetic(rows, batch=3, executor="dask", scheduler=dask_client, out=tmp_path / "runs.csv")
+    assert dask == local
+    assert len(csv_rows(tmp_path / "runs.csv")) == len(rows)
+    # every batch ran on a worker process, both of them used
+    pids = dask_client.run(os.getpid)
+    assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
+
+
+def test_a_worker_killed_mid_sweep_the_sweep_completes_every_row_once_equal_to_local(dask_client, tmp_path):
+    rows = sweep.grid(speed=list(np.linspace(100.0, 400.0, 12)))
+    killed = []
+
+    def kill_one(done, total):
+        if killed:
+            return
+        busy = [w for w, tasks in dask_client.processing().items() if tasks]
+        if busy:
+            pid = dask_client.run(os.getpid, workers=[busy[0]])[busy[0]]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    out = tmp_path / "runs.csv"
+    got = sweep.run(S.synthetic_case, rows, t_end=T_END, ensemble=S.SlowSyntheticEnsemble, executor="dask",
+                    scheduler=dask_client, batch=1, out=out, progress=kill_one)
+    assert killed, "no worker was busy to be killed"
+    with pytest.raises(ProcessLookupError):
+        os.kill(killed[0], 0)      # that worker process is gone
+    assert got == synthetic(rows, batch=1)
+    stored = csv_rows(out)
+    assert len(stored) == len(rows) and len({s["row_key"] for s in stored}) == len(rows)
+
+
+USER_SCRIPT = '''
+import json
+import taichi_dem as td
+from taichi_dem import sweep
+from _sweep_cases import tiny_case
+td.init()      # at the top, as users write it: the workers run this too, on their main thread
+
+if __name__ == "__main__":
+    rows = sweep.grid(speed=[80.0, 300.0])
+    dask = sweep.run(tiny_case, rows, t_end=2e-4, samples=40, batch=1, executor="dask", progress=False)
+    local = sweep.run(tiny_case, rows, t_end=2e-4, samples=40, batch=1, progress=False)
+    print("RESULT " + json.dumps({"equal": dask == local, "rows": dask}))
+'''
+
+
+def test_a_users_script_with_td_init_at_the_top_sweeps_real_impacts_on_a_local_cluster(tmp_path):
+    """scheduler=None: a LocalCluster, one single-threaded worker process per core; the workers
+    import the script (td.init() on their main thread) and run the tasks on an executor thread,
+    where Taichi is re-initialised."""
+    import json
+
+    pytest.importorskip("distributed")
+    (tmp_path / "study.py").write_text(USER_SCRIPT)
+    proc = subprocess.run([sys.executable, "study.py"], cwd=tmp_path, env=worker_env(), capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    out = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
+    assert out["equal"], out
+    slow, fast = out["rows"]
+    assert slow["outcome"] == "stopped" and slow["residual_speed"] == 0.0 and slow["ball_vz"] > 0
+    assert fast["outcome"] == "perforation" and 0 < fast["residual_speed"] < 300.0
+    assert fast["broken_joints"] > 0 and slow["error"] is None and fast["energy_error"] < 0.02

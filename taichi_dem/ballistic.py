@@ -100,13 +100,14 @@ def recht_ipson(v_i, v_r, v_bl: float) -> dict:
 
 # -------------------------------------------------------------------------------- bracketing
 def _bracket(runs, speed_key):
-    """(highest not-perforating speed below the lowest perforating one, lowest perforating speed)."""
+    """(highest stopped speed below the lowest perforating one, lowest perforating speed). Runs
+    still "embedded" at t_end are undecided and bound nothing."""
     perf = sorted(r[speed_key] for r in runs if _perforated(r))
-    nope = sorted(r[speed_key] for r in runs if not _perforated(r))
+    stopped = sorted(r[speed_key] for r in runs if r.get("outcome") == "stopped")
     if not perf:
-        return None, None
+        return (stopped[-1] if stopped else None), None
     hi = perf[0]
-    below = [v for v in nope if v < hi]
+    below = [v for v in stopped if v < hi]
     return (below[-1] if below else None), hi
 
 
@@ -155,19 +156,32 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     runs = batch(np.linspace(lo, hi, per_round))
     rounds = 0
     b_lo, b_hi = _bracket(runs, speed_key)
-    note = None
+    stuck = False
     while b_lo is not None and b_hi is not None and b_hi - b_lo > 2 * tol and rounds < max_rounds:
         runs += batch(np.linspace(b_lo, b_hi, per_round + 2)[1:-1])
         rounds += 1
+        before = (b_lo, b_hi)
         b_lo, b_hi = _bracket(runs, speed_key)
+        if (b_lo, b_hi) == before:      # every run inside was undecided (embedded at t_end)
+            stuck = True
+            break
     runs.sort(key=lambda r: r[speed_key])
+    notes = []
+    embedded = [r[speed_key] for r in runs if r.get("outcome") == "embedded"]
     if b_hi is None:
-        note = f"no perforation up to {hi:g} m/s: v_bl > {hi:g}"
+        notes.append(f"no perforation up to {hi:g} m/s: v_bl > {hi:g}")
     elif b_lo is None:
-        note = f"perforation already at {lo:g} m/s: v_bl < {lo:g}"
+        notes.append(f"no stopped run below the perforation at {b_hi:g} m/s: v_bl < {b_hi:g}")
+    elif stuck:
+        notes.append(f"the bracket stopped narrowing at {b_hi - b_lo:.3g} m/s: the runs inside it are "
+                     f"undecided at t_end")
     elif b_hi - b_lo > 2 * tol:
-        note = f"max_rounds = {max_rounds} reached with the bracket {b_hi - b_lo:.3g} m/s wide"
-    above = [r[speed_key] for r in runs if not _perforated(r) and b_hi is not None and r[speed_key] > b_hi]
+        notes.append(f"max_rounds = {max_rounds} reached with the bracket {b_hi - b_lo:.3g} m/s wide")
+    if embedded:
+        notes.append(f"{len(embedded)} run(s) still embedded at t_end = {t_end:g} s (at {embedded} m/s), "
+                     f"undecided: a longer t_end decides them")
+    note = "; ".join(notes) or None
+    above = [r[speed_key] for r in runs if r.get("outcome") == "stopped" and b_hi is not None and r[speed_key] > b_hi]
     if above:
         note = ((note + "; ") if note else "") + \
             f"not monotone: no perforation at {above} m/s, above the perforation at {b_hi:g} m/s"
@@ -227,7 +241,7 @@ def v50(runs: Sequence[Mapping], model: str = "probit", *, speed_key: str = "spe
     n, k = len(v), int(y.sum())
     base = {"model": model, "n": n, "perforated": k}
     if k == 0 or k == n:
-        raise ValueError(f"v50 needs both outcomes: {'every' if k else 'none'} of the {n} runs perforated "
+        raise ValueError(f"v50 needs both outcomes: {'every one' if k else 'none'} of the {n} runs perforated "
                          f"(speeds {v.min():g} to {v.max():g} m/s); add runs {'below' if k else 'above'} them")
     if v[~y].max() < v[y].min():
         lo, hi = float(v[~y].max()), float(v[y].min())

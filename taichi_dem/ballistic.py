@@ -422,7 +422,7 @@ def parse_scatter(text: Optional[str]) -> dict:
 
 
 def scatter_rows(n: int, seed: int, scatter: Mapping, v_bl: float, spread: float, fixed: Mapping) -> list[dict]:
-    """The randomised runs around v_bl: speed uniform in v_bl (1 -/+ spread), impact point uniform
+    """Randomised rows around the speed v_bl: speed uniform in v_bl (1 -/+ spread), impact point uniform
     within the asked cells around the centre, yield stress and fracture strain normal with the asked
     coefficients of variation about Table 1's."""
     from .scenes.ball_impact import TABLE1
@@ -438,6 +438,36 @@ def scatter_rows(n: int, seed: int, scatter: Mapping, v_bl: float, spread: float
     if scatter.get("fracture"):
         dists["fracture_strain"] = sweep.normal(TABLE1["fracture_strain"], cov=scatter["fracture"])
     return sweep.sample(n, seed, **dists, **fixed)
+
+
+def scattered_runs(make_case, n, seed, scatter, v_bl, spread, fixed, per_round, sweep_opts) -> list[dict]:
+    """``n`` randomised runs in batches of ``per_round``, the speeds of each batch uniform within
+    +/- ``spread`` of a centre that follows the outcomes (an up-and-down design): it starts at v_bl
+    (found with the impact at the centre node, which the grid makes special), moves up by the
+    window's half-width while no run has perforated, down while every run has, and then sits at
+    the current V50 estimate with a half-width of 3 sigma (between 2 % of v_bl and ``spread``). Deterministic given the stored outcomes, so a rerun resumes it."""
+    done: list = []
+    centre, half = float(v_bl), spread * float(v_bl)
+    k = 0
+    while len(done) < n:
+        m = min(per_round, n - len(done))
+        rows = scatter_rows(m, seed * 100003 + k, scatter, centre, half / centre, fixed)
+        got = sweep.run(make_case, rows, batch=per_round, **sweep_opts)
+        done += got
+        k += 1
+        ok = [r for r in done if not r.get("error")]
+        hits = sum(_perforated(r) for r in ok)
+        if hits == 0:
+            centre += half
+        elif hits == len(ok):
+            centre = max(centre - half, 0.5 * half)
+        else:
+            fit = v50(ok)
+            centre = float(np.clip(fit["v50"], min(r["speed"] for r in ok), max(r["speed"] for r in ok)))
+            # the window narrows to about 3 sigma (or the gap between the outcomes) once both are seen
+            width = 3.0 * fit["sigma"] if fit["sigma"] > 0 else fit["ci95"][1] - fit["ci95"][0]
+            half = float(np.clip(width, 0.02 * v_bl, spread * v_bl))
+    return done
 
 
 def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: Optional[int] = None,
@@ -490,8 +520,8 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
             entry["runs"] = len(lim["runs"])
             e = {"limit": lim, "v50": None, "scatter_runs": []}
             if scatter and lim["v_bl"] is not None:
-                rows = scatter_rows(runs, seed, scatter, lim["v_bl"], spread, fixed)
-                got = sweep.run(make_case, rows, batch=per_round, **common)
+                got = scattered_runs(make_case, runs, seed, scatter, lim["v_bl"], spread, fixed,
+                                     per_round or 5, common)
                 e["scatter_runs"] = got
                 try:
                     fit = v50(got)

@@ -19,7 +19,7 @@ class Progress:
         if self.enabled:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=total_steps, unit="step", unit_scale=True, file=sys.stderr, mininterval=min_interval,
+            self.bar = tqdm(total=total_steps, unit="step", file=sys.stderr, mininterval=min_interval,
                             dynamic_ncols=True, leave=True)
 
     def update(self, done: int):

@@ -160,3 +160,32 @@ def test_init_again_in_this_session_is_a_no_op():
     assert td.init("cpu") == "cpu" and td.init(" Cpu ") == "cpu"
     assert impl.get_runtime().prog is prog
     assert td.backend.current_arch() == "cpu"
+
+
+def test_a_simulation_built_on_another_thread_reinitialises_taichi_there():
+    """Taichi's LLVM runtime asserts (add_struct_module: this_thread == main_thread_id_) when fields
+    are allocated on a thread other than the one that initialised it, as on a Dask worker's executor
+    thread; td.init noticed the thread and re-initialised Taichi on it."""
+    proc = run_py("""
+        import threading
+        import taichi_dem as td
+        from taichi_dem import backend
+        assert td.init("cpu") == "cpu"
+        mat = td.Material(young=70e9, density=2700.0)
+        plate = td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=mat,
+                         edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+        out = {}
+
+        def work(name):
+            sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=1.0)], dt=1e-5)
+            sim.run(5e-5)
+            out[name] = (float(sim.snapshot()["w"].max()), backend.initialized_here())
+
+        t = threading.Thread(target=work, args=("thread",))
+        t.start()
+        t.join()
+        work("main")      # and back on the main thread
+        assert out["thread"] == out["main"] and out["main"][0] > 0 and out["main"][1], out
+        print("OK")
+    """)
+    assert proc.returncode == 0 and "OK" in proc.stdout, proc.stderr[-3000:]

@@ -1,17 +1,119 @@
-"""The paper's Table 1 impact: symmetry, energy ledger, and a slow ball that just bounces off."""
+"""The paper's Table 1 impact (README, "Ball impact"): the headline events with the default
+choices, the energy ledger, symmetry, snapshots, and a slow ball that just bounces off.
+
+The 400 us Table 1 run is made once per module (fixture ``table1``) and every headline check
+reads it; each check is against physics (conservation, symmetry) or against the README's claim.
+"""
 import numpy as np
 import pytest
 
-from taichi_dem.scenes.ball_impact import table1_simulation
+from taichi_dem.scenes.ball_impact import TABLE1, table1_simulation
+
+V0 = TABLE1["speed"]                       # 200 m/s
+C = TABLE1["shape"][0] // 2                # the centre node (10, 10) of the 21 x 21 grid
+EARLY_US = tuple(range(1, 21))             # a snapshot every microsecond up to 20 us
+SNAP_US = EARLY_US + (41, 160)
 
 
-def test_centre_impact_keeps_the_square_symmetries():
-    sim = table1_simulation(200.0)
+def _at(res, t_us):
+    """The snapshot kept for t_us (keys are the steps' actual times)."""
+    key = min(res.snapshots, key=lambda t: abs(t - t_us * 1e-6))
+    assert abs(key - t_us * 1e-6) < 1e-12
+    return res.snapshots[key]
+
+
+@pytest.fixture(scope="module")
+def table1():
+    sim = table1_simulation(V0)
     try:
-        sim.run(60e-6)
-        s = sim.snapshot()
+        c = 0.5 * TABLE1["size"]
+        res = sim.run(400e-6, samples=400, probes={"centre": (c, c)},
+                      snapshots_at=[t * 1e-6 for t in SNAP_US])
+        final = sim.snapshot()
+        plate, ball = sim.plate, sim.ball
     finally:
         sim.close()
+    return res, final, plate, ball
+
+
+def test_energy_ledger_closes_to_0_01_percent(table1):
+    """README: the ledger (kinetic, elastic, contact, plastic work, fracture energy against the
+    ball's 448 J) closes to 0.006 % over the whole run."""
+    res, _, _, ball = table1
+    s = res.series
+    assert s["kinetic_energy"][0] == pytest.approx(0.5 * ball.mass * V0**2, rel=1e-9)
+    assert np.max(np.abs(s["energy_error"])) < 1e-4
+    # every term is used: the ball's energy went into plasticity, fracture and plate vibration
+    assert s["plastic_work"][-1] > 0 and s["fracture_energy"][-1] > 0 and s["broken_joints"][-1] > 0
+    assert np.all(np.diff(s["plastic_work"]) >= -1e-12) and np.all(np.diff(s["fracture_energy"]) >= 0)
+    # the ledger's parts add up to the input (the balance written out from the public series)
+    parts = (s["plate_kinetic_energy"] + s["ball_kinetic_energy"] + s["elastic_energy"] + s["contact_energy"]
+             + s["plastic_work"] + s["fracture_energy"])
+    assert np.allclose(s["kinetic_energy"], s["plate_kinetic_energy"] + s["ball_kinetic_energy"], rtol=1e-12)
+    # (with the physical kinetic energy instead of the scheme's, the sum closes to the step's O(dt^2))
+    assert np.max(np.abs(parts - s["kinetic_energy"][0] - s["external_work"])) < 1e-3 * s["kinetic_energy"][0]
+
+
+def test_first_fracture_is_at_the_centre_within_20_us(table1):
+    """README, 18 us: the centre element has failed (first fracture at the centre)."""
+    res, _, _, _ = table1
+    broken = res.series["broken_joints"]
+    assert broken.max() > 0
+    assert res.t[np.argmax(broken > 0)] < 20e-6
+    # the first snapshot with a broken joint: every broken joint is one of the centre node's
+    first = next(_at(res, t) for t in EARLY_US if not (_at(res, t)["intact_x"].all() and _at(res, t)["intact_y"].all()))
+    where = {tuple(ij) for ij in np.argwhere(~first["intact_x"])} | {tuple(ij) for ij in np.argwhere(~first["intact_y"])}
+    assert where == {(C, C)}
+    at18 = _at(res, 18)
+    assert not at18["intact_x"][C, C] and not at18["intact_y"][C, C]
+
+
+def test_the_ball_is_stopped_and_pushed_back_up(table1):
+    """README, 315 us: not perforated. The ball loses 97 % of its speed in the first 110 us
+    (it then drifts down at a few m/s, off contact) and is moving back up at the end."""
+    res, _, plate, ball = table1
+    t, z, vz = res.t, res.ball_position[:, 2], res.ball_velocity[:, 2]
+    assert z.min() > 0.0                                   # its centre never reaches the mid-surface
+    slow = (t >= 110e-6) & (vz <= 0)
+    assert slow.sum() > 100 and np.max(np.abs(vz[slow])) < 0.03 * V0
+    assert vz[-1] > 0 and z[-1] > z[np.argmax(vz > 0)]     # moving up, and has risen since it turned
+    assert res.series["contact_force"][t >= 110e-6].min() == 0.0
+
+
+def test_the_plastic_zone_is_longer_along_the_axes_than_the_diagonals_at_160_us(table1):
+    """README, 160 us: the plastic zone is a cross along the plate's axes (Fig. 10). Measured as
+    the mean plastic angle on the four axis half-lines against the four diagonal half-lines, at
+    the nodes 2 dx < r <= 8 dx from the centre (outside the fractured centre, clear of the
+    supported edges at 10 dx): the same range of distances on both."""
+    res, _, plate, _ = table1
+    snap = _at(res, 160)
+    P = np.maximum(np.abs(snap["theta_p_x"]), np.abs(snap["theta_p_y"]))
+    axis, diag = [], []
+    for k in range(1, C + 1):
+        if 2 < k <= 8:
+            axis += [P[C + k, C], P[C - k, C], P[C, C + k], P[C, C - k]]
+        if 2 < k * np.sqrt(2) <= 8:
+            diag += [P[C + k, C + k], P[C - k, C - k], P[C + k, C - k], P[C - k, C + k]]
+    ratio = np.mean(axis) / np.mean(diag)
+    assert np.mean(diag) > 0 and ratio > 1.5, ratio
+
+
+def test_centre_elements_are_detached_and_fly_down(table1):
+    """README, 315 us: the broken centre elements fly downward, as in the paper."""
+    res, final, plate, ball = table1
+    det = final["detached"]
+    assert det[C, C] and det.sum() >= 1
+    i, j = np.nonzero(det)
+    c = 0.5 * TABLE1["size"]
+    r = np.hypot(plate.x[i] - c, plate.y[j] - c)
+    assert r.max() < ball.radius                           # only the elements under the ball
+    assert np.all(final["v"][det] < 0) and np.all(final["w"][det] < 0)
+    assert np.all(final["w"][det] < final["ball_center"][2] - ball.radius)   # below the ball, too
+
+
+def test_centre_impact_keeps_the_square_symmetries(table1):
+    res, _, _, _ = table1
+    s = _at(res, 41)
     w = s["w"]
     scale = np.abs(w).max()
     for mirror in (lambda a: a[::-1, :], lambda a: a[:, ::-1]):
@@ -23,21 +125,35 @@ def test_centre_impact_keeps_the_square_symmetries():
     assert np.array_equal(s["intact_x"], s["intact_y"].T)
     tp = np.abs(s["theta_p_x"]).max()
     assert np.max(np.abs(s["theta_p_x"] - s["theta_p_y"].T)) <= 1e-9 * tp
-    assert (~s["intact_x"]).any(), "the scene should have broken joints by 60 us"
+    assert (~s["intact_x"]).any(), "the scene should have broken joints by 41 us"
 
 
-def test_energy_ledger_closes_within_one_percent_at_200_m_s():
-    sim = table1_simulation(200.0)
+def test_snapshots_at_are_the_states_of_a_run_stopped_there(table1):
+    """run(snapshots_at=[...]) keeps the state at the asked times: the same as stopping a run at
+    each of those times and calling snapshot() (keys: the steps' actual times)."""
+    res, _, _, _ = table1
+    sim = table1_simulation(V0)
     try:
-        res = sim.run(400e-6, samples=400)
+        for t_us in (18, 41):
+            sim.run(t_us * 1e-6, samples=1)
+            assert sim.time == pytest.approx(t_us * 1e-6, abs=1e-15)
+            stopped, kept = sim.snapshot(), _at(res, t_us)
+            assert set(stopped) == set(kept)
+            for key in stopped:
+                a, b = np.asarray(stopped[key]), np.asarray(kept[key])
+                if a.dtype == bool:
+                    assert np.array_equal(a, b), key
+                else:
+                    assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300), key
     finally:
         sim.close()
-    s = res.series
-    assert np.max(np.abs(s["energy_error"])) < 0.01
-    # every term is used: the ball's energy went into plasticity, fracture and plate vibration
-    assert s["plastic_work"][-1] > 0 and s["fracture_energy"][-1] > 0 and s["broken_joints"][-1] > 0
-    assert s["kinetic_energy"][0] == pytest.approx(0.5 * 0.0224 * 200.0**2, rel=1e-9)
-    assert np.all(np.diff(s["plastic_work"]) >= -1e-12) and np.all(np.diff(s["fracture_energy"]) >= 0)
+    # a time between two steps is kept at the step nearest to it, keyed by that step's time
+    sim = table1_simulation(3.0)
+    try:
+        got = sim.run(10 * sim.dt, snapshots_at=[3.4 * sim.dt, 7.6 * sim.dt]).snapshots
+        assert sorted(got) == pytest.approx([3 * sim.dt, 8 * sim.dt], rel=1e-12)
+    finally:
+        sim.close()
 
 
 def test_slow_ball_bounces_off_without_plasticity_or_fracture():

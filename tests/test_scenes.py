@@ -4,6 +4,7 @@ import xml.etree.ElementTree as ET
 
 import meshio
 import numpy as np
+import pytest
 
 from taichi_dem.scenes import ball_impact, ballistic_limit, cantilever_step, get, plate_step, SCENES
 
@@ -46,14 +47,39 @@ def test_ball_impact_scene_writes_plate_and_ball_series_and_ledger(tmp_path):
     assert "energy ledger" in ball_impact.report(summary)
 
 
-def test_ballistic_limit_scene_fits_the_recht_ipson_curve(tmp_path):
-    summary = ballistic_limit.run(tmp_path, speeds=(100.0, 450.0, 600.0), options=(("joint", "hertz"),))
+def test_ballistic_limit_scene_fits_the_recht_ipson_curve_inside_the_readme_bracket(tmp_path):
+    """README, ballistic limit, joint / Hertz (default): stopped at 250 m/s, through at 300 m/s,
+    so the fitted v_bl lies in [250, 300] m/s."""
+    summary = ballistic_limit.run(tmp_path, speeds=(250.0, 300.0, 500.0), options=(("joint", "hertz"),))
     runs = {r["speed"]: r for r in summary["runs"]}
-    assert runs[100.0]["outcome"] == "stopped" and runs[600.0]["outcome"] == "perforation"
+    assert runs[250.0]["outcome"] == "stopped" and runs[250.0]["residual_speed"] == 0.0
+    assert runs[300.0]["outcome"] == "perforation" and 0 < runs[300.0]["residual_speed"] < 300.0
+    assert runs[300.0]["residual_speed"] < runs[500.0]["residual_speed"] < 500.0
     fit = summary["fits"]["joint/hertz"]
-    assert 100.0 <= fit["v_bl"] <= 450.0
+    assert fit["bracket"] == [250.0, 300.0]
+    assert 250.0 <= fit["v_bl"] <= 300.0
+    for r in summary["runs"]:
+        assert abs(r["energy_error"]) < 1e-3
     assert json.loads((tmp_path / "ballistic_limit.json").read_text())["fits"]
     assert (tmp_path / "ballistic_limit.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode, law, stopped_at, through_at", [
+    ("joint", "linear", 250.0, 300.0),
+    ("element", "hertz", 400.0, 500.0),
+    ("element", "linear", 350.0, 400.0),
+])
+def test_ballistic_limit_bracket_of_each_other_option(mode, law, stopped_at, through_at):
+    """README's ballistic-limit table, the other three options: stopped at the bracket's lower
+    speed, perforated at its upper one (one run each)."""
+    below = ballistic_limit.impact_outcome(stopped_at, mode, law)
+    above = ballistic_limit.impact_outcome(through_at, mode, law)
+    assert below["outcome"] == "stopped" and below["residual_speed"] == 0.0
+    assert above["outcome"] == "perforation" and 0 < above["residual_speed"] < through_at
+    assert below["broken_joints"] > 0 and above["broken_joints"] > 0
+    for r in (below, above):
+        assert abs(r["energy_error"]) < 1e-3
 
 
 def test_recht_ipson_fit_recovers_known_parameters():

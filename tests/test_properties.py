@@ -3,7 +3,12 @@ sizes, grids from 3 to 15 points a side (beams, ny = 1, included), thicknesses, 
 (elastic with 0 <= nu < 0.45, elastic-plastic, with fracture), edge kinds (free included).
 
 - the automatic step (0.9 x the critical step from the solver's own operator) is stable for a
-  few thousand steps: no InstabilityError, bounded motion, a closed energy balance;
+  few thousand steps: no InstabilityError, a closed energy balance, and bounded motion: the
+  stored elastic energy never exceeds the energy put in (initial energy + |external work|)
+  times 1 / (1 - (dt/critical_dt)^2), the bound the leapfrog's conserved energy gives below the
+  limit. (The balance alone cannot show instability on a linear plate: above the limit the
+  leapfrog still conserves its modified energy while w grows without bound, see RUNAWAY_FACTOR
+  in simulation.py; the stored energy then outgrows the work put in within a few dozen steps.);
 - free vibration from a smooth initial deflection keeps its energy (relative error < 1e-9);
 - a scene symmetric under x -> lx - x (and y -> ly - y, and x <-> y for square plates) stays
   symmetric.
@@ -105,10 +110,15 @@ def test_the_automatic_step_is_stable(sim_factory, data):
     res = sim.run(4000 * sim.dt, samples=40)
     snap = sim.snapshot()
     assert np.all(np.isfinite(snap["w"])) and np.all(np.isfinite(snap["v"]))
-    # a closed energy balance: the scheme neither creates nor loses energy (an unstable step would)
+    # a closed energy balance (round-off for linear joints; the return map's O(dt^2) for plastic)
     err = max_energy_error(res)
     assert err < (1e-9 if not mat.plastic else 3e-2), err
-    assert np.abs(snap["w"]).max() > 0
+    # bounded motion: what the joints store stays below what was put in, times the scheme's factor
+    s = res.series
+    ratio = sim.dt / sim.critical_dt
+    put_in = abs(s["kinetic_energy"][0] + s["elastic_energy"][0]) + np.abs(s["external_work"])
+    assert np.all(s["elastic_energy"] <= put_in / (1 - ratio**2)), np.max(s["elastic_energy"] / put_in)
+    assert np.all(s["kinetic_energy"] <= put_in / (1 - ratio**2))
 
 
 @FEW
@@ -155,19 +165,41 @@ def test_symmetric_scenes_stay_symmetric(sim_factory, data):
             assert np.abs(w - w.T).max() <= 1e-9 * scale               # x <-> y
 
 
-@pytest.mark.xfail(reason="known limitation: a plastic plate with a single free node (3 x 3 clamped) under a step "
-                          "load of 1.5 sigma_0 h^2 oscillates at its only (the highest) mode, 3.5 steps per period "
-                          "at the automatic step; each cycle yields within one step and the leapfrog pumps energy "
-                          "into the oscillation: the balance error grows ~5 % per cycle until InstabilityError",
-                   strict=False, raises=td.InstabilityError)
-def test_a_single_node_plastic_plate_ratchets(sim_factory):
+def single_node_plastic_plate(sim_factory, **kw):
+    """3 x 3 clamped plate (one free node) under a step load of 1.5 sigma_0 h^2: its only mode is
+    its highest, 3.5 steps per period at the automatic step, and it yields every cycle."""
     s0, h = 7812500.0, 0.03125
     mat = td.Material(young=1e9, density=500.0, yield_stress=s0)
     plate = td.Plate(size=(1.0, 0.5), shape=(3, 3), thickness=h, material=mat,
                      edges={e: "clamped" for e in ("x0", "x1", "y0", "y1")})
-    sim = sim_factory(plate, loads=[td.PointLoad(at=(0.5, 0.25), force=1.5 * s0 * h**2)])
+    return sim_factory(plate, loads=[td.PointLoad(at=(0.5, 0.25), force=1.5 * s0 * h**2)], **kw)
+
+
+@pytest.mark.xfail(reason="known limitation: a plastic plate with a single free node (3 x 3 clamped) under a step "
+                          "load of 1.5 sigma_0 h^2 oscillates at its only (the highest) mode, 3.5 steps per period "
+                          "at the automatic step; each cycle yields within one step and the leapfrog pumps energy "
+                          "into the oscillation: the balance error grows ~5 % per cycle until InstabilityError "
+                          "(strict: a fix of the default shows here)",
+                   strict=True, raises=td.InstabilityError)
+def test_a_single_node_plastic_plate_ratchets(sim_factory):
+    sim = single_node_plastic_plate(sim_factory)
     res = sim.run(200 * sim.dt, samples=200)
     assert max_energy_error(res) < 3e-2
+
+
+def test_safety_0_3_closes_the_ledger_of_the_single_node_plastic_plate(sim_factory):
+    """README's remedy for the ratcheting plate above: Simulation(..., safety=0.3). Over the same
+    time (200 automatic steps), the ledger closes (< 1 %) and the plastic work is within 3 % of
+    the converged one (safety 0.0375, an 8 times smaller step; the closure error falls as dt^2)."""
+    runs = {}
+    for safety in (0.3, 0.0375):
+        sim = single_node_plastic_plate(sim_factory, safety=safety)
+        runs[safety] = sim.run(200 * 0.9 * sim.critical_dt, samples=200).series
+    s, ref = runs[0.3], runs[0.0375]
+    assert np.max(np.abs(s["energy_error"])) < 1e-2
+    assert np.max(np.abs(ref["energy_error"])) < np.max(np.abs(s["energy_error"])) / 16
+    assert s["plastic_work"][-1] > 0
+    assert s["plastic_work"][-1] == pytest.approx(ref["plastic_work"][-1], rel=0.03)
 
 
 FUSED_7x7 = """

@@ -4,6 +4,7 @@ import functools
 import importlib.util
 import os
 import pathlib
+import sys
 
 import pytest
 
@@ -40,8 +41,13 @@ def study():
     """study(name): the script scenarios/<name>.py as a module (loaded once)."""
     @functools.lru_cache(maxsize=None)
     def load(name):
-        spec = importlib.util.spec_from_file_location(name, ROOT / "scenarios" / f"{name}.py")
+        path = ROOT / "scenarios" / f"{name}.py"
+        known = sys.modules.get(name)
+        if known is not None and getattr(known, "__file__", None) == str(path):
+            return known
+        spec = importlib.util.spec_from_file_location(name, path)
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod     # dataclasses (scipy_baseline.Assembled) look their module up there
         spec.loader.exec_module(mod)
         return mod
 

@@ -1,5 +1,7 @@
 """stepping="fused" (many steps in one serial launch) and stepping="per_step" (one parallel launch per
-step) run the same stage functions, so they must give the same answers to round-off.
+step) run the same stage functions, so they must give the same answers to round-off; and for an
+elastic plate both must give the answers of the independent SciPy baseline of the same scheme
+(scenarios/scipy_baseline.py: its own assembly of K = B^T diag(k) B and a CSR leapfrog).
 
 Sums by atomic addition (the diagnostics, the ball's contact force) may be added in another order by
 the parallel loops, so the comparison allows a few hundred ulps of the peak, not bit equality.
@@ -79,3 +81,66 @@ def test_auto_stepping_is_fused_for_small_grids_on_the_cpu():
 def test_unknown_stepping_is_refused():
     with pytest.raises(ValueError, match="stepping"):
         _elastic_plate("sometimes")
+
+
+# ---------------------------------------------------------------------------- against the SciPy baseline
+def _baseline_history(sb, plate, nu, edges, at, n_steps, stepping, force=1.0):
+    """(taichi_dem probe history at the automatic step, the baseline's at the same step and steps)."""
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=at, force=force)], stepping=stepping)
+    try:
+        assert sim.stepping == stepping
+        dt = sim.dt
+        res = sim.run(n_steps * dt, probes={"p": at}, samples=n_steps)
+    finally:
+        sim.close()
+    nx, ny = plate.shape
+    asm = sb.assemble(plate.size[0], plate.size[1], nx, ny, plate.thickness, plate.material.young,
+                      plate.material.density, nu=nu, edges=dict(edges))
+    i, j = plate.nearest_node(at)
+    f = np.zeros(nx * ny)
+    f[asm.node(i, j)] = force
+    steps = np.rint(res.t / dt).astype(int)
+    assert np.array_equal(steps, np.arange(n_steps + 1))
+    _, ref = sb.leapfrog(asm, f, dt, n_steps, probe_index=asm.node(i, j), record_steps=steps)
+    return res.probes["p"], ref
+
+
+@pytest.mark.parametrize("stepping", ["fused", "per_step"])
+def test_both_paths_agree_with_the_scipy_baseline_to_4e_15_on_the_benchmark_plate(study, stepping):
+    """README (benchmark): "Both paths and the baseline agree to 4e-15": the benchmark's check, the
+    simply supported 21 x 21 plate under a centre step load, 40 steps at the automatic step (as
+    scenarios/benchmark.py runs it), every step of the history compared, relative to its peak.
+    The bound is 1e-14: the last digits depend on the summation order and on dt itself (the same
+    plate at 0.9 x the baseline's own critical step differs by 1.1e-14)."""
+    sb = study("scipy_baseline")
+    SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
+    plate = td.Plate(size=(0.12, 0.12), shape=(21, 21), thickness=0.006,
+                     material=td.Material(young=71.6e9, density=2700.0), edges=SS)
+    w, ref = _baseline_history(sb, plate, 0.0, SS, (0.06, 0.06), 40, stepping)
+    assert np.max(np.abs(ref)) > 0
+    assert _close(w, ref) < 1e-14
+
+
+EDGES_NU = [
+    ({"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "free"}, 0.3, (13, 11)),
+    ({"x0": "free", "x1": "free", "y0": "clamped", "y1": "free"}, 0.25, (9, 12)),
+    ({"x0": "clamped", "x1": "clamped", "y0": "clamped", "y1": "clamped"}, 0.3, (11, 11)),
+]
+
+
+@pytest.mark.parametrize("stepping", ["fused", "per_step"])
+@pytest.mark.parametrize("edges, nu, shape", EDGES_NU, ids=["clamped-free-ss-free", "free-cantilever", "clamped"])
+def test_whole_histories_agree_with_the_scipy_baseline_clamped_and_free_edges_nu(study, stepping, edges, nu, shape):
+    """Clamped and free edges with nu != 0 (Poisson coupling, free-edge joints, half clamped
+    joints): the probe's whole history over 200 steps agrees with the baseline to 1e-12 of its peak.
+    What is left is round-off, which accumulates over the steps (about 3e-14 after 40 steps,
+    1e-12 after 300, 7e-12 after 2000 at a free corner): an error in any coefficient of the model
+    would show at its own size from the second step on."""
+    sb = study("scipy_baseline")
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=nu)
+    plate = td.Plate(size=(0.12, 0.1), shape=shape, thickness=0.006, material=mat, edges=edges)
+    at = (plate.x[-1] if edges["x1"] == "free" else 0.06, plate.y[-1] if edges["y1"] == "free" else 0.05)
+    w, ref = _baseline_history(sb, plate, nu, edges, at, 200, stepping, force=1000.0)
+    assert np.max(np.abs(ref)) > 0
+    assert _close(w, ref) < 1e-12
+    assert _close(w[:41], ref[:41]) < 1e-13

@@ -1,8 +1,4 @@
 """The elastic DEM plate and beam (FORMULATION.md sections 1 and 5) against exact solutions."""
-import importlib.util
-import pathlib
-import sys
-
 import numpy as np
 import pytest
 
@@ -11,17 +7,8 @@ from taichi_dem import exact
 from taichi_dem.scenes import cantilever_step as cs
 from taichi_dem.scenes import plate_step as ps
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 AL = td.Material(young=71.6e9, density=2700.0)
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
-
-
-def scipy_baseline():
-    spec = importlib.util.spec_from_file_location("scipy_baseline", ROOT / "scenarios" / "scipy_baseline.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("scipy_baseline", mod)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def rel_max_error(num, ref):
@@ -108,19 +95,35 @@ def test_long_time_mean_of_step_response_is_the_static_deflection(sim_factory):
 
 
 # ---------------------------------------------------------------------------- conservation
-def test_free_vibration_conserves_energy(sim_factory):
-    """No load, initial deflection in two modes: the leapfrog energy balance drifts < 1e-4 over
-    10^4 steps, and the first-mode period matches the Navier frequency."""
+def test_free_vibration_conserves_energy_and_has_the_navier_first_period(sim_factory):
+    """No load, initial deflection in the modes (1, 1) and (3, 2) of the simply supported plate: the
+    leapfrog energy balance drifts < 1e-4 over 10^4 steps, and the first-mode period matches
+    Navier. The sine modes are exact eigenvectors of the discrete plate (nu = 0), with
+    omega_d = omega_Navier (sin(pi dx / 2a) / (pi dx / 2a))^2, and the leapfrog started from rest
+    gives w_n = A cos(Omega n), cos Omega = 1 - (omega_d dt)^2 / 2. Mode (3, 2) vanishes at the
+    centre, so the centre probe is that cosine alone."""
     a = 1.0
     plate = td.Plate(size=(a, a), shape=(21, 21), thickness=0.01, material=AL, edges=SS)
     shape = lambda x, y: 1e-3 * (np.sin(np.pi * x) * np.sin(np.pi * y) + 0.3 * np.sin(3 * np.pi * x) * np.sin(2 * np.pi * y))
     sim = sim_factory(plate, initial_deflection=shape)
-    res = sim.run(10_000 * sim.dt, probes={"p": (0.25, 0.5)}, samples=10_000)
+    res = sim.run(10_000 * sim.dt, probes={"p": (0.25, 0.5), "c": (0.5, 0.5)}, samples=10_000)
     assert res.info["steps"] == 10_000
     e = res.series["energy_error"]
     assert np.max(np.abs(e)) < 1e-4
-    total = res.series["kinetic_energy"] + res.series["elastic_energy"]
-    assert np.ptp(total) > 0  # the physical energy does oscillate, only the balance is conserved
+    # the first-mode period, measured from the centre's zero crossings (linear interpolation)
+    wc, t = res.probes["c"], res.t
+    k = np.flatnonzero(np.sign(wc[1:]) != np.sign(wc[:-1]))
+    crossings = t[k] - wc[k] * (t[k + 1] - t[k]) / (wc[k + 1] - wc[k])
+    assert len(crossings) >= 30
+    period = 2 * np.mean(np.diff(crossings))
+    D, rho_h = plate.rigidity, AL.density * 0.01
+    omega = exact.navier_plate_frequency(1, 1, a=a, b=a, D=D, rho_h=rho_h)
+    x = np.pi * plate.dx / (2 * a)
+    omega_d = omega * (np.sin(x) / x) ** 2
+    Omega = np.arccos(1 - 0.5 * (omega_d * sim.dt) ** 2)
+    assert period == pytest.approx(2 * np.pi / omega, rel=3e-3)            # Navier (discretisation 0.2 %)
+    assert period == pytest.approx(2 * np.pi * sim.dt / Omega, rel=1e-6)   # the discrete scheme, exactly
+    assert np.max(np.abs(wc - 1e-3 * np.cos(Omega * np.arange(10_001)))) < 1e-9 * 1e-3
 
 
 def test_symmetric_scene_stays_symmetric(sim_factory):
@@ -166,18 +169,23 @@ def test_run_just_above_critical_dt_is_stopped_with_divergence_error(sim_factory
     ((15, 15), {"x0": "clamped", "x1": "clamped", "y0": "clamped", "y1": "simply_supported"}, 0.3),
     ((31, 1), {"x0": "clamped", "x1": "free"}, 0.0),
 ])
-def test_critical_dt_matches_independent_eigenvalue_solver(sim_factory, shape, edges, nu):
-    """Lanczos on the kernels' operator vs scipy's eigensolver on an independently assembled K."""
-    sb = scipy_baseline()
+def test_critical_dt_matches_independent_eigenvalue_solver(sim_factory, study, shape, edges, nu):
+    """Lanczos on the kernels' operator vs scipy's eigensolver on an independently assembled K (and
+    the operator itself against that K, through static_deflection)."""
+    sb = study("scipy_baseline")
     mat = td.Material(young=71.6e9, density=2700.0, poisson=nu)
     plate = td.Plate(size=(1.2, 0.9), shape=shape, thickness=0.008, material=mat, edges=edges)
     sim = sim_factory(plate)
     asm = sb.assemble(1.2, 0.9, shape[0], shape[1], 0.008, 71.6e9, 2700.0, nu=nu, edges=dict(edges))
     assert sim.critical_dt == pytest.approx(sb.critical_dt(asm), rel=1e-6)
-    # and the force operator itself agrees with K w
-    rng = np.random.default_rng(1)
-    w = rng.standard_normal(plate.shape) * 1e-3
-    w[plate.fixed_mask()] = 0.0
-    f_kernel = -sim._stiffness_operator()(w[~plate.fixed_mask()])
-    f_ref = (-(asm.K @ w.ravel())).reshape(plate.shape)[~plate.fixed_mask()]
-    assert np.max(np.abs(f_kernel - f_ref)) <= 1e-10 * np.max(np.abs(f_ref))
+    # and the stiffness operator itself is K: the static deflection under loads at three free nodes
+    # (conjugate gradients on the kernels' operator) is the baseline's sparse direct solve of K w = F
+    free = np.argwhere(~plate.fixed_mask())
+    pick = free[[len(free) // 5, len(free) // 2, -1]]
+    loads = [td.PointLoad(at=(plate.x[i], plate.y[j]), force=f) for (i, j), f in zip(pick, (1.0, -2.0, 0.5))]
+    f = np.zeros(shape[0] * shape[1])
+    for (i, j), ld in zip(pick, loads):
+        f[asm.node(i, j)] = ld.force
+    w = sim_factory(plate, loads=loads).static_deflection(rtol=1e-12)
+    w_ref = sb.static_solve(asm, f).reshape(plate.shape)
+    assert np.max(np.abs(w - w_ref)) <= 1e-9 * np.max(np.abs(w_ref))

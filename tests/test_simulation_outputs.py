@@ -74,11 +74,20 @@ def test_csv_has_one_column_per_series_and_probe_with_units(sim_factory, tmp_pat
 
 def test_step_load_as_number_callable_and_table_agree(sim_factory):
     """The same step given three ways gives the same history; a ramp table gives less work early."""
-    hist = []
+    hist, work = [], []
     for force in (2.0, lambda t: 2.0, [[0.0, 2.0], [1.0, 2.0]]):
         sim = sim_factory(small_plate(), loads=[td.PointLoad(at=(0.5, 0.5), force=force)])
-        hist.append(sim.run(200 * sim.dt, probes={"c": (0.5, 0.5)}).probes["c"])
+        res = sim.run(200 * sim.dt, probes={"c": (0.5, 0.5)})
+        hist.append(res.probes["c"])
+        work.append(res.series["external_work"])
     assert np.array_equal(hist[0], hist[1]) and np.array_equal(hist[0], hist[2])
+    assert np.array_equal(work[0], work[2])
+    # the same final force reached by a ramp over the 200 steps: less work early (in the first
+    # tenth of the ramp the force is at most a tenth of the step's), more than none
+    sim = sim_factory(small_plate(), loads=[td.PointLoad(at=(0.5, 0.5), force=[[0.0, 0.0], [200 * sim.dt, 2.0]])])
+    ramp = sim.run(200 * sim.dt).series["external_work"]
+    early = slice(2, 21)          # (in the first step the ramp has F = 0: no velocity, no work yet)
+    assert np.all(ramp[early] > 0) and np.all(ramp[early] < 0.1 * work[0][early])
 
 
 def test_external_work_of_a_ramp_matches_the_energy_it_stores(sim_factory):

@@ -84,8 +84,10 @@ def test_init_twice_with_the_same_arch_is_harmless_and_keeps_simulations():
         sim.run(20 * sim.dt)
         assert td.init("cpu") == "cpu" and td.init("CPU") == "cpu"
         assert impl.get_runtime().prog is prog, "init re-initialised Taichi"
-        sim.run(40 * sim.dt)            # the simulation built before still works
-        assert sim.step_count == 40 and sim.snapshot()["w"].max() > 0
+        sim.run(40 * sim.dt)            # the simulation built before still works: it goes on exactly
+        fresh = td.Simulation(plate, loads=[td.PointLoad(at=(1.0, 0.05), force=1.0)])   # as one never paused
+        fresh.run(40 * fresh.dt)
+        assert sim.step_count == 40 and (sim.snapshot()["w"] == fresh.snapshot()["w"]).all()
         print("OK")
     """)
     assert proc.returncode == 0 and "OK" in proc.stdout, proc.stderr[-3000:]

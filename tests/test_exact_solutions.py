@@ -40,9 +40,18 @@ def test_exact_module_imports_without_taichi_or_side_effects():
     assert res.stdout.strip() == "ok"  # nothing printed on import
 
 
-def test_exact_module_public_names_exist():
-    for name in ex.__all__:
-        assert hasattr(ex, name), name
+def test_exact_module_exports_exactly_its_public_references():
+    """__all__ lists every public function and class defined in exact.py and nothing else (plus
+    module constants written in capitals)."""
+    import inspect
+
+    defined = {n for n, o in vars(ex).items() if not n.startswith("_") and
+               (inspect.isfunction(o) or inspect.isclass(o)) and o.__module__ == ex.__name__}
+    constants = {n for n in ex.__all__ if n.isupper()}
+    assert set(ex.__all__) == defined | constants
+    assert len(ex.__all__) == len(set(ex.__all__))
+    for name in constants:
+        assert isinstance(getattr(ex, name), float), name
 
 
 # ----------------------------------------------------------------------------- cantilever

@@ -345,6 +345,22 @@ def test_assemble_rejects_bad_input():
         sb.assemble(1, 1, 5, 5, 0.01, 1e9, 1e3, nu=0.5)
 
 
-def test_benchmark_script_runs():
-    r = sb.ss_plate_benchmark(11, n_steps=200, repeats=1)
-    assert r["node_updates_per_s"] > 0 and r["w_centre"] > 0
+def test_benchmark_times_the_leapfrog_it_reports():
+    """ss_plate_benchmark's centre deflection after its steps is the discrete modal solution of the
+    Table 1 plate at its dt (the formula 0.9 dx^2/4 sqrt(rho h / D)), and its rate counts n^2 nodes
+    per step over the time it measured."""
+    n, steps = 11, 200
+    r = sb.ss_plate_benchmark(n, n_steps=steps, repeats=1)
+    a, h, E, rho = 0.12, 0.006, 71.6e9, 2700.0
+    asm = sb.assemble(a, a, n, n, h, E, rho)
+    dt = 0.9 * 0.25 * asm.dx**2 * np.sqrt(rho * h / asm.D)
+    m = asm.mass[asm.free_index]
+    s = 1 / np.sqrt(m)
+    lam, V = scipy.linalg.eigh(s[:, None] * asm.Kff.toarray() * s[None, :])
+    q = np.searchsorted(asm.free_index, asm.node(n // 2, n // 2))
+    g = V[q] * s[q]                                     # unit load at the centre, in modal coordinates
+    Omega = np.arccos(1 - lam * dt**2 / 2)
+    exact = np.sum(s[q] * V[q] * g / lam * (1 - np.cos(steps * Omega)))
+    assert r["steps"] == steps
+    assert r["w_centre"] == pytest.approx(exact, rel=1e-9)
+    assert r["node_updates_per_s"] == pytest.approx(n * n * steps / r["seconds"], rel=1e-12)

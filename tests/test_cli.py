@@ -100,8 +100,25 @@ def test_usage(capsys, argv, status, message):
     ("cantilever_step", ["--arch", "tpu"], 1, "arch must be one of ['cpu', 'gpu', 'cuda', 'vulkan'"),
     ("ball_impact", ["--fracture-mode", "crack"], 2, "argument --fracture-mode: invalid choice: 'crack'"),
     ("ball_impact", ["--speed", "fast"], 2, "argument --speed: invalid float value: 'fast'"),
-    ("ball_impact", ["--speed", "nan", "--frames", "0"], 1, "RigidBall.velocity[2] must be finite, got nan"),
-    ("ball_impact", ["--t-end", "-1", "--frames", "0"], 1, "t_end = -1.0 s is before the current time"),
+    # the impact scenes' numbers: named as typed (--speed, --t-end, --speeds), before any work
+    ("ball_impact", ["--speed", "nan"], 2, "--speed must be > 0 m/s (towards the plate) and finite, got nan"),
+    ("ball_impact", ["--speed", "-5"], 2, "--speed must be > 0 m/s (towards the plate), got -5.0"),
+    ("ball_impact", ["--speed", "0"], 2, "--speed must be > 0 m/s"),
+    ("ball_impact", ["--speed", "inf"], 2, "--speed must be > 0 m/s (towards the plate) and finite, got inf"),
+    ("ball_impact", ["--t-end", "0"], 2, "--t-end must be > 0 s, got 0.0"),
+    ("ball_impact", ["--t-end", "-1"], 2, "--t-end must be > 0 s, got -1.0"),
+    ("ball_impact", ["--t-end", "nan"], 2, "--t-end must be > 0 s and finite, got nan"),
+    ("ball_impact", ["--t-end", "inf"], 2, "--t-end must be > 0 s and finite, got inf"),
+    ("ball_impact", ["--t-end", "soon"], 2, "argument --t-end: invalid float value: 'soon'"),
+    ("ball_impact", ["--contact-law", "sticky"], 2, "argument --contact-law: invalid choice: 'sticky'"),
+    ("ballistic_limit", ["--speeds", "100", "-5"], 2, "--speeds must be > 0 m/s each, got -5.0"),
+    ("ballistic_limit", ["--speeds", "0"], 2, "--speeds must be > 0 m/s each, got 0.0"),
+    ("ballistic_limit", ["--speeds", "nan"], 2, "--speeds must be > 0 m/s each and finite, got nan"),
+    ("ballistic_limit", ["--speeds"], 2, "argument --speeds: expected at least one argument"),
+    ("ballistic_limit", ["--options", "joint"], 2, "--options 'joint': use fracture_mode/contact_law"),
+    ("ballistic_limit", ["--options", "element/sticky"], 2, "--options 'element/sticky'"),
+    ("plate_step", ["--out", ""], 2, "argument --out: '' names no folder"),
+    ("plate_step", ["--frames", "1.5"], 2, "argument --frames: '1.5' is not a whole number"),
 ])
 def test_bad_option_values_give_one_clear_line(tmp_path, capsys, scene, options, status, message):
     rc = cli.main(["run", scene, "--out", str(tmp_path / "out"), "--no-progress", *options])
@@ -109,6 +126,26 @@ def test_bad_option_values_give_one_clear_line(tmp_path, capsys, scene, options,
     assert rc == status
     assert message in cap.err
     assert "Traceback" not in cap.err and cap.out == ""
+
+
+def test_bad_option_values_are_refused_before_any_output(tmp_path, capsys):
+    """A refused option leaves no output folder behind (the check comes before any work)."""
+    out = tmp_path / "never"
+    for options in (["--speed", "-5"], ["--t-end", "0"]):
+        assert cli.main(["run", "ball_impact", "--out", str(out), "--no-progress", *options]) == 2
+    assert cli.main(["run", "ballistic_limit", "--out", str(out), "--speeds", "-1"]) == 2
+    assert not out.exists()
+    capsys.readouterr()
+
+
+def test_a_t_end_shorter_than_one_step_runs_one_step(tmp_path, capsys):
+    """--t-end below dt = 1e-7 s is rounded up to one step (run() rounds t_end up to whole steps)."""
+    assert cli.main(["run", "ball_impact", "--out", str(tmp_path), "--t-end", "1e-9", "--frames", "0",
+                     "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "1 steps" in out
+    data = np.loadtxt(tmp_path / "ball_impact.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] == 2 and data[-1, 0] == pytest.approx(1e-7, rel=1e-12)
 
 
 def test_out_that_is_a_file_is_refused_without_traceback(tmp_path, capsys):

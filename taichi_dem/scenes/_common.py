@@ -19,10 +19,27 @@ def frame_count(text: str) -> int:
     return k
 
 
+def require_positive(p: argparse.ArgumentParser, option: str, values, unit: str) -> None:
+    """Refuse (argparse usage error, status 2) an option value that is not a finite number > 0,
+    naming the option as the user typed it: ``--t-end must be > 0 s, got 0.0``."""
+    import math
+
+    for v in (values if isinstance(values, (list, tuple)) else [values]):
+        if not (math.isfinite(v) and v > 0):
+            p.error(f"{option} must be > 0 {unit}" + ("" if math.isfinite(v) else " and finite") + f", got {v!r}")
+
+
+def out_folder(text: str) -> str:
+    """argparse type of --out: a folder name, not an empty string."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} names no folder (give a path, e.g. outputs/run1)")
+    return text
+
+
 def parser(name: str, description: str, default_out: str, default_frames: int | None) -> argparse.ArgumentParser:
     """The options every scene takes; default_frames=None: the scene writes no frames (no --frames)."""
     p = argparse.ArgumentParser(prog=name, description=description)
-    p.add_argument("--out", default=default_out, help=f"output folder (default: {default_out})")
+    p.add_argument("--out", type=out_folder, default=default_out, help=f"output folder (default: {default_out})")
     if default_frames is not None:
         p.add_argument("--frames", type=frame_count, default=default_frames,
                        help=f"VTU frames per run, 0 for none (default: {default_frames})")

@@ -33,7 +33,9 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
                       contact_modulus=None, gap: float = 1e-4, **sim_kwargs):
     """The Table 1 scene as a Simulation (ball above the centre, moving down at ``speed`` m/s)."""
     import taichi_dem as td
+    from .._checks import require_real
 
+    speed = require_real("speed (the ball's speed towards the plate, m/s)", speed, positive=True)
     p = TABLE1
     mat = td.Material(young=p["young"], density=p["density"],
                       yield_stress=p["yield_stress"] if plastic else None,
@@ -148,13 +150,15 @@ def _histories(res, folder, plt):
 def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 400e-6, speed: float = 200.0,
         fracture_mode: str = "joint", contact_law: str = "hertz", keep: bool = False, progress=None) -> dict:
     import taichi_dem as td
+    from .._checks import require_real
 
+    t_end = require_real("t_end [s]", t_end, positive=True)
     td.init(arch)
     folder = C.out_dir(out, keep)
     sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
     c = 0.5 * TABLE1["size"]
     res = sim.run(t_end, probes={"centre": (c, c)}, frames=frames, out_dir=folder if frames else None,
-                  progress=progress, samples=min(800, int(round(t_end / sim.dt))), overwrite=True,
+                  progress=progress, samples=max(1, min(800, int(round(t_end / sim.dt)))), overwrite=True,
                   snapshots_at=[t * 1e-6 for t in PAPER_TIMES_US if t * 1e-6 <= t_end])
     res.to_csv(C.output_path(folder, "ball_impact.csv"))
     plt = C.pyplot()
@@ -229,6 +233,8 @@ def main(argv=None):
     p.add_argument("--fracture-mode", choices=("joint", "element"), default="joint")
     p.add_argument("--contact-law", choices=("hertz", "linear"), default="hertz")
     args = p.parse_args(argv)
+    C.require_positive(p, "--speed", args.speed, "m/s (towards the plate)")
+    C.require_positive(p, "--t-end", args.t_end, "s")
     summary = run(args.out, args.frames, args.arch, args.t_end, args.speed, args.fracture_mode, args.contact_law,
                   keep=args.keep, progress=False if args.no_progress else None)
     print(report(summary))

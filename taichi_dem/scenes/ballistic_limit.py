@@ -131,6 +131,7 @@ def main(argv=None):
     p.add_argument("--options", nargs="+", default=[f"{m}/{c}" for m, c in OPTIONS],
                    help="fracture_mode/contact_law pairs, e.g. joint/hertz element/linear")
     args = p.parse_args(argv)
+    C.require_positive(p, "--speeds", args.speeds, "m/s each")
     opts = []
     for o in args.options:
         mode, _, law = o.partition("/")

@@ -7,6 +7,7 @@ reads it; each check is against physics (conservation, symmetry) or against the 
 import numpy as np
 import pytest
 
+from taichi_dem.scenes import ball_impact
 from taichi_dem.scenes.ball_impact import TABLE1, table1_simulation
 
 V0 = TABLE1["speed"]                       # 200 m/s
@@ -96,6 +97,7 @@ def test_the_plastic_zone_is_longer_along_the_axes_than_the_diagonals_at_160_us(
             diag += [P[C + k, C + k], P[C - k, C - k], P[C + k, C - k], P[C - k, C + k]]
     ratio = np.mean(axis) / np.mean(diag)
     assert np.mean(diag) > 0 and ratio > 1.5, ratio
+    assert ball_impact.axis_to_diagonal_ratio(snap) == pytest.approx(ratio, rel=1e-12)   # what the scene reports
 
 
 def test_centre_elements_are_detached_and_fly_down(table1):
@@ -148,7 +150,7 @@ def test_snapshots_at_are_the_states_of_a_run_stopped_there(table1):
     finally:
         sim.close()
     # a time between two steps is kept at the step nearest to it, keyed by that step's time
-    sim = table1_simulation(3.0)
+    sim = table1_simulation(V0)
     try:
         got = sim.run(10 * sim.dt, snapshots_at=[3.4 * sim.dt, 7.6 * sim.dt]).snapshots
         assert sorted(got) == pytest.approx([3 * sim.dt, 8 * sim.dt], rel=1e-12)

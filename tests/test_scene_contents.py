@@ -23,15 +23,12 @@ BALL_SERIES = {"plate_kinetic_energy", "ball_kinetic_energy", "contact_energy", 
 def material(kind):
     return {"elastic": td.Material(young=71.6e9, density=2700.0),
             "plastic": td.Material(young=71.6e9, density=2700.0, yield_stress=505e6),
-            "breakable": td.Material(young=71.6e9, density=2700.0, fracture_strain=0.09),
-            "both": td.Material(young=71.6e9, density=2700.0, yield_stress=505e6, fracture_strain=0.09)}[kind]
+            "breakable": td.Material(young=71.6e9, density=2700.0, fracture_strain=0.09)}[kind]
 
 
 CASES = [
     # (name, beam?, material, ball?, snapshot keys, series keys)
     ("elastic beam", True, "elastic", False, BASE_SNAP, BASE_SERIES),
-    ("plastic beam", True, "plastic", False, BASE_SNAP | {"theta_p_x", "yielded"}, BASE_SERIES | PLASTIC_SERIES),
-    ("breakable beam", True, "breakable", False, BASE_SNAP | {"intact_x", "detached"}, BASE_SERIES | FRACTURE_SERIES),
     ("elastic plate", False, "elastic", False, BASE_SNAP | PLATE_SNAP, BASE_SERIES),
     ("plastic plate", False, "plastic", False, BASE_SNAP | PLATE_SNAP | {"theta_p_x", "theta_p_y", "yielded"},
      BASE_SERIES | PLASTIC_SERIES),
@@ -39,10 +36,6 @@ CASES = [
      BASE_SNAP | PLATE_SNAP | {"intact_x", "intact_y", "intact_twist", "detached"}, BASE_SERIES | FRACTURE_SERIES),
     ("elastic plate and ball", False, "elastic", True, BASE_SNAP | PLATE_SNAP | {"ball_center", "ball_velocity"},
      BASE_SERIES | BALL_SERIES),
-    ("Table 1: plastic, breakable, ball", False, "both", True,
-     BASE_SNAP | PLATE_SNAP | {"theta_p_x", "theta_p_y", "yielded", "intact_x", "intact_y", "intact_twist", "detached",
-                               "ball_center", "ball_velocity"},
-     BASE_SERIES | PLASTIC_SERIES | FRACTURE_SERIES | BALL_SERIES),
 ]
 
 

@@ -179,21 +179,29 @@ def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 40
             "broken_joints": int((~snap["intact_x"]).sum() + (~snap["intact_y"]).sum()),
             "detached_nodes": int(snap["detached"].sum()),
             "centre_failed": bool(not snap["intact_x"][10, 10] or not snap["intact_y"][10, 10]),
-            "cross_shaped": _cross_shaped(snap),
+            "axis_to_diagonal": axis_to_diagonal_ratio(snap),
             "ball_z_mm": float(snap["ball_center"][2] * 1e3),
         }
     sim.close()
     return summary
 
 
-def _cross_shaped(snap) -> bool:
-    """Is the plastic zone longer along the plate's axes than along its diagonals?"""
-    pz = snap["yielded"]
-    n = pz.shape[0]
-    c = n // 2
-    axis = sum(pz[c, c + k] + pz[c + k, c] + pz[c, c - k] + pz[c - k, c] for k in range(1, c + 1))
-    diag = sum(pz[c + k, c + k] + pz[c - k, c - k] + pz[c + k, c - k] + pz[c - k, c + k] for k in range(1, c + 1))
-    return bool(axis > diag)
+def axis_to_diagonal_ratio(snap) -> float:
+    """How much longer the plastic zone is along the plate's axes than along its diagonals: the mean
+    plastic angle max(|theta_p_x|, |theta_p_y|) on the four axis half-lines over the mean on the four
+    diagonal half-lines, both at the nodes 0.2 c < r <= 0.8 c from the centre (c: half the grid,
+    so outside the fractured centre and clear of the supports). > 1: a cross along the axes."""
+    P = np.maximum(np.abs(snap["theta_p_x"]), np.abs(snap["theta_p_y"]))
+    c = P.shape[0] // 2
+    axis, diag = [], []
+    for k in range(1, c + 1):
+        if 0.2 * c < k <= 0.8 * c:
+            axis += [P[c + k, c], P[c - k, c], P[c, c + k], P[c, c - k]]
+        if 0.2 * c < k * np.sqrt(2) <= 0.8 * c:
+            diag += [P[c + k, c + k], P[c - k, c - k], P[c + k, c - k], P[c - k, c + k]]
+    d = float(np.mean(diag)) if diag else 0.0
+    a = float(np.mean(axis)) if axis else 0.0
+    return a / d if d > 0 else (np.inf if a > 0 else 0.0)
 
 
 def report(s: dict) -> str:
@@ -217,8 +225,9 @@ def report(s: dict) -> str:
         elif t == 41.0:
             ours = f"{a['yielded_nodes']} yielded nodes, {a['broken_joints']} broken joints"
         elif t == 160.0:
-            ours = "cross-shaped plastic zone: " + ("yes" if a["cross_shaped"] else "no") + \
-                   f" ({a['yielded_nodes']} yielded nodes)"
+            r = a["axis_to_diagonal"]
+            ours = "cross-shaped plastic zone: " + ("yes" if r > 1 else "no") + \
+                   f" (plastic angle {r:.1f}x larger along the axes than the diagonals; {a['yielded_nodes']} yielded nodes)"
         else:
             ours = f"ball at z = {a['ball_z_mm']:.1f} mm; " + ("through the plate" if s["outcome"] == "perforation"
                                                                 else f"NOT through: {s['outcome']}")

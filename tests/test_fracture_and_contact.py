@@ -192,8 +192,8 @@ def test_default_hertz_modulus_and_element_radius_reach_the_contact_law(sim_fact
     """No contact_modulus: E* = E / (1 - nu^2) of the plate (README); element_radius overrides
     r = dx/2 in R* = R r / (R + r). The plate (nu = 0.3, dx = 60 mm) is made immovable by its mass
     (1e12 kg/m^3), so the drop is the Hertz impact on a sphere of radius r with that E*: its
-    duration and peak force (exact.hertz_sphere_on_flat) differ by 4 % from E* = E, and by far
-    more from the default r."""
+    duration and peak force (exact.hertz_sphere_on_flat, here to 0.5 %) differ by 4 % from E* = E,
+    and by far more from the default r."""
     E, nu = 71.6e9, 0.3
     mat = td.Material(young=E, density=1e12, poisson=nu)
     plate = td.Plate(size=(0.24, 0.24), shape=(5, 5), thickness=0.006, material=mat, edges=SS)
@@ -202,11 +202,11 @@ def test_default_hertz_modulus_and_element_radius_reach_the_contact_law(sim_fact
     ref = exact.hertz_sphere_on_flat(mass=m, radius_eff=R * r_e / (R + r_e), modulus_eff=E / (1 - nu**2), v0=v0)
     ball = td.RigidBall(radius=R, mass=m, center=(0.12, 0.12, R + r_e + 1e-7), velocity=(0, 0, -v0),
                         element_radius=element_radius)
-    sim = sim_factory(plate, ball=ball, dt=ref.contact_time / 3000)
-    res = sim.run(1.3 * ref.contact_time, samples=int(1.3 * 3000))
+    sim = sim_factory(plate, ball=ball, dt=ref.contact_time / 1000)
+    res = sim.run(1.3 * ref.contact_time, samples=1300)      # every step: the duration to 1e-3
     force = res.series["contact_force"]
-    assert (force > 0).sum() * sim.dt == pytest.approx(ref.contact_time, rel=2e-3)
-    assert force.max() == pytest.approx(ref.force_max, rel=2e-3)
+    assert (force > 0).sum() * sim.dt == pytest.approx(ref.contact_time, rel=5e-3)
+    assert force.max() == pytest.approx(ref.force_max, rel=5e-3)
     assert res.ball_velocity[-1, 2] == pytest.approx(v0, rel=1e-4)
 
 

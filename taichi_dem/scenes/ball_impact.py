@@ -37,7 +37,9 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     ``fracture_strain`` replace Table 1's values (for scattered inputs); further keywords go to
     the Case (safety, allow_unstable, initial_deflection, initial_velocity)."""
     import taichi_dem as td
+    from .._checks import require_real
 
+    speed = require_real("speed (the ball's speed towards the plate, m/s)", speed, positive=True)
     p = TABLE1
     ys = p["yield_stress"] if yield_stress is None else yield_stress
     ef = p["fracture_strain"] if fracture_strain is None else fracture_strain
@@ -168,13 +170,15 @@ def _histories(res, folder, plt):
 def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 400e-6, speed: float = 200.0,
         fracture_mode: str = "joint", contact_law: str = "hertz", keep: bool = False, progress=None) -> dict:
     import taichi_dem as td
+    from .._checks import require_real
 
+    t_end = require_real("t_end [s]", t_end, positive=True)
     td.init(arch)
     folder = C.out_dir(out, keep)
     sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
     c = 0.5 * TABLE1["size"]
     res = sim.run(t_end, probes={"centre": (c, c)}, frames=frames, out_dir=folder if frames else None,
-                  progress=progress, samples=min(800, int(round(t_end / sim.dt))), overwrite=True,
+                  progress=progress, samples=max(1, min(800, int(round(t_end / sim.dt)))), overwrite=True,
                   snapshots_at=[t * 1e-6 for t in PAPER_TIMES_US if t * 1e-6 <= t_end])
     res.to_csv(C.output_path(folder, "ball_impact.csv"))
     plt = C.pyplot()
@@ -195,21 +199,29 @@ def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 40
             "broken_joints": int((~snap["intact_x"]).sum() + (~snap["intact_y"]).sum()),
             "detached_nodes": int(snap["detached"].sum()),
             "centre_failed": bool(not snap["intact_x"][10, 10] or not snap["intact_y"][10, 10]),
-            "cross_shaped": _cross_shaped(snap),
+            "axis_to_diagonal": axis_to_diagonal_ratio(snap),
             "ball_z_mm": float(snap["ball_center"][2] * 1e3),
         }
     sim.close()
     return summary
 
 
-def _cross_shaped(snap) -> bool:
-    """Is the plastic zone longer along the plate's axes than along its diagonals?"""
-    pz = snap["yielded"]
-    n = pz.shape[0]
-    c = n // 2
-    axis = sum(pz[c, c + k] + pz[c + k, c] + pz[c, c - k] + pz[c - k, c] for k in range(1, c + 1))
-    diag = sum(pz[c + k, c + k] + pz[c - k, c - k] + pz[c + k, c - k] + pz[c - k, c + k] for k in range(1, c + 1))
-    return bool(axis > diag)
+def axis_to_diagonal_ratio(snap) -> float:
+    """How much longer the plastic zone is along the plate's axes than along its diagonals: the mean
+    plastic angle max(|theta_p_x|, |theta_p_y|) on the four axis half-lines over the mean on the four
+    diagonal half-lines, both at the nodes 0.2 c < r <= 0.8 c from the centre (c: half the grid,
+    so outside the fractured centre and clear of the supports). > 1: a cross along the axes."""
+    P = np.maximum(np.abs(snap["theta_p_x"]), np.abs(snap["theta_p_y"]))
+    c = P.shape[0] // 2
+    axis, diag = [], []
+    for k in range(1, c + 1):
+        if 0.2 * c < k <= 0.8 * c:
+            axis += [P[c + k, c], P[c - k, c], P[c, c + k], P[c, c - k]]
+        if 0.2 * c < k * np.sqrt(2) <= 0.8 * c:
+            diag += [P[c + k, c + k], P[c - k, c - k], P[c + k, c - k], P[c - k, c + k]]
+    d = float(np.mean(diag)) if diag else 0.0
+    a = float(np.mean(axis)) if axis else 0.0
+    return a / d if d > 0 else (np.inf if a > 0 else 0.0)
 
 
 def report(s: dict) -> str:
@@ -233,8 +245,9 @@ def report(s: dict) -> str:
         elif t == 41.0:
             ours = f"{a['yielded_nodes']} yielded nodes, {a['broken_joints']} broken joints"
         elif t == 160.0:
-            ours = "cross-shaped plastic zone: " + ("yes" if a["cross_shaped"] else "no") + \
-                   f" ({a['yielded_nodes']} yielded nodes)"
+            r = a["axis_to_diagonal"]
+            ours = "cross-shaped plastic zone: " + ("yes" if r > 1 else "no") + \
+                   f" (plastic angle {r:.1f}x larger along the axes than the diagonals; {a['yielded_nodes']} yielded nodes)"
         else:
             ours = f"ball at z = {a['ball_z_mm']:.1f} mm; " + ("through the plate" if s["outcome"] == "perforation"
                                                                 else f"NOT through: {s['outcome']}")
@@ -249,6 +262,8 @@ def main(argv=None):
     p.add_argument("--fracture-mode", choices=("joint", "element"), default="joint")
     p.add_argument("--contact-law", choices=("hertz", "linear"), default="hertz")
     args = p.parse_args(argv)
+    C.require_positive(p, "--speed", args.speed, "m/s (towards the plate)")
+    C.require_positive(p, "--t-end", args.t_end, "s")
     summary = run(args.out, args.frames, args.arch, args.t_end, args.speed, args.fracture_mode, args.contact_law,
                   keep=args.keep, progress=False if args.no_progress else None)
     print(report(summary))

@@ -49,9 +49,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self.beam = S.beam
         self.e_x0, self.e_x1, self.e_y0, self.e_y1 = S.edges
         self.cx0, self.cx1, self.cy0, self.cy1 = (S.edge_weight(k) for k in range(4))
-        self.plastic, self.breakable, self.element_mode = S.plastic, S.breakable, S.element_mode
+        self.plastic, self.breakable = S.plastic, S.breakable
         self.poisson = S.poisson
-        self.with_ball, self.hertz = S.ball, S.hertz
+        self.with_ball = S.ball
         self.n_loads = S.n_loads
         self.fused = S.stepping == "fused"
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
@@ -98,8 +98,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                 self.intact_y = node_field(ti.i32)
                 self.intact_t = ti.field(ti.i32)
                 fbi.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.intact_t)
-            if self.element_mode:
-                self.failed = node_field(ti.i32)  # element (node) has failed: all its joints break
+            self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
         if self.with_ball:
             self.fc = node_field()                       # contact force on the node [N] (z)
             self.ball_x = ti.Vector.field(3, real)       # ball centre [m]
@@ -196,8 +195,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                 self.intact_x[c, i, j] = 1
                 if ti.static(not self.beam):
                     self.intact_y[c, i, j] = 1
-                if ti.static(self.element_mode):
-                    self.failed[c, i, j] = 0
+                self.failed[c, i, j] = 0
             if ti.static(self.with_ball):
                 self.fc[c, i, j] = 0.0
         for q in range(slots.shape[0]):
@@ -318,7 +316,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
     # ------------------------------------------------------------------ one case, serially (fused)
     @ti.func
     def _case_moments(self, c, prm, record: ti.template(), linear: ti.template(), inner: ti.template()):
-        if ti.static(self.element_mode and not linear):
+        if ti.static(self.breakable and not linear):
             for i in range(self.nx):
                 self._mark_failed_row(c, prm, i)
         for i in range(self.nx):
@@ -360,7 +358,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     self._reset_diag(c)
-        if ti.static(self.element_mode and not lin):
+        if ti.static(self.breakable and not lin):
             for q, i in ti.ndrange(self.capacity, self.nx):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:

@@ -1,5 +1,8 @@
 """What decides the generated code (Structure) and what only sets numbers in it (parameters).
 
+The modelling options that studies compare side by side (what fails, a joint or its element; the
+contact law) are parameters too, so that one launch steps all of them.
+
 Plain Python/NumPy, no Taichi. A :class:`Structure` is frozen and hashable: it is the key of the
 compiled-program cache (taichi_dem.program), so every case with the same structure runs on one
 compiled program. The per-case parameter table (time step, stiffnesses, masses, yield moments,
@@ -19,7 +22,7 @@ MAX_PROBES = 32       # probes recorded inside a launch
 
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
- BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, N_PARAMS) = range(23)
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, N_PARAMS) = range(25)
 
 
 @dataclass(frozen=True)
@@ -27,9 +30,9 @@ class Structure:
     """The compile-time description of a scene.
 
     shape: (nx, ny); edges: codes of x0, x1, y0, y1 (plate.FREE, SIMPLY_SUPPORTED, CLAMPED; a
-    beam's y edges are FREE); plastic, breakable, element_mode: which joint law is compiled;
+    beam's y edges are FREE); plastic, breakable: which joint law is compiled;
     poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
-    ball, hertz: whether a rigid ball is there and its contact law; n_loads: number of point loads;
+    ball: whether a rigid ball is there; n_loads: number of point loads;
     stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
     per step); precision: "f64" or "f32" (Taichi's default_fp).
     """
@@ -38,10 +41,8 @@ class Structure:
     edges: tuple
     plastic: bool
     breakable: bool
-    element_mode: bool
     poisson: bool
     ball: bool
-    hertz: bool
     n_loads: int
     stepping: str
     precision: str = "f64"
@@ -76,9 +77,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
              FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
     ball = case.ball is not None
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
-                     element_mode=bool(case.breaks_elements), poisson=(not beam and mat.poisson != 0.0),
-                     ball=ball, hertz=bool(ball and case.ball.contact_law == "hertz"),
-                     n_loads=len(case.loads), stepping=stepping, precision=precision)
+                     poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
+                     stepping=stepping, precision=precision)
 
 
 def contact_constant(case) -> float:
@@ -118,10 +118,12 @@ def parameters(case, dt: float) -> np.ndarray:
         # theta_d = 2 eps_d d_e / h   (eq. 14)
         row[THDX] = 2.0 * mat.fracture_strain * dx / h
         row[THDY] = 2.0 * mat.fracture_strain * dy / h
+        row[ELEMENT_MODE] = float(case.breaks_elements)   # what fails: a joint (0) or its element (1)
     if case.ball is not None:
         b = case.ball
         row[BALL_R], row[BALL_M], row[R_E] = b.radius, b.mass, case.element_radius
         row[K_C] = contact_constant(case)
+        row[HERTZ] = float(b.contact_law == "hertz")       # F = K delta^(3/2) (1) or k delta (0)
         reach = b.radius + case.element_radius
         row[WIN] = math.ceil(reach / dx) + 1
         row[WIN_Y] = 0 if beam else math.ceil(reach / dy) + 1

@@ -45,11 +45,12 @@ def assert_same_result(a, b, rtol=1e-12):
 
 @pytest.fixture(scope="module")
 def mixed():
-    """Impacts at three speeds (joint and element fracture) and two elastic plates under point
-    loads (one a ramp table): three structures in one Ensemble, and the same cases alone."""
+    """Impacts at four speeds (joint and element fracture, Hertz and linear contact: modelling
+    options are parameters of one structure) and two elastic plates under point loads (one a ramp
+    table): two structures in one Ensemble, and the same cases alone."""
     cases = [impact_case(150.0), elastic_case(1.0), impact_case(250.0),
              impact_case(200.0, fracture_mode="element"), impact_case(300.0),
-             elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6)]
+             elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6), impact_case(250.0, contact_law="linear")]
     probes = {"centre": (0.06, 0.06)}
     ens = td.Ensemble(cases)
     t_end = T_IMPACT
@@ -65,7 +66,7 @@ def mixed():
 
 def test_mixed_ensemble_equals_the_cases_run_alone(mixed):
     cases, ens, together, alone = mixed
-    assert len(ens.structures) == 3
+    assert len(ens.structures) == 2
     assert len(together) == len(cases)
     for a, b in zip(together, alone):
         assert_same_result(a, b)
@@ -73,6 +74,9 @@ def test_mixed_ensemble_equals_the_cases_run_alone(mixed):
     assert together[2].series["broken_joints"][-1] > 0
     assert together[4].series["broken_joints"][-1] >= together[2].series["broken_joints"][-1]
     assert together[0].series["plastic_work"][-1] > 0
+    # the options differ: element fracture and linear contact give other histories than the default
+    assert not np.allclose(together[3].ball_velocity, alone[0].ball_velocity)
+    assert not np.allclose(together[6].series["contact_force"], together[2].series["contact_force"])
     assert np.abs(together[1].series["energy_error"]).max() < 1e-12
 
 

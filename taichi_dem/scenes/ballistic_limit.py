@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import _common as C
-from .ball_impact import table1_simulation
 
 NAME = "ballistic_limit"
 DESCRIPTION = "Residual speed vs impact speed and the Recht-Ipson ballistic limit, per modelling option"
@@ -18,32 +17,40 @@ SPEEDS = (50, 100, 150, 200, 250, 300, 350, 400, 500, 600, 800)
 OPTIONS = (("joint", "hertz"), ("element", "hertz"), ("joint", "linear"), ("element", "linear"))
 
 
+def impact_outcomes(runs, t_max: float = 800e-6, segment: float = 25e-6) -> list:
+    """Run the impacts ``runs`` = [(speed, fracture_mode, contact_law), ...] as ONE Ensemble (one
+    compiled program and one launch per sample for all impacts of an option), each until its ball
+    is decided (through the plate and moving away, or moving back up, not touching) or t_max;
+    the outcome is judged every ``segment`` seconds."""
+    import taichi_dem as td
+
+    from .ball_impact import table1_case
+
+    cases = [table1_case(v, fracture_mode=mode, contact_law=law) for v, mode, law in runs]
+    ens = td.Ensemble(cases)
+    try:
+        results = ens.run(t_max, samples=max(1, int(round(t_max / segment))), stop=td.stop.ball_decided)
+    finally:
+        ens.close()
+    rows = []
+    for (v, mode, law), case, res in zip(runs, cases, results):
+        state = {"case": case, "ball_position": res.ball_position[-1], "ball_velocity": res.ball_velocity[-1],
+                 "contact_force": res.series["contact_force"][-1]}
+        outcome = td.stop.ball_outcome(state)
+        vz = float(res.ball_velocity[-1, 2])
+        rows.append({"speed": float(v), "fracture_mode": mode, "contact_law": law,
+                     "outcome": outcome if outcome != "embedded" else "undecided",
+                     "residual_speed": -vz if outcome == "perforation" else 0.0,
+                     "time_us": float(res.t[-1]) * 1e6, "plastic_work": float(res.series["plastic_work"][-1]),
+                     "broken_joints": int(res.series["broken_joints"][-1]),
+                     "energy_error": float(res.series["energy_error"][-1])})
+    return rows
+
+
 def impact_outcome(speed: float, fracture_mode: str = "joint", contact_law: str = "hertz",
                    t_max: float = 800e-6, segment: float = 25e-6) -> dict:
-    """Run one impact until the ball is through (below the plate, free, moving down) or stopped."""
-    sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
-    r, h = sim.ball.radius, sim.plate.thickness
-    outcome, t = "undecided", 0.0
-    try:
-        while t < t_max - 1e-12:
-            t = min(t + segment, t_max)
-            sim.run(t, samples=1)
-            snap = sim.snapshot()
-            z, vz = snap["ball_center"][2], snap["ball_velocity"][2]
-            touching = sim.energies()["contact_force"] != 0.0
-            if z < -r - h and vz < 0 and not touching:
-                outcome = "perforation"
-                break
-            if vz >= 0 and not touching:
-                outcome = "stopped"
-                break
-        e = sim.energies()
-    finally:
-        sim.close()
-    return {"speed": float(speed), "fracture_mode": fracture_mode, "contact_law": contact_law,
-            "outcome": outcome, "residual_speed": float(-vz) if outcome == "perforation" else 0.0,
-            "time_us": t * 1e6, "plastic_work": float(e["plastic_work"]), "broken_joints": int(e["broken_joints"]),
-            "energy_error": float(e["energy_error"])}
+    """One impact (see :func:`impact_outcomes`)."""
+    return impact_outcomes([(speed, fracture_mode, contact_law)], t_max, segment)[0]
 
 
 def recht_ipson_fit(v_i, v_r) -> dict:
@@ -73,10 +80,10 @@ def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, opti
 
     td.init(arch)
     folder = C.out_dir(out, keep)
-    rows, fits = [], {}
+    rows = impact_outcomes([(v, mode, law) for mode, law in options for v in speeds])
+    fits = {}
     for mode, law in options:
-        pts = [impact_outcome(v, mode, law) for v in speeds]
-        rows += pts
+        pts = [r for r in rows if r["fracture_mode"] == mode and r["contact_law"] == law]
         fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
     chart(rows, fits, options, speeds, folder)
     summary = {"scene": NAME, "runs": rows, "fits": fits}

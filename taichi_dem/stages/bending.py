@@ -2,7 +2,7 @@
 import taichi as ti
 
 from ..plasticity import return_map
-from ..structure import D_DX, D_DY, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X, TH0Y, THDX, THDY, DX, DY
+from ..structure import D_DX, D_DY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X, TH0Y, THDX, THDY
 from .ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
 
 
@@ -47,11 +47,11 @@ class BendingJoints:
         return m
 
     @ti.func
-    def _breaks_now(self, c, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
+    def _breaks_now(self, c, prm, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
         """1 if the joint (axis 0: x, 1: y) at node (i, j) breaks at this step (see _bending_joint)."""
         b = 0
         if ti.static(self.breakable and not linear):
-            if ti.static(self.element_mode):
+            if prm[ELEMENT_MODE] > 0.5:
                 b = self.failed[c, i, j]
                 if ti.static(axis == 0):
                     if i > 0:
@@ -85,7 +85,7 @@ class BendingJoints:
         mx = 0.0
         if cx > 0.0:
             if ti.static(self.plastic or self.breakable):
-                bx = self._breaks_now(c, tx, prm[THDX], i, j, 0, linear)
+                bx = self._breaks_now(c, prm, tx, prm[THDX], i, j, 0, linear)
                 mx = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
                                          self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
             else:
@@ -98,7 +98,7 @@ class BendingJoints:
             my = 0.0
             if cy > 0.0:
                 if ti.static(self.plastic or self.breakable):
-                    by = self._breaks_now(c, ty, prm[THDY], i, j, 1, linear)
+                    by = self._breaks_now(c, prm, ty, prm[THDY], i, j, 1, linear)
                     my = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
                                              self.my, by, prm[TH0Y], prm[M0W] * a, linear)
                 else:
@@ -175,7 +175,12 @@ class BendingJoints:
     @ti.func
     def _mark_failed_row(self, c, prm, i):
         """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
-        every joint that involves a failed element then breaks (_breaks_now)."""
+        every joint that involves a failed element then breaks (_breaks_now). Nothing in joint mode."""
+        if prm[ELEMENT_MODE] > 0.5:
+            self._mark_failed_elements_of_row(c, prm, i)
+
+    @ti.func
+    def _mark_failed_elements_of_row(self, c, prm, i):
         for j in range(self.ny):
             f = self.failed[c, i, j]
             if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 1:

@@ -1,7 +1,7 @@
 """Contact of the rigid ball with the plate's element spheres (Hertz or linear), one case."""
 import taichi as ti
 
-from ..structure import BALL_M, BALL_R, DT, DX, DY, K_C, LY, R_E, WIN, WIN_Y
+from ..structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, WIN, WIN_Y
 from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, DIAGNOSE, START, STEP
 
 
@@ -33,7 +33,7 @@ class BallContact:
                     if delta > 0.0 and dist > 0.0:
                         f = 0.0
                         e = 0.0
-                        if ti.static(self.hertz):
+                        if prm[HERTZ] > 0.5:
                             f = prm[K_C] * delta * ti.sqrt(delta)
                             e = 0.4 * f * delta
                         else:

@@ -1,19 +1,21 @@
 """Twisting joints: the twist of each cell and its moment (eqs. 2, 4), broken with a crack."""
 import taichi as ti
 
-from ..structure import KT
+from ..structure import ELEMENT_MODE, KT
 from .ledger import ELASTIC, FRACTURE
 
 
 class TwistingJoints:
     @ti.func
-    def _cell_cracked(self, c, i, j):
-        """A twist cell breaks when a crack reaches one of its corners (see README)."""
+    def _cell_cracked(self, c, prm, i, j):
+        """A twist cell breaks when a crack reaches one of its corners (see README): a broken
+        joint there (joint mode) or a failed element (element mode)."""
         cracked = 0
-        for di, dj in ti.static(ti.ndrange(2, 2)):
-            if ti.static(self.element_mode):
+        if prm[ELEMENT_MODE] > 0.5:
+            for di, dj in ti.static(ti.ndrange(2, 2)):
                 cracked |= self.failed[c, i + di, j + dj]
-            else:
+        else:
+            for di, dj in ti.static(ti.ndrange(2, 2)):
                 cracked |= (1 - self.intact_x[c, i + di, j + dj]) | (1 - self.intact_y[c, i + di, j + dj])
         return cracked
 
@@ -23,7 +25,7 @@ class TwistingJoints:
         t = prm[KT] * cr   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
         if ti.static(self.breakable and not linear):
             if self.intact_t[c, i, j] == 1:
-                if self._cell_cracked(c, i, j) == 1:
+                if self._cell_cracked(c, prm, i, j) == 1:
                     self.intact_t[c, i, j] = 0
                     # what it held at the last step plus the work done on it since (see _bending_joint)
                     self.diag[c, FRACTURE] += 0.5 * self.mt[c, i, j] * cr

@@ -1,6 +1,6 @@
 """Is the ball impact of Table 1 converged? The same impact with a smaller time step, and on finer grids.
 
-    python scenarios/impact_convergence.py           # about 1 minute
+    python scenarios/impact_convergence.py           # well under a minute (one Ensemble)
     python scenarios/impact_convergence.py --quick   # fewer runs
 
 (a) Time step: the 21 x 21 Table 1 plate at dt = 1e-7 s (the paper's), 5e-8 and 2.5e-8 s.
@@ -26,25 +26,37 @@ sys.path.insert(0, str(ROOT))
 T_END = 400e-6
 
 
-def impact_run(speed, dt, n, t_end=T_END):
-    """One Table 1 impact; the numbers a user would compare between two set-ups."""
-    from taichi_dem.scenes.ball_impact import outcome, table1_simulation
+def impact_runs(specs, t_end=T_END):
+    """Table 1 impacts (speed, dt, points a side) as one Ensemble (the runs of a grid share one
+    compiled program and one launch); the numbers a user would compare between two set-ups."""
+    import types
 
-    sim = table1_simulation(speed, dt=dt, shape=(n, n))
-    t0 = time.perf_counter()
-    res = sim.run(t_end, samples=400)
-    o = outcome(res, sim)
-    s = res.series
-    broken = np.flatnonzero(s["broken_joints"] > 0)
-    row = {"speed": speed, "dt": dt, "points": n, "outcome": o["outcome"],
-           "residual_speed": o["residual_speed"], "final_ball_vz": o["final_ball_vz"],
-           "first_fracture_us": float(res.t[broken[0]] * 1e6) if broken.size else None,
-           "broken_joints": float(s["broken_joints"][-1]), "plastic_work": float(s["plastic_work"][-1]),
-           "fracture_energy": float(s["fracture_energy"][-1]),
-           "max_energy_error": float(np.max(np.abs(s["energy_error"]))),
-           "wall_time_s": time.perf_counter() - t0}
-    sim.close()
-    return row
+    import taichi_dem as td
+    from taichi_dem.scenes.ball_impact import outcome, table1_case
+
+    cases = [table1_case(speed, dt=dt, shape=(n, n)) for speed, dt, n in specs]
+    ens = td.Ensemble(cases)
+    results = ens.run(t_end, samples=400)
+    rows = []
+    for k, ((speed, dt, n), case, res) in enumerate(zip(specs, cases, results)):
+        view = types.SimpleNamespace(ball=case.ball, plate=case.plate, snapshot=lambda k=k: ens.snapshot(k))
+        o = outcome(res, view)
+        s = res.series
+        broken = np.flatnonzero(s["broken_joints"] > 0)
+        rows.append({"speed": speed, "dt": dt, "points": n, "outcome": o["outcome"],
+                     "residual_speed": o["residual_speed"], "final_ball_vz": o["final_ball_vz"],
+                     "first_fracture_us": float(res.t[broken[0]] * 1e6) if broken.size else None,
+                     "broken_joints": float(s["broken_joints"][-1]), "plastic_work": float(s["plastic_work"][-1]),
+                     "fracture_energy": float(s["fracture_energy"][-1]),
+                     "max_energy_error": float(np.max(np.abs(s["energy_error"]))),
+                     "wall_time_s": res.info["wall_time_s"]})
+    ens.close()
+    return rows
+
+
+def impact_run(speed, dt, n, t_end=T_END):
+    """One Table 1 impact (see :func:`impact_runs`)."""
+    return impact_runs([(speed, dt, n)], t_end)[0]
 
 
 def chart(res, folder):
@@ -98,11 +110,15 @@ def main(argv=None):
     dts = (1e-7, 5e-8) if args.quick else (1e-7, 5e-8, 2.5e-8)
     grids = (21, 41) if args.quick else (21, 31, 41, 61)
     res = {"time_step": [], "grid": []}
+    # every run of the study in one Ensemble: the runs of one grid step together
+    specs = [(v, dt, 21) for v in speeds for dt in dts]
+    specs += [(v, 1e-7 if n < 61 else 5e-8, n) for v in speeds for n in grids if n != 21]
+    rows = dict(zip(specs, impact_runs(specs)))
     for v in speeds:
         for dt in dts:
-            res["time_step"].append(impact_run(v, dt, 21))
+            res["time_step"].append(rows[(v, dt, 21)])
         for n in grids:
-            res["grid"].append(res["time_step"][-len(dts)] if n == 21 else impact_run(v, 1e-7 if n < 61 else 5e-8, n))
+            res["grid"].append(rows[(v, 1e-7 if n < 61 else 5e-8, n)])
     for study in ("time_step", "grid"):
         for r in res[study]:
             print(f"({study}) {r['speed']:.0f} m/s, {r['points']} x {r['points']}, dt {r['dt']:.1e} s: {r['outcome']}, "

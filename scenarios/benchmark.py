@@ -1,29 +1,39 @@
 """Speed of taichi_dem on the CPU backend, measured side by side in ONE process.
 
-    python scenarios/benchmark.py            # full run (~3-5 minutes on a 2-core VM)
-    python scenarios/benchmark.py --quick    # small grids, fewer repeats (< 1 minute)
+    python scenarios/benchmark.py            # full run (~6-8 minutes on a 2-core VM)
+    python scenarios/benchmark.py --quick    # small grids, few repeats, no ballistic scene (< 1 minute)
 
-What is measured (float64, CPU backend):
+Everything goes through the public API (float64, CPU backend); every comparison is a ratio of
+times measured side by side in this run, reported against its floor (pass/fail in the report only):
 
-* taichi_dem's elastic plate step (simply supported square plate, centre step load) on grids
-  21x21 ... 1281x1281, on both stepping paths: "fused" (all steps between two samples in one serial
-  launch) and "per_step" (one parallel launch per step). The kernels are the solver's own
-  ``advance_fused`` / ``advance_one``, driven the way ``Simulation._advance`` drives them (chunks of
-  MAX_CHUNK steps, load table uploaded per chunk). The plate is built with ``PlateSolver`` directly
-  and the step dt = 0.9 dx^2/4 sqrt(rho h / D) of the SciPy baseline, because the Lanczos estimate
-  of ``Simulation.critical_dt`` takes minutes at 1281x1281 (reported below as a set-up cost);
-* the SciPy baseline of the same scheme (``scenarios/scipy_baseline.py``: sparse K = B^T diag(k) B,
-  one CSR mat-vec per step), its set-up (building A = diag(dt^2/m) K) subtracted;
+* the warm kernel rate: taichi_dem's elastic plate step (simply supported square plate, centre step
+  load) on grids 21x21 ... 1281x1281, on both stepping paths ("fused": all steps between two samples
+  in one serial launch per case; "per_step": one parallel launch per step), each a ``Simulation`` with
+  the SciPy baseline's dt = 0.9 dx^2/4 sqrt(rho h / D) and ``stepping=...``, timed as
+  ``sim.run(t, samples=1)``; against the SciPy baseline of the same scheme
+  (``scenarios/scipy_baseline.py``: sparse K = B^T diag(k) B, one CSR mat-vec per step, its set-up
+  subtracted). The first Simulation of each grid (compile or cache reload, the critical-step
+  estimate) is reported as a set-up cost;
+* the user's path: a new ``Simulation`` + ``run`` with the default samples (20 000 steps at 21x21,
+  4000 at 81x81, 300 at 321x321, 30 at 1281x1281) against the baseline run the same way (assemble
+  K + leapfrog recording the probe at the same steps); floors 3x, 2x, 1.5x, 3x;
+* set-up: building a Simulation of a structure already compiled in the process + its first 10
+  steps, against 1000 warm steps at 21x21 (floor: at most 10x, judged on the 21x21 scenes);
+* ensembles: B = 1, 4, 16, 64, 256 Table 1 impacts (4000 steps) as one ``td.Ensemble``, wall time
+  with set-up, against B separate Simulations; floor: 64 impacts in at most 40x the warm stepping
+  time of one;
+* the ballistic-limit scene as shipped (``taichi-dem run ballistic_limit``, fresh process; floor 10 s);
 * a STREAM triad a = b + s c in Taichi kernels (parallel and single-thread) for the memory roofline;
 * the ball impact of the paper's Table 1 (plasticity, fracture, Hertz contact; 21x21, 4000 steps)
-  through the public ``Simulation`` API;
-* the start-up a user feels, each in a fresh process: import, ``td.init``, building the Simulation
-  (compiles the force kernel, estimates the critical step), the first step (compiles the step
-  kernels), with an empty offline kernel cache (cold) and again with the cache filled (warm).
+  on both stepping paths;
+* the start-up a user feels, each in a fresh process: import, ``td.init``, building the Simulation,
+  the first step (compiles the step kernels), with an empty offline kernel cache (cold) and again
+  with the cache filled (warm).
 
 Every time is the minimum of several repeats (these VMs drift by up to 2x; min is the least noisy
 estimate of what the code costs). Node-updates per second count all n x n nodes, as the baseline
-does. Writes ``benchmark.json``, ``benchmark.md`` and ``benchmark.png`` to ``outputs/benchmark/``.
+does. No GPU is measured here (the CPU backend only). Writes ``benchmark.json``, ``benchmark.md``
+and ``benchmark.png`` to ``outputs/benchmark/``.
 """
 import argparse
 import json
@@ -45,6 +55,13 @@ E, RHO, A, H = 71.6e9, 2700.0, 0.12, 0.006         # the Table 1 plate
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 FLOORS = {21: 3.0, 81: 2.0, 321: 1.5, 1281: 3.0}    # the issue's targets (ratios to the baseline)
 ROOFLINE_FLOOR = 0.6
+# the user's path: a new Simulation + run with default samples, these many steps per grid
+USER_STEPS = {21: 20_000, 81: 4000, 321: 300, 1281: 30}
+USER_FLOORS = {21: 3.0, 81: 2.0, 321: 1.5, 1281: 3.0}   # ratios to the SciPy baseline run the same way
+SETUP_FLOOR = 10.0          # build + first 10 steps of a seen structure <= 10 x 1000 warm steps at 21 x 21
+SETUP_JUDGED = ("elastic 21 x 21", "Table 1 impact")   # the 21 x 21 scenes; larger grids are reported only
+ENSEMBLE_JUDGED, ENSEMBLE_FLOOR = 64, 40.0   # 64 impacts (with set-up) <= 40 x the warm stepping of one
+BALLISTIC_FLOOR_S = 10.0    # taichi-dem run ballistic_limit, wall clock
 
 # Bytes a taichi_dem elastic plate step moves per node, counted like STREAM counts (each field read
 # or written once per pass it appears in, no write-allocate, stencil neighbours hit the cache):
@@ -88,40 +105,29 @@ def _formula_dt(plate):
 
 
 class TaichiPlate:
-    """The solver of an elastic SS plate, driven like Simulation._advance drives it."""
+    """An elastic SS plate under a centre step load, through the public API: a Simulation with
+    the SciPy baseline's dt and the stepping path asked for; ``advance`` runs n steps with one
+    recorded interval (``samples=1``: the warm kernel rate)."""
 
-    def __init__(self, td, n, force=1.0):
-        from taichi_dem.simulation import MAX_CHUNK
-        from taichi_dem.solver import PlateSolver
-
-        self.n, self.chunk = n, MAX_CHUNK
+    def __init__(self, td, n, stepping, force=1.0):
         plate = _plate(td, n)
-        self.dt = _formula_dt(plate)
-        self.s = PlateSolver(plate, load_nodes=[(n // 2, n // 2)], ball=None, fracture_mode="joint",
-                             chunk=MAX_CHUNK, dt=self.dt)
-        self.table = np.full((MAX_CHUNK + 1, 1), float(force))
-        self.s.load_values.from_numpy(self.table)
-        self.s.start()
-        self.steps = 0
+        self.n, self.dt = n, _formula_dt(plate)
+        t0 = time.perf_counter()
+        self.sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5 * A, 0.5 * A), force=float(force))],
+                                 dt=self.dt, stepping=stepping)
+        self.build_s = time.perf_counter() - t0
+        assert self.sim.stepping == stepping
 
-    def advance(self, stepping, n_steps):
-        s, done = self.s, 0
-        while done < n_steps:
-            k = min(self.chunk, n_steps - done)
-            # (a step load's table is uploaded once, in __init__, as Simulation does)
-            if stepping == "fused":
-                s.advance_fused(0, k, self.steps)
-            else:
-                for q in range(k):
-                    s.advance_one(q, self.steps + q)
-            self.steps += k
-            done += k
+    def advance(self, n_steps):
+        res = self.sim.run(self.sim.time + n_steps * self.dt, samples=1)
+        assert res.info["steps"] == n_steps, res.info
+        return res
 
     def centre(self):
-        return float(self.s.w[self.n // 2, self.n // 2])
+        return float(self.sim.snapshot()["w"][self.n // 2, self.n // 2])
 
     def close(self):
-        self.s.destroy()
+        self.sim.close()
 
 
 class ScipyPlate:
@@ -238,21 +244,29 @@ def startup(scenes):
 
 # ----------------------------------------------------------------------------- plate throughput
 def plate_throughput(td, n, repeats, target_s, stream_fn=None):
-    tp = TaichiPlate(td, n)
-    sp = ScipyPlate(n, tp.dt)
-    # correctness: both from rest, the same steps -> the same centre deflection
+    """Warm kernel rate of both stepping paths (``samples=1``) against the SciPy baseline; the
+    taichi_dem plates are left open and returned (the user's path and set-up reuse their programs)."""
+    plates = {s: TaichiPlate(td, n, s) for s in ("fused", "per_step")}
+    sp = ScipyPlate(n, plates["fused"].dt)
+    # correctness: every path from rest, the same steps -> the same centre deflection
     check_steps = 40
-    tp.advance("fused", check_steps)
     _, w_sc = sp.run(check_steps)
-    agree = abs(tp.centre() - w_sc[-1]) / abs(w_sc[-1])
-    # compile both paths, then size the runs to ~target_s each
-    tp.advance("per_step", 2)
-    sizes = {}
-    for stepping in ("fused", "per_step"):
+    first_run_s = {}
+    for s, tp in plates.items():
         t0 = time.perf_counter()
-        tp.advance(stepping, 8)
+        tp.advance(check_steps)              # the first run compiles (or reloads) the step kernels
+        first_run_s[s] = time.perf_counter() - t0
+    agree = max(abs(tp.centre() - w_sc[-1]) / abs(w_sc[-1]) for tp in plates.values())
+    sizes = {}
+    for s, tp in plates.items():           # size the runs to ~target_s each
+        t0 = time.perf_counter()
+        tp.advance(8)
         per = (time.perf_counter() - t0) / 8
-        sizes[stepping] = int(np.clip(target_s / per, 8, 200_000))
+        sizes[s] = int(np.clip(target_s / per, 8, 200_000))
+        t0 = time.perf_counter()                # again from a run of that size: a run's fixed cost
+        tp.advance(sizes[s])                    # (~1 ms) no longer inflates the per-step estimate
+        per = (time.perf_counter() - t0) / sizes[s]
+        sizes[s] = int(np.clip(target_s / per, 8, 200_000))
     t_setup = {}
     for key, method in (("scipy", "fast"), ("scipy_plain", "plain")):
         t_setup[key] = _best(lambda: sp.run(1, method), 2)
@@ -262,11 +276,11 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
         sizes[key] = int(np.clip(target_s / per, 8, 200_000))
     best = {k: np.inf for k in sizes}
     streams = []
-    for _ in range(repeats):   # interleaved, so that a drift of the VM hits all three alike
-        for stepping in ("fused", "per_step"):
+    for _ in range(repeats):   # interleaved, so that a drift of the VM hits all of them alike
+        for s, tp in plates.items():
             t0 = time.perf_counter()
-            tp.advance(stepping, sizes[stepping])
-            best[stepping] = min(best[stepping], (time.perf_counter() - t0) / sizes[stepping])
+            tp.advance(sizes[s])
+            best[s] = min(best[s], (time.perf_counter() - t0) / sizes[s])
         for key, method in (("scipy", "fast"), ("scipy_plain", "plain")):
             t_setup[key] = min(t_setup[key], _best(lambda: sp.run(1, method), 1))
             t0 = time.perf_counter()
@@ -274,10 +288,12 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
             best[key] = min(best[key], (time.perf_counter() - t0 - t_setup[key]) / (sizes[key] - 1))
         if stream_fn is not None:
             streams.append(stream_fn())
-    tp.close()
     nodes = n * n
     row = {"n": n, "nodes": nodes, "agreement_with_scipy": agree,
            "steps_timed": sizes, "scipy_setup_s": t_setup,
+           "first_simulation_build_s": {s: tp.build_s for s, tp in plates.items()},
+           "first_run_40_steps_s": first_run_s,
+           "critical_dt_ratio": plates["fused"].dt / plates["fused"].sim.critical_dt,
            "taichi_fused_Mnups": nodes / best["fused"] / 1e6,
            "taichi_per_step_Mnups": nodes / best["per_step"] / 1e6,
            "scipy_Mnups": nodes / best["scipy"] / 1e6,
@@ -291,19 +307,91 @@ def plate_throughput(td, n, repeats, target_s, stream_fn=None):
     row["scipy_GBps"] = row["scipy_Mnups"] * 1e6 * row["scipy_bytes_per_node"] / 1e9
     if streams:
         row["stream_during"] = streams
+    return row, plates, sp
+
+
+# ----------------------------------------------------------------------------- the user's path
+def user_path(td, n, n_steps, repeats, sp):
+    """What a user meets: a new Simulation (default stepping, a structure already compiled in the
+    process) + ``run`` with the default samples and a centre probe, against the SciPy baseline as a
+    user would run it: assemble K, then the leapfrog recording the probe at the same steps."""
+    import scipy_baseline as sb
+
+    plate = _plate(td, n)
+    dt = _formula_dt(plate)
+    load = [td.PointLoad(at=(0.5 * A, 0.5 * A), force=1.0)]
+    probe = {"centre": (0.5 * A, 0.5 * A)}
+    best = {k: np.inf for k in ("taichi_build", "taichi_run", "taichi", "scipy_assemble", "scipy_run", "scipy")}
+    agree, samples, stepping = None, None, None
+    for _ in range(repeats):   # interleaved
+        t0 = time.perf_counter()
+        sim = td.Simulation(plate, loads=load, dt=dt)
+        t1 = time.perf_counter()
+        res = sim.run(n_steps * dt, probes=probe)
+        t2 = time.perf_counter()
+        stepping = sim.stepping
+        sim.close()
+        steps = np.rint(res.t / dt).astype(int)
+        t3 = time.perf_counter()
+        asm = sb.assemble(A, A, n, n, H, E, RHO, nu=0.0)
+        t4 = time.perf_counter()
+        _, w_sc = sb.leapfrog(asm, sp.f, dt, n_steps, probe_index=sp.c, record_steps=steps)
+        t5 = time.perf_counter()
+        for k, v in (("taichi_build", t1 - t0), ("taichi_run", t2 - t1), ("taichi", t2 - t0),
+                     ("scipy_assemble", t4 - t3), ("scipy_run", t5 - t4), ("scipy", t5 - t3)):
+            best[k] = min(best[k], v)
+        w = res.probes["centre"]
+        agree = float(np.max(np.abs(w - w_sc)) / np.max(np.abs(w_sc)))
+        samples = int(len(res.t))
+    row = {"n": n, "steps": n_steps, "samples": samples, "stepping": stepping, "agreement_with_scipy": agree,
+           **{f"{k}_s": v for k, v in best.items()}}
+    row["ratio"] = best["scipy"] / best["taichi"]
+    row["ratio_run_only"] = best["scipy_run"] / best["taichi_run"]
+    fl = USER_FLOORS.get(n)
+    if fl is not None:
+        row["floor"] = fl
+        row["meets_floor"] = bool(row["ratio"] >= fl)
     return row
+
+
+# ----------------------------------------------------------------------------- set-up
+def setup_cost(td, tp21, repeats, cases):
+    """Build + first 10 steps (default samples) of a structure already compiled in the process,
+    against 1000 warm steps at 21 x 21 (the elastic plate, default stepping, ``samples=1``)."""
+    t_1000 = np.inf
+    for _ in range(max(repeats, 3)):
+        t0 = time.perf_counter()
+        tp21.advance(1000)
+        t_1000 = min(t_1000, time.perf_counter() - t0)
+    rows = []
+    for label, make in cases:
+        best = {"build": np.inf, "first_10_steps": np.inf, "total": np.inf}
+        for _ in range(max(repeats, 3)):
+            t0 = time.perf_counter()
+            sim = make()
+            t1 = time.perf_counter()
+            sim.run(10 * sim.dt)
+            t2 = time.perf_counter()
+            sim.close()
+            for k, v in (("build", t1 - t0), ("first_10_steps", t2 - t1), ("total", t2 - t0)):
+                best[k] = min(best[k], v)
+        row = {"scene": label, **{f"{k}_s": v for k, v in best.items()}, "ratio_to_1000_steps_21": best["total"] / t_1000}
+        if label in SETUP_JUDGED:
+            row["floor"] = SETUP_FLOOR
+            row["meets_floor"] = bool(row["ratio_to_1000_steps_21"] <= SETUP_FLOOR)
+        rows.append(row)
+    return {"steps_1000_at_21_s": t_1000, "rows": rows}
 
 
 # ----------------------------------------------------------------------------- impact (Table 1)
 def impact(td, repeats, steps=4000):
+    from taichi_dem.scenes.ball_impact import table1_case
+
     out = {}
     for stepping in ("fused", "per_step"):
         best, info = np.inf, None
         for _ in range(repeats):
-            mat = td.Material(young=71.6e9, density=2700.0, poisson=0.0, yield_stress=505e6, fracture_strain=0.09)
-            plate = td.Plate(size=(0.12, 0.12), shape=(21, 21), thickness=0.006, material=mat, edges=SS)
-            ball = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.0131), velocity=(0.0, 0.0, -200.0))
-            sim = td.Simulation(plate, ball=ball, dt=1e-7, stepping=stepping)
+            sim = td.Simulation.from_case(table1_case(200.0), stepping=stepping)
             sim.run(sim.dt, samples=1)                       # compiles (offline cache) the step kernels
             t0 = time.perf_counter()
             res = sim.run((steps + 1) * sim.dt, samples=40)  # 4000 steps, 40 energy samples
@@ -317,6 +405,96 @@ def impact(td, repeats, steps=4000):
             sim.close()
         out[stepping] = {"steps": steps, "seconds": best, "Mnups": 441 * steps / best / 1e6, **info}
     return out
+
+
+# ----------------------------------------------------------------------------- ensembles
+def _speeds(b):
+    return [200.0] if b == 1 else [float(v) for v in np.linspace(150.0, 300.0, b)]
+
+
+def ensembles(td, sizes, repeats, t_one_s, steps=4000, samples=40):
+    """B Table 1 impacts (speeds 150-300 m/s) as one Ensemble (wall time with set-up: building the
+    Ensemble + run), against the same B impacts as B separate Simulations one after the other."""
+    from taichi_dem import program as P
+    from taichi_dem.scenes.ball_impact import table1_case
+
+    t_end = steps * 1e-7
+    rows = []
+    for b in sizes:
+        speeds = _speeds(b)
+
+        def one_ensemble():
+            t0 = time.perf_counter()
+            ens = td.Ensemble([table1_case(v) for v in speeds])
+            t1 = time.perf_counter()
+            res = ens.run(t_end, samples=samples)
+            t2 = time.perf_counter()
+            ens.close()
+            return t1 - t0, t2 - t0, res
+
+        built = P.BUILT["programs"]
+        _, first, res = one_ensemble()              # may build (compile or reload) a Program of B slots
+        new_programs = P.BUILT["programs"] - built
+        warm, build = np.inf, np.inf
+        for _ in range(repeats):
+            tb, tt, res = one_ensemble()
+            warm, build = min(warm, tt), min(build, tb)
+        vz = [float(r.ball_velocity[-1, 2]) for r in res]
+        broken = [float(r.series["broken_joints"][-1]) for r in res]
+        sep, sep_vz = np.inf, None
+        for _ in range(1 if b >= 64 else repeats):
+            t0 = time.perf_counter()
+            got = []
+            for v in speeds:
+                sim = td.Simulation.from_case(table1_case(v))
+                r = sim.run(t_end, samples=samples)
+                got.append(float(r.ball_velocity[-1, 2]))
+                sim.close()
+            sep = min(sep, time.perf_counter() - t0)
+            sep_vz = got
+        nups = b * 441 * steps
+        row = {"B": b, "steps": steps, "samples": samples, "first_s": first, "programs_built_first": new_programs,
+               "build_s": build, "seconds": warm, "Mnups": nups / warm / 1e6, "separate_s": sep,
+               "separate_Mnups": nups / sep / 1e6, "speedup_over_separate": sep / warm,
+               "ratio_to_one_warm": warm / t_one_s, "max_vz_difference_to_separate":
+               float(np.max(np.abs(np.array(vz) - np.array(sep_vz)))),
+               "broken_joints": broken, "ball_vz_end": vz}
+        if b == ENSEMBLE_JUDGED:
+            row["floor"] = ENSEMBLE_FLOOR
+            row["meets_floor"] = bool(row["ratio_to_one_warm"] <= ENSEMBLE_FLOOR)
+        rows.append(row)
+        print(f"  B = {b:4d}: {warm:7.3f} s with set-up ({row['Mnups']:.0f} M node-updates/s), first {first:.2f} s, "
+              f"{b} separate Simulations {sep:.3f} s", flush=True)
+    return rows
+
+
+# ----------------------------------------------------------------------------- the ballistic-limit scene
+def ballistic_limit_scene():
+    """``taichi-dem run ballistic_limit`` as shipped, in a fresh process (wall clock); run twice:
+    the first fills the offline kernel cache if it is cold, the second is what a user sees again."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    runs = []
+    for _ in range(2):
+        with tempfile.TemporaryDirectory(prefix="taichi_dem_bl_") as out:
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "taichi_dem", "run", "ballistic_limit", "--out", out,
+                                   "--no-progress"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800)
+            el = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise RuntimeError(f"taichi-dem run ballistic_limit failed:\n{proc.stderr[-3000:]}")
+        runs.append(el)
+    return {"command": "taichi-dem run ballistic_limit", "runs_s": runs, "seconds": runs[-1],
+            "floor_s": BALLISTIC_FLOOR_S, "meets_floor": bool(runs[-1] <= BALLISTIC_FLOOR_S),
+            "report": proc.stdout.strip().splitlines()[-8:]}
+
+
+def _gpu_note():
+    import shutil
+
+    if shutil.which("nvidia-smi") is None and not Path("/dev/nvidia0").exists():
+        return "no GPU measured: this machine has no CUDA device (the ensemble table on CUDA was not run)"
+    return "a CUDA device may be present, but this script measures the CPU backend only"
 
 
 # ----------------------------------------------------------------------------- report
@@ -353,6 +531,62 @@ def markdown(res) -> str:
              f"them: each field read or written once per pass "
              f"({', '.join(f'{k} {v} B' for k, v in TAICHI_BYTES.items())}); the SciPy baseline moves about "
              f"{res['plate'][-1]['scipy_bytes_per_node']:.0f} B per node-step (CSR mat-vec plus two vector updates).")
+    L.append("")
+    L.append("The user's path: a new `Simulation` (default stepping, dt of the baseline, a structure already "
+             "compiled in the process) + `run` with the default samples and a centre probe, against the SciPy "
+             "baseline as a user runs it (assemble K, then the tuned leapfrog recording the probe at the same "
+             "steps); min of repeats, interleaved:")
+    L.append("")
+    L.append("| grid | steps | samples | path | taichi_dem build + run | SciPy assemble + run | **ratio** | floor | "
+             "pass | run only: taichi_dem | SciPy | ratio |")
+    L.append("|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---:|---:|")
+    for r in res["user_path"]:
+        L.append(f"| {r['n']} x {r['n']} | {r['steps']} | {r['samples']} | {r['stepping']} | "
+                 f"{r['taichi_build_s']:.3f} + {r['taichi_run_s']:.3f} s | {r['scipy_assemble_s']:.3f} + "
+                 f"{r['scipy_run_s']:.3f} s | **{r['ratio']:.2f}x** | {r.get('floor', 0):.1f}x | "
+                 f"{'yes' if r.get('meets_floor') else 'NO'} | {r['taichi_run_s']:.3f} s | {r['scipy_run_s']:.3f} s | "
+                 f"{r['ratio_run_only']:.2f}x |")
+    su = res["setup"]
+    L.append("")
+    L.append(f"Set-up of a structure already compiled in the process: build the Simulation + its first 10 steps "
+             f"(default samples), against 1000 warm steps of the 21 x 21 plate ({su['steps_1000_at_21_s'] * 1e3:.2f} ms); "
+             f"floor {SETUP_FLOOR:.0f}x, judged on the 21 x 21 scenes:")
+    L.append("")
+    L.append("| scene | build | first 10 steps | total | ratio to 1000 steps at 21 x 21 | pass |")
+    L.append("|---|---:|---:|---:|---:|---|")
+    for r in su["rows"]:
+        ok = ("yes" if r["meets_floor"] else "NO") if "meets_floor" in r else "(not judged)"
+        L.append(f"| {r['scene']} | {r['build_s'] * 1e3:.1f} ms | {r['first_10_steps_s'] * 1e3:.1f} ms | "
+                 f"{r['total_s'] * 1e3:.1f} ms | {r['ratio_to_1000_steps_21']:.1f}x | {ok} |")
+    ens = res["ensembles"]
+    if ens:
+        one = res["impact"]["fused"]["seconds"]
+        L.append("")
+        L.append(f"Ensembles of Table 1 impacts (21 x 21, 4000 steps, 40 samples each, speeds 150-300 m/s), CPU: "
+                 f"wall time of `Ensemble(cases)` + `run` (min of repeats; 'first' is the first such ensemble in "
+                 f"the process, which builds the program of that capacity), against the same impacts as B "
+                 f"separate Simulations; warm stepping of one impact: {one * 1e3:.0f} ms. Floor: "
+                 f"{ENSEMBLE_JUDGED} impacts in <= {ENSEMBLE_FLOOR:.0f}x that.")
+        L.append("")
+        L.append("| B | Ensemble, with set-up | M node-updates/s | first in process | B separate Simulations | "
+                 "speed-up | ratio to one warm impact | floor | pass |")
+        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+        for r in ens:
+            fl = f"<= {r['floor']:.0f}x" if "floor" in r else "-"
+            ok = ("yes" if r["meets_floor"] else "NO") if "meets_floor" in r else "-"
+            L.append(f"| {r['B']} | {r['seconds']:.3f} s | {r['Mnups']:.0f} | {r['first_s']:.2f} s | "
+                     f"{r['separate_s']:.3f} s | {r['speedup_over_separate']:.2f}x | {r['ratio_to_one_warm']:.1f}x | "
+                     f"{fl} | {ok} |")
+    L.append("")
+    L.append(f"GPU: {res['gpu']}.")
+    bl = res.get("ballistic_limit")
+    L.append("")
+    if bl:
+        L.append(f"Ballistic-limit scene as shipped (`{bl['command']}`, fresh process, wall clock): "
+                 f"{bl['seconds']:.1f} s (runs: {', '.join(f'{t:.1f} s' for t in bl['runs_s'])}); floor "
+                 f"{bl['floor_s']:.0f} s: {'pass' if bl['meets_floor'] else 'MISSED'}.")
+    else:
+        L.append("Ballistic-limit scene: not run (--quick or --skip-ballistic).")
     imp = res["impact"]
     L.append("")
     L.append("Ball impact, Table 1 of the paper (21 x 21, plasticity, fracture, Hertz contact, dt = 1e-7 s, "
@@ -385,7 +619,7 @@ def chart(res, folder):
 
     rows = res["plate"]
     x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [1.6, 1]})
     w = 0.2
     ax.bar(x - 1.5 * w, [r["taichi_fused_Mnups"] for r in rows], w, label="taichi_dem, fused (serial launch)")
     ax.bar(x - 0.5 * w, [r["taichi_per_step_Mnups"] for r in rows], w, label="taichi_dem, per_step (parallel)")
@@ -408,6 +642,21 @@ def chart(res, folder):
     ax.set_ylim(0, max([r["taichi_best_Mnups"] for r in rows] + [roof]
                        + [r.get("stream_same_footprint_GBps", 0) * 1e9 / TAICHI_BYTES_PER_NODE / 1e6
                           for r in rows]) * 1.35)
+    ens = res["ensembles"]
+    if ens:
+        bs = [r["B"] for r in ens]
+        ax2.plot(bs, [r["Mnups"] for r in ens], "o-", label="one Ensemble (with set-up)")
+        ax2.plot(bs, [r["separate_Mnups"] for r in ens], "s--", color="0.4", label="B separate Simulations")
+        one = 441 * 4000 / res["impact"]["fused"]["seconds"] / 1e6
+        ax2.axhline(one, color="k", ls=":", lw=1, label="one warm impact, stepping only")
+        ax2.set_xscale("log", base=2)
+        ax2.set_xticks(bs, [str(b) for b in bs])
+        ax2.set_ylim(0, max([r["Mnups"] for r in ens] + [r["separate_Mnups"] for r in ens] + [one]) * 1.3)
+        ax2.legend(fontsize=7.5)
+    ax2.set_xlabel("B, Table 1 impacts (4000 steps each)")
+    ax2.set_ylabel("million node-updates per second")
+    ax2.set_title("Ensembles, CPU")
+    fig.tight_layout()
     save_figure(fig, folder, "benchmark.png")
 
 
@@ -416,7 +665,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small grids, fewer repeats (< 1 minute)")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "benchmark"), help="output folder")
     ap.add_argument("--repeats", type=int, default=None, help="timed repeats per measurement (min is kept)")
+    ap.add_argument("--skip-ballistic", action="store_true", help="do not time the ballistic-limit scene")
     args = ap.parse_args(argv)
+    load0 = os.getloadavg()
     quick = args.quick
     repeats = args.repeats or (2 if quick else 5)
     sizes = (21, 81) if quick else (21, 81, 321, 641, 1281)
@@ -442,11 +693,11 @@ def main(argv=None):
     streams = [dict(stream(ti, repeats, n_dram), footprint="dram")]
     print(f"STREAM triad ({3 * streams[0]['array_MB']:.0f} MB): {streams[0]['parallel_GBps']:.1f} GB/s parallel, "
           f"{streams[0]['single_thread_GBps']:.1f} GB/s one thread", flush=True)
-    plate_rows = []
+    plate_rows, user_rows, keep = [], [], {}
     for n in sizes:
         n_same = 2 * n * n
         stream_fn = (lambda n_same=n_same: stream(ti, 2, n_same)) if n >= 321 else None
-        r = plate_throughput(td, n, repeats, target_s, stream_fn)
+        r, plates, sp = plate_throughput(td, n, repeats, target_s, stream_fn)
         same = r.pop("stream_during", [])
         if same:
             r["stream_same_footprint_GBps"] = max(max(x["parallel_GBps"], x["single_thread_GBps"]) for x in same)
@@ -455,11 +706,43 @@ def main(argv=None):
         print(f"{n:5d} x {n:<5d} taichi fused {r['taichi_fused_Mnups']:7.1f}  per_step {r['taichi_per_step_Mnups']:7.1f}"
               f"  scipy {r['scipy_Mnups']:6.1f} (plain {r['scipy_plain_Mnups']:6.1f}) M node-updates/s  ratio {r['ratio_to_scipy']:.2f}  "
               f"(agree {r['agreement_with_scipy']:.1e})", flush=True)
+        if n == 21:
+            keep[n] = plates.pop("fused")    # the yardstick of the set-up (1000 warm steps at 21 x 21)
+        for tp in plates.values():
+            tp.close()                        # frees the slots: a new Simulation reuses the program
+        if n in USER_STEPS:
+            u = user_path(td, n, USER_STEPS[n], min(repeats, 3) if n < 321 else 2, sp)
+            user_rows.append(u)
+            print(f"      user's path, {u['steps']} steps, {u['samples']} samples: taichi_dem {u['taichi_s']:.3f} s "
+                  f"(build {u['taichi_build_s']:.3f}), SciPy {u['scipy_s']:.3f} s (assemble {u['scipy_assemble_s']:.3f})"
+                  f"  ratio {u['ratio']:.2f} (floor {u.get('floor', 0):.1f})", flush=True)
     streams.append(dict(stream(ti, repeats, n_dram), footprint="dram"))
     roof = max(max(s["parallel_GBps"], s["single_thread_GBps"]) for s in streams if s["footprint"] == "dram")
     print(f"ball impact (Table 1) ... ({time.perf_counter() - t_start:.0f} s)", flush=True)
     imp = impact(td, 2 if quick else 3)
     print(f"  done at {time.perf_counter() - t_start:.0f} s", flush=True)
+
+    from taichi_dem.scenes.ball_impact import table1_case
+
+    def elastic(n):
+        plate = _plate(td, n)
+        return lambda: td.Simulation(plate, loads=[td.PointLoad(at=(0.5 * A, 0.5 * A), force=1.0)],
+                                     dt=_formula_dt(plate))
+
+    setup_cases = [(f"elastic {n} x {n}", elastic(n)) for n in sizes if n != 641]
+    setup_cases.insert(1, ("Table 1 impact", lambda: td.Simulation.from_case(table1_case(200.0))))
+    su = setup_cost(td, keep[21], repeats, setup_cases)
+    keep.pop(21).close()
+    for r in su["rows"]:
+        print(f"  set-up {r['scene']}: {r['total_s'] * 1e3:.1f} ms = {r['ratio_to_1000_steps_21']:.1f} x 1000 steps "
+              f"at 21 x 21 ({su['steps_1000_at_21_s'] * 1e3:.2f} ms)", flush=True)
+    print(f"ensembles ... ({time.perf_counter() - t_start:.0f} s)", flush=True)
+    ens = ensembles(td, (1, 4) if quick else (1, 4, 16, 64, 256), min(repeats, 3), imp["fused"]["seconds"])
+    bl = None
+    if not (quick or args.skip_ballistic):
+        print(f"ballistic-limit scene ... ({time.perf_counter() - t_start:.0f} s)", flush=True)
+        bl = ballistic_limit_scene()
+        print(f"  {bl['runs_s']} s", flush=True)
     res = {
         "quick": quick, "repeats": repeats,
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
@@ -473,7 +756,10 @@ def main(argv=None):
                            "dram_arrays_MB": 3 * streams[0]["array_MB"]},
         "roofline_GBps": roof,
         "plate": plate_rows, "impact": imp, "startup": start,
-        "floors": {"ratio": FLOORS, "roofline_fraction_at_1281": ROOFLINE_FLOOR},
+        "user_path": user_rows, "setup": su, "ensembles": ens, "ballistic_limit": bl, "gpu": _gpu_note(),
+        "load_average": {"start": load0, "end": os.getloadavg()},
+        "floors": {"ratio": FLOORS, "roofline_fraction_at_1281": ROOFLINE_FLOOR, "user_path": USER_FLOORS,
+                   "setup": SETUP_FLOOR, "ensemble_64": ENSEMBLE_FLOOR, "ballistic_limit_s": BALLISTIC_FLOOR_S},
     }
     for r in plate_rows:
         r["roofline_fraction_dram"] = r["taichi_GBps"] / roof
@@ -490,6 +776,7 @@ def main(argv=None):
     chart(res, out)
     print()
     print(md)
+    print(f"load average (1, 5, 15 min): start {load0}, end {res['load_average']['end']}")
     print(f"wrote {out}/benchmark.json, benchmark.md, benchmark.png in {res['wall_time_s']:.0f} s")
     return res
 

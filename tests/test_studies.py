@@ -18,8 +18,28 @@ def test_benchmark_quick_writes_a_consistent_report(tmp_path, study):
     imp = on_disk["impact"]
     assert imp["fused"]["broken_joints"] == imp["per_step"]["broken_joints"] > 0
     assert abs(imp["fused"]["ball_vz_end"] - imp["per_step"]["ball_vz_end"]) < 1e-9
+    # the user's path: the same numbers as the baseline run the same way, each ratio against its floor
+    for row, n in zip(on_disk["user_path"], (21, 81)):
+        assert row["n"] == n and row["samples"] == min(row["steps"], 1000) + 1
+        assert row["agreement_with_scipy"] < 1e-9      # round-off, accumulated over 4000-20 000 steps
+        assert row["ratio"] > 0 and row["meets_floor"] == (row["ratio"] >= row["floor"])
+    # set-up of a seen structure, judged on the 21 x 21 scenes
+    setup = {r["scene"]: r for r in on_disk["setup"]["rows"]}
+    assert {"elastic 21 x 21", "Table 1 impact"} <= set(setup)
+    for r in setup.values():
+        assert 0 < r["build_s"] <= r["total_s"]
+        assert ("meets_floor" in r) == (r["scene"] in ("elastic 21 x 21", "Table 1 impact"))
+    # ensembles: B = 1, 4; each case ends as its separate Simulation does, B = 1 as the impact row
+    ens = on_disk["ensembles"]
+    assert [r["B"] for r in ens] == [1, 4]
+    for r in ens:
+        assert len(r["ball_vz_end"]) == r["B"] and r["max_vz_difference_to_separate"] < 1e-9
+        assert np.isfinite(r["Mnups"]) and r["Mnups"] > 0 and r["separate_s"] > 0
+    assert ens[0]["broken_joints"][0] == imp["fused"]["broken_joints"]   # (the impact row runs one step more)
+    assert on_disk["ballistic_limit"] is None and "no GPU measured" in on_disk["gpu"]
     text = (tmp_path / "benchmark.md").read_text()
     assert "| 21 x 21 |" in text and "| 81 x 81 |" in text
+    assert "The user's path" in text and "Ensembles of Table 1 impacts" in text and "GPU:" in text
     assert (tmp_path / "benchmark.png").stat().st_size > 10_000
 
 

@@ -333,8 +333,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        # the time step of an elastic plate takes the edge-free inner loops
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        # the time step and the diagnostics of an elastic plate take the edge-free inner loops
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             self._reset_diag(c)
         self._case_moments(c, prm, rec, lin, inner)
@@ -352,7 +352,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         """All stages of the active cases with part[c] == 1, parallel over (case, row)."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        # the time step and the diagnostics of an elastic plate take the edge-free inner loops
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)

@@ -18,8 +18,10 @@ class BendingJoints:
         it since, by the leapfrog's own (trapezoidal) rule: 1/2 M_n (theta_{n+1} - theta_p), with
         M_n the moment it last applied (still in mom). This closes the energy ledger of the
         discrete scheme; 1/2 M_{n+1}^2 / k would count energy that was never put into the joint.
+        Returns (M, plastic work of this update, weight included) [N m, J].
         """
         m = k * theta
+        dwp = 0.0
         live = 1
         if ti.static(self.breakable and not linear):
             live = intact[c, i, j]
@@ -41,10 +43,10 @@ class BendingJoints:
                     m = r[0]
                     tp[c, i, j] = r[1]
                     tb[c, i, j] = r[2]
-                    self.diag[c, PLASTIC_WORK] += cw * r[3]
+                    dwp = cw * r[3]
         else:
             m = 0.0
-        return m
+        return m, dwp
 
     @ti.func
     def _breaks_now(self, c, prm, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
@@ -73,7 +75,13 @@ class BendingJoints:
         """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
 
         interior (compile time): 0 < i < nx-1 and 0 < j < ny-1, full joints and tributary lengths.
+        Returns (elastic energy [J] if record, plastic work [J], yielded joints if record), which
+        the row sums and adds to the ledger once (a global add per joint would cost more than
+        the joint).
         """
+        e_el = 0.0
+        w_p = 0.0
+        n_y = 0.0
         cx = 1.0
         a = prm[DX]
         b = prm[DY]
@@ -86,8 +94,9 @@ class BendingJoints:
         if cx > 0.0:
             if ti.static(self.plastic or self.breakable):
                 bx = self._breaks_now(c, prm, tx, prm[THDX], i, j, 0, linear)
-                mx = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
-                                         self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
+                mx, dw = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
+                                             self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
+                w_p += dw
             else:
                 mx = kx * tx
         if ti.static(not self.beam):
@@ -99,8 +108,9 @@ class BendingJoints:
             if cy > 0.0:
                 if ti.static(self.plastic or self.breakable):
                     by = self._breaks_now(c, prm, ty, prm[THDY], i, j, 1, linear)
-                    my = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
-                                             self.my, by, prm[TH0Y], prm[M0W] * a, linear)
+                    my, dw = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
+                                                 self.my, by, prm[TH0Y], prm[M0W] * a, linear)
+                    w_p += dw
                 else:
                     my = ky * ty
             if ti.static(self.poisson):  # Poisson coupling (elastic plates only)
@@ -111,23 +121,24 @@ class BendingJoints:
             self.my[c, i, j] = cy * my
             if ti.static(record):
                 if cy > 0.0:
-                    if ti.static(not self.poisson):
-                        self.diag[c, ELASTIC] += 0.5 * cy * my * my / ky
+                    if ti.static(self.plastic or self.breakable):
+                        e_el += 0.5 * cy * my * my / ky   # M = k (theta - theta_p), or 0 when broken
                     else:
-                        self.diag[c, ELASTIC] += 0.5 * cy * my * ty
+                        e_el += 0.5 * cy * my * ty        # M = k theta (+ the Poisson coupling)
         self.mx[c, i, j] = cx * mx
         if ti.static(record):
             if cx > 0.0:
-                if ti.static(not self.poisson):
-                    self.diag[c, ELASTIC] += 0.5 * cx * mx * mx / kx
+                if ti.static(self.plastic or self.breakable):
+                    e_el += 0.5 * cx * mx * mx / kx
                 else:
-                    self.diag[c, ELASTIC] += 0.5 * cx * mx * tx
+                    e_el += 0.5 * cx * mx * tx
             if ti.static(self.plastic):
                 if self.thb_x[c, i, j] > prm[TH0X]:
-                    self.diag[c, YIELDED] += 1.0
+                    n_y += 1.0
                 if ti.static(not self.beam):
                     if self.thb_y[c, i, j] > prm[TH0Y]:
-                        self.diag[c, YIELDED] += 1.0
+                        n_y += 1.0
+        return ti.Vector([e_el, w_p, n_y])
 
     @ti.func
     def _bending_row(self, c, prm, i, record: ti.template(), linear: ti.template(), inner: ti.template()):
@@ -137,40 +148,53 @@ class BendingJoints:
         through a loop without edge tests, which LLVM vectorises; the other modes, and the joint
         law with plasticity or fracture, compile the general loop only (less to compile).
         """
+        acc = ti.Vector([0.0, 0.0, 0.0])   # elastic energy, plastic work, yielded joints of the row
         if ti.static(not self.beam and inner):
             if 0 < i and i < self.nx - 1:
                 last = self.ny - 1
                 inv_dx = prm[INV_DX]
                 inv_dy = prm[INV_DY]
-                self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
+                acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
                                         False, record, linear)
                 for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
                     w_c = self.w[c, i, j]
                     tx = (self.w[c, i + 1, j] - 2.0 * w_c + self.w[c, i - 1, j]) * inv_dx
                     ty = (self.w[c, i, j + 1] - 2.0 * w_c + self.w[c, i, j - 1]) * inv_dy
-                    self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
-                self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
+                    acc += self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
+                acc += self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
                                         self._theta_y(c, prm, i, last), False, record, linear)
             else:
                 for j in range(self.ny):
-                    self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                    acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
                                             False, record, linear)
         elif ti.static(not self.beam):
             for j in range(self.ny):
-                self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
                                         False, record, linear)
         else:
-            self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), 0.0, False, record, linear)
+            acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), 0.0, False, record, linear)
+        self._add_to_ledger(c, acc, record)
+
+    @ti.func
+    def _add_to_ledger(self, c, acc, record: ti.template()):
+        if ti.static(record):
+            self.diag[c, ELASTIC] += acc[0]
+            if ti.static(self.plastic):
+                self.diag[c, YIELDED] += acc[2]
+        if ti.static(self.plastic):
+            self.diag[c, PLASTIC_WORK] += acc[1]
 
     @ti.func
     def _count_broken_row(self, c, i):
         """Broken bending joints of row i into the BROKEN counter."""
+        n = 0.0
         for j in range(self.ny):
             if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 0:
-                self.diag[c, BROKEN] += 1.0
+                n += 1.0
             if ti.static(not self.beam):
                 if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 0:
-                    self.diag[c, BROKEN] += 1.0
+                    n += 1.0
+        self.diag[c, BROKEN] += n
 
     @ti.func
     def _mark_failed_row(self, c, prm, i):

@@ -38,7 +38,9 @@ class EquivalentShear:
     @ti.func
     def _node_update(self, c, prm, i, j, s_y, t, interior: ti.template(), mode: ti.template(), k):
         """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
-        and contact, then the leapfrog update. Returns 1 if the new deflection is not finite.
+        and contact, then the leapfrog update. Returns (1 if the new deflection is not finite else
+        0, kinetic energy, modified kinetic energy) (the energies in DIAGNOSE mode; the row adds
+        them to the ledger once).
 
         interior (compile time): 0 < i < nx-1, 0 < j < ny-1 and no point load on row i.
         k: index of the current step in the case's load table.
@@ -86,6 +88,8 @@ class EquivalentShear:
         m = prm[RHO_H] * a * b
         dt = prm[DT]
         bad = 0
+        ke = 0.0
+        ke_mod = 0.0
         if ti.static(mode == START):
             self.v[c, i, j] -= 0.5 * dt * f / m
         if ti.static(mode == STEP):
@@ -101,13 +105,14 @@ class EquivalentShear:
             bad = int(not (ti.abs(wn) <= 1e100))
         if ti.static(mode == DIAGNOSE):
             vh = self.v[c, i, j]
-            vs = vh + 0.5 * dt * f / m
-            self.diag[c, KE] += 0.5 * m * vs * vs
-            self.diag[c, KE_MOD] += 0.5 * m * vh * (vh + dt * f / m)
+            dv = dt * f / m
+            vs = vh + 0.5 * dv
+            ke = 0.5 * m * vs * vs
+            ke_mod = 0.5 * m * vh * (vh + dv)
             self.force[c, i, j] = f
         if ti.static(mode == OPERATOR):
             self.force[c, i, j] = f
-        return bad
+        return ti.Vector([float(bad), ke, ke_mod])
 
     @ti.func
     def _plain_row(self, c, i):
@@ -122,15 +127,15 @@ class EquivalentShear:
     def _shear_row(self, c, prm, i, mode: ti.template(), k):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
-        In the time step the inner nodes of a plain row run through a loop without edge tests,
-        which LLVM vectorises; the other modes compile the general loop only.
+        In the time step and the diagnostics the inner nodes of a plain row run through a loop
+        without edge tests, which LLVM vectorises; the other modes compile the general loop only.
         """
-        bad = 0
-        if ti.static(not self.beam and mode == STEP):
+        acc = ti.Vector([0.0, 0.0, 0.0])   # non-finite deflections, kinetic energies of the row
+        if ti.static(not self.beam and (mode == STEP or mode == DIAGNOSE)):
             if self._plain_row(c, i) == 1:
                 last = self.ny - 1
                 s_y, t = self._y_bending_and_twist_sums(c, i, 0)
-                bad |= self._node_update(c, prm, i, 0, s_y, t, False, mode, k)
+                acc += self._node_update(c, prm, i, 0, s_y, t, False, mode, k)
                 dym = 1.0
                 dyp = 1.0
                 for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
@@ -140,17 +145,20 @@ class EquivalentShear:
                         dyp = 1.0 + float(j == last - 1)
                     s_y = -2.0 * self.my[c, i, j] + dym * self.my[c, i, j - 1] + dyp * self.my[c, i, j + 1]
                     t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
-                    bad |= self._node_update(c, prm, i, j, s_y, t, True, mode, k)
+                    acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k)
                 s_y, t = self._y_bending_and_twist_sums(c, i, last)
-                bad |= self._node_update(c, prm, i, last, s_y, t, False, mode, k)
+                acc += self._node_update(c, prm, i, last, s_y, t, False, mode, k)
             else:
                 for j in range(self.ny):
                     s_y, t = self._y_bending_and_twist_sums(c, i, j)
-                    bad |= self._node_update(c, prm, i, j, s_y, t, False, mode, k)
+                    acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k)
         elif ti.static(not self.beam):
             for j in range(self.ny):
                 s_y, t = self._y_bending_and_twist_sums(c, i, j)
-                bad |= self._node_update(c, prm, i, j, s_y, t, False, mode, k)
+                acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k)
         else:
-            bad |= self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k)
-        return bad
+            acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k)
+        if ti.static(mode == DIAGNOSE):
+            self.diag[c, KE] += acc[1]
+            self.diag[c, KE_MOD] += acc[2]
+        return int(acc[0] > 0.0)

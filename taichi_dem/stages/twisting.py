@@ -21,7 +21,8 @@ class TwistingJoints:
 
     @ti.func
     def _twisting_joint_at(self, c, prm, i, j, cr, record: ti.template(), linear: ti.template()):
-        """Twist cell (i..i+1, j..j+1) with cross difference cr [m]: its generalised force into mt."""
+        """Twist cell (i..i+1, j..j+1) with cross difference cr [m]: its generalised force into mt.
+        Returns its elastic energy [J] when record (the row adds it to the ledger once)."""
         t = prm[KT] * cr   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
         if ti.static(self.breakable and not linear):
             if self.intact_t[c, i, j] == 1:
@@ -32,13 +33,17 @@ class TwistingJoints:
             if self.intact_t[c, i, j] == 0:
                 t = 0.0
         self.mt[c, i, j] = t
+        e = 0.0
         if ti.static(record):
-            self.diag[c, ELASTIC] += 0.5 * t * cr
+            e = 0.5 * t * cr
+        return e
 
     @ti.func
     def _twisting_row(self, c, prm, i, record: ti.template(), linear: ti.template()):
         """The twist cells of row i (i < nx - 1)."""
         # the row's first cell outside the loop over the others lets LLVM vectorise that loop
-        self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
+        e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
         for j in range(1, self.ny - 1):
-            self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
+            e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
+        if ti.static(record):
+            self.diag[c, ELASTIC] += e

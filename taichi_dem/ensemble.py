@@ -153,7 +153,8 @@ class _Group:
     def _critical_dt(self, k, case) -> float:
         """2/omega_max: the plate's operator (one Lanczos estimate per structure, scaled) plus a
         bound for the contact's stiffening."""
-        from .stability import contact_lambda_bound, lanczos_lambda_max, plate_lambda_max
+        from .stability import (REORTHOGONALISE_MAX, checkerboard_start, contact_lambda_bound, lanczos_lambda_max,
+                                plate_lambda_max)
         from .structure import contact_constant
 
         plate = case.plate
@@ -163,7 +164,10 @@ class _Group:
         def estimate():
             inv_sqrt_m = 1.0 / np.sqrt(mass[free])
             apply = self.stiffness_operator(k, keep_state=False)
-            return lanczos_lambda_max(lambda u: apply(u * inv_sqrt_m) * inv_sqrt_m, int(free.sum()))
+            n_free = int(free.sum())
+            # large grids: start from the checkerboard (about half the iterations of a random start)
+            start = checkerboard_start(plate) * np.sqrt(mass[free]) if n_free > REORTHOGONALISE_MAX else None
+            return lanczos_lambda_max(lambda u: apply(u * inv_sqrt_m) * inv_sqrt_m, n_free, start=start)
 
         lam = plate_lambda_max(plate, estimate)
         lam_contact = 0.0

@@ -13,8 +13,12 @@ import numpy as np
 REORTHOGONALISE_MAX = 50_000   # up to this many unknowns, Lanczos keeps its basis orthogonal
 
 
-def lanczos_lambda_max(matvec, n: int, *, rtol: float = 1e-7, max_iter: int = 300, seed: int = 0) -> float:
+def lanczos_lambda_max(matvec, n: int, *, rtol: float = 1e-7, max_iter: int = 300, seed: int = 0,
+                       start=None) -> float:
     """Largest eigenvalue of the symmetric operator ``matvec`` (R^n -> R^n).
+
+    start: the first Lanczos vector (default: random). A vector close to the top eigenvectors
+    (for a plate: the checkerboard) converges in fewer iterations.
 
     Up to REORTHOGONALISE_MAX unknowns the basis is kept orthogonal (full reorthogonalisation);
     above, plain three-term Lanczos (memory O(n); lost orthogonality only repeats converged Ritz
@@ -29,7 +33,7 @@ def lanczos_lambda_max(matvec, n: int, *, rtol: float = 1e-7, max_iter: int = 30
 
     keep = n <= REORTHOGONALISE_MAX
     rng = np.random.default_rng(seed)
-    q = rng.standard_normal(n)
+    q = rng.standard_normal(n) if start is None else np.array(start, dtype=float)
     q /= np.linalg.norm(q)
     q_prev = np.zeros(n)
     beta = 0.0
@@ -150,6 +154,14 @@ def _write_disk(key: str, value: float) -> None:
         os.replace(tmp, path)   # atomic: a reader sees the old or the new file, never half of one
     except OSError:
         pass
+
+
+def checkerboard_start(plate, seed: int = 0):
+    """(-1)^(i+j) (1 + 0.1 r), r standard normal, on the free nodes: a start vector close to the
+    plate's top eigenvectors (the highest modes alternate from node to node)."""
+    i, j = np.meshgrid(np.arange(plate.nx), np.arange(plate.ny), indexing="ij")
+    r = np.random.default_rng(seed).standard_normal(plate.shape)
+    return ((-1.0) ** (i + j) * (1.0 + 0.1 * r))[~plate.fixed_mask()]
 
 
 def plate_lambda_max(plate, estimate) -> float:

@@ -30,6 +30,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 LINEAR_RTOL = 1e-12
 BALL_RTOL = 1e-9
 BALL_STEPS = 1500
+ENSEMBLE_STEPS = 1000
 LINEAR_STEPS = 300
 LINEAR_DT = 3.8e-5       # the same explicit step on every backend (critical: 4.23e-5 s)
 
@@ -40,6 +41,7 @@ import taichi_dem as td
 
 arch, out = sys.argv[1], sys.argv[2]
 dt, linear_steps, ball_steps = float(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
+ens_steps = int(sys.argv[6])
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     used = td.init(arch)
@@ -74,7 +76,23 @@ for k, v in res.series.items():
 info["ball_outcome"] = B.outcome(res, sim)["outcome"]
 info["ball_stepping"] = sim.stepping
 sim.close()
-np.savez(out + ".npz", **lin, **ball)
+
+# (c) an ensemble of impacts (three speeds, joint and element fracture, Hertz and linear contact:
+# one structure, one launch per step on a GPU), stopped once each ball is decided
+cases = [B.table1_case(150.0), B.table1_case(250.0, fracture_mode="element"),
+         B.table1_case(300.0, contact_law="linear")]
+ens = td.Ensemble(cases)
+results = ens.run(ens_steps * 1e-7, samples=ens_steps // 20, stop=td.stop.ball_decided)
+info["ensemble_structures"] = len(ens.structures)
+ensemble = {}
+for k, r in enumerate(results):
+    ensemble[f"ens{k}_t"] = r.t
+    ensemble[f"ens{k}_vz"] = r.ball_velocity[:, 2]
+    ensemble[f"ens{k}_broken"] = r.series["broken_joints"]
+    ensemble[f"ens{k}_plastic"] = r.series["plastic_work"]
+    ensemble[f"ens{k}_w"] = ens.snapshot(k)["w"]
+ens.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -95,7 +113,8 @@ def runs(tmp_path_factory):
     for arch in ("cpu", "vulkan", "cuda"):
         out = folder / arch
         procs[arch] = (out, subprocess.Popen([sys.executable, "-c", DRIVER, arch, str(out), repr(LINEAR_DT),
-                                              str(LINEAR_STEPS), str(BALL_STEPS)], cwd=ROOT, env=_env(),
+                                              str(LINEAR_STEPS), str(BALL_STEPS), str(ENSEMBLE_STEPS)],
+                                             cwd=ROOT, env=_env(),
                                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     results = {}
     for arch, (out, proc) in procs.items():
@@ -172,3 +191,19 @@ def test_ball_impact_matches_the_cpu(runs, arch):
     assert np.abs(cpu[s + "energy_error"] - gpu[s + "energy_error"]).max() <= BALL_RTOL
     assert (cpu["ball_intact_x"] == gpu["ball_intact_x"]).mean() > 0.99
     assert (cpu["ball_intact_y"] == gpu["ball_intact_y"]).mean() > 0.99
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_ensemble_of_impacts_matches_the_cpu(runs, arch):
+    """The ensemble path (three impacts with different options in one structure, per-step launches
+    over (case, row) on the GPU, serial cases spread over threads on the CPU) gives each case the
+    CPU's history."""
+    cpu_info, cpu = _backend(runs, "cpu")
+    info, gpu = _backend(runs, arch)
+    assert info["ensemble_structures"] == cpu_info["ensemble_structures"] == 1
+    for k in range(3):
+        assert np.array_equal(cpu[f"ens{k}_t"], gpu[f"ens{k}_t"])
+        assert cpu[f"ens{k}_broken"][-1] > 0 and cpu[f"ens{k}_plastic"][-1] > 0
+        assert np.abs(cpu[f"ens{k}_broken"] - gpu[f"ens{k}_broken"]).max() <= 1
+        for key in (f"ens{k}_vz", f"ens{k}_plastic", f"ens{k}_w"):
+            assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))

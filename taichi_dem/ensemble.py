@@ -127,9 +127,7 @@ class _Group:
                                      f"Use dt=None for an automatic step, or allow_unstable=True for stability "
                                      f"studies")
                 self.states.append(_CaseState(case, float(dt), crit, slot))
-            from .structure import DT
-
-            prm[:, DT] = [s.dt for s in self.states]
+            prm = np.array([parameters(case, st.dt) for case, st in zip(self.cases, self.states)])
             self._upload(prm)
         except BaseException:
             self.lease.release()

@@ -1,0 +1,273 @@
+"""The ballistic-limit studies of the Table 1 plate, on taichi_dem.sweep / taichi_dem.ballistic:
+
+  options  21 x 21: v_bl per modelling option (fracture joint/element x contact Hertz/linear) by
+           batched bisection to +-1 m/s, and V50 with its 95 % likelihood-ratio interval from runs
+           whose impact point (uniform within one cell around the centre), yield stress (cov 5 %)
+           and fracture strain (cov 10 %) are scattered;
+  grids    the same on 31, 41, 61, 81 points a side (the paper's fracture rule: a strain limit,
+           no length scale), so one sees how far the grid moves v_bl and V50;
+  readings "why not 200 m/s": each reading of the paper that the code has (what fails, contact
+           law, contact stiffness) with its v_bl and its outcome at 200 m/s.
+
+Every run goes to one resumable file, outputs/ballistic_studies/runs.csv: a rerun (or another
+part asking for the same run) takes it from there.
+
+    python scenarios/ballistic_studies.py                 # all three parts (about 20-25 min on 2 cores)
+    python scenarios/ballistic_studies.py options grids   # some parts
+    python scenarios/ballistic_studies.py --quick         # 7 x 7 / 9 x 9 plates, coarse tolerances (< 1 min)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import taichi_dem as td
+from taichi_dem import ballistic
+from taichi_dem.scenes.ball_impact import TABLE1, table1_case
+
+OPTIONS = (("joint", "hertz"), ("element", "hertz"), ("joint", "linear"), ("element", "linear"))
+SCATTER = {"offset": 1.0, "yield": 0.05, "fracture": 0.1}
+T_END = 800e-6
+# the critical step falls as dx^2: 9.0e-7 s at 21 points, about 1.0e-7 s at 61 and 5.6e-8 s at 81
+DT = {21: 1e-7, 31: 1e-7, 41: 1e-7, 61: 5e-8, 81: 4e-8}
+
+FULL = {
+    "options": {"grid": 21, "tol": 1.0, "per_round": 8, "v50_runs": 100, "v50_batch": 20},
+    # grid -> (tol, V50 runs per option, options with V50)
+    "grids": {21: (1.0, 100, "all"), 31: (1.0, 40, "all"), 41: (1.0, 40, "all"),
+              61: (2.0, 24, "joint/hertz"), 81: (2.0, 24, "joint/hertz")},
+    "readings": {"grid": 21, "tol": 1.0},
+}
+QUICK = {
+    "options": {"grid": 7, "tol": 25.0, "per_round": 4, "v50_runs": 8, "v50_batch": 4},
+    "grids": {7: (25.0, 8, "all"), 9: (25.0, 8, "joint/hertz")},
+    "readings": {"grid": 7, "tol": 25.0},
+}
+# (label, fracture_mode, contact_law, contact_scale): contact_scale multiplies the contact modulus
+# (Hertz: F = 4/3 E* sqrt(R*) d^1.5; the linear law's stiffness is derived from the same modulus)
+READINGS = (
+    ("joint / Hertz E* (default)", "joint", "hertz", 1.0),
+    ("element / Hertz E*", "element", "hertz", 1.0),
+    ("joint / linear", "joint", "linear", 1.0),
+    ("element / linear", "element", "linear", 1.0),
+    ("joint / Hertz 0.1 E*", "joint", "hertz", 0.1),
+    ("joint / Hertz 10 E*", "joint", "hertz", 10.0),
+    ("element / Hertz 0.1 E*", "element", "hertz", 0.1),
+    ("element / Hertz 10 E*", "element", "hertz", 10.0),
+)
+NOT_MODELLED = (
+    "element mass as a sphere (the code lumps the tributary area's mass)",
+    "failed elements no longer meeting the ball (a failed element keeps its contact sphere)",
+    "twisting joints capped by the bending moment law (they stay elastic until the crack releases them)",
+)
+
+
+def make_case(speed, fracture_mode="joint", contact_law="hertz", grid=21, dt=1e-7, contact_scale=1.0,
+              offset_x=0.0, offset_y=0.0, yield_stress=None, fracture_strain=None):
+    """Table 1 on ``grid`` points a side with time step ``dt``; contact modulus x ``contact_scale``."""
+    cm = None if contact_scale == 1.0 else contact_scale * TABLE1["young"]
+    return table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, shape=(grid, grid), dt=dt,
+                       contact_modulus=cm, offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,
+                       fracture_strain=fracture_strain)
+
+
+def dt_for(n):
+    return DT.get(n, min(1e-7, 0.45 * 9.0e-7 * (20.0 / (n - 1)) ** 2))
+
+
+class Study:
+    def __init__(self, out, quick):
+        self.folder = Path(out)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.cfg = QUICK if quick else FULL
+        self.common = dict(t_end=T_END, out=self.folder / "runs.csv", progress=False)
+
+    def limit(self, grid, mode, law, tol, per_round=8, scale=1.0, speeds=(50.0, 800.0)):
+        fixed = {"fracture_mode": mode, "contact_law": law, "grid": grid, "dt": dt_for(grid)}
+        if scale != 1.0:
+            fixed["contact_scale"] = scale
+        return ballistic.limit(make_case, speeds, tol, per_round=per_round, **self.common, **fixed), fixed
+
+    def v50(self, fixed, v_bl, runs, batch, seed=0):
+        got = ballistic.scattered_runs(make_case, runs, seed, SCATTER, v_bl, 0.15, fixed, batch, self.common)
+        try:
+            fit = ballistic.v50(got)
+        except ValueError as exc:
+            fit = {"note": str(exc)}
+        return fit, got
+
+    def option_entry(self, grid, mode, law, tol, v50_runs, v50_batch):
+        t0 = time.perf_counter()
+        lim, fixed = self.limit(grid, mode, law, tol)
+        e = {"limit": lim, "v50": None, "scatter_runs": []}
+        if v50_runs and lim["v_bl"] is not None:
+            fit, got = self.v50(fixed, lim["v_bl"], v50_runs, v50_batch)
+            e["v50"] = fit if "v50" in fit else None
+            e["v50_note"] = fit.get("note")
+            e["scatter_runs"] = got
+        e["seconds"] = time.perf_counter() - t0
+        return e
+
+
+def _summary(e):
+    lim, fit = e["limit"], e.get("v50")
+    s = {k: lim[k] for k in ("v_bl", "bracket", "tol", "a", "p", "rms", "rounds", "note")}
+    s["bisection_runs"] = len(lim["runs"])
+    if fit:
+        s.update({k: fit[k] for k in ("v50", "ci95", "sigma", "v10", "v90", "n", "perforated")})
+    s["v50_note"] = e.get("v50_note")
+    s["seconds"] = e.get("seconds")
+    return s
+
+
+def _write(folder, name, data):
+    (folder / name).write_text(json.dumps(data, indent=1, default=float))
+
+
+def part_options(st: Study):
+    c = st.cfg["options"]
+    entries, t0 = {}, time.perf_counter()
+    for mode, law in OPTIONS:
+        entries[f"{mode}/{law}"] = st.option_entry(c["grid"], mode, law, c["tol"], c["v50_runs"], c["v50_batch"])
+        print(f"  options {mode}/{law}: {_line(_summary(entries[f'{mode}/{law}']))}", flush=True)
+    ballistic.chart(entries, st.folder, "ballistic_options.png")
+    res = {"grid": c["grid"], "scatter": SCATTER, "seconds": time.perf_counter() - t0,
+           "options": {k: _summary(e) for k, e in entries.items()}}
+    _write(st.folder, "ballistic_options.json", res)
+    return res
+
+
+def part_grids(st: Study):
+    res, t0 = {"scatter": SCATTER, "grids": {}}, time.perf_counter()
+    for n, (tol, runs, with_v50) in st.cfg["grids"].items():
+        row = {}
+        for mode, law in OPTIONS:
+            key = f"{mode}/{law}"
+            want = runs if with_v50 == "all" or with_v50 == key else 0
+            batch = 20 if want >= 100 else (10 if want >= 40 else 8)
+            e = st.option_entry(n, mode, law, tol, want, batch)
+            row[key] = _summary(e)
+            print(f"  grid {n}: {key}: {_line(row[key])}", flush=True)
+        res["grids"][str(n)] = {"dt": dt_for(n), "tol": tol, "options": row}
+        _write(st.folder, "ballistic_grids.json", {**res, "seconds": time.perf_counter() - t0})
+    res["seconds"] = time.perf_counter() - t0
+    _write(st.folder, "ballistic_grids.json", res)
+    grids_chart(res, st.folder)
+    return res
+
+
+def part_readings(st: Study):
+    from taichi_dem import sweep
+
+    c = st.cfg["readings"]
+    n, t0 = c["grid"], time.perf_counter()
+    rows = []
+    for label, mode, law, scale in READINGS:
+        lim, fixed = st.limit(n, mode, law, c["tol"], scale=scale, speeds=(50.0, 1000.0))
+        rows.append({"reading": label, "fracture_mode": mode, "contact_law": law, "contact_scale": scale,
+                     **{k: lim[k] for k in ("v_bl", "bracket", "note")}, "_fixed": fixed})
+    at200 = sweep.run(make_case, [{**r["_fixed"], "speed": 200.0} for r in rows], **st.common)
+    for r, g in zip(rows, at200):
+        del r["_fixed"]
+        r["at_200"] = {k: g.get(k) for k in ("outcome", "residual_speed", "ball_vz", "broken_joints", "plastic_work",
+                                              "fracture_energy", "t", "energy_error")}
+        print(f"  reading {r['reading']}: v_bl {r['v_bl']}, at 200 m/s {r['at_200']['outcome']}", flush=True)
+    res = {"grid": n, "readings": rows, "not_modelled": list(NOT_MODELLED), "seconds": time.perf_counter() - t0}
+    _write(st.folder, "ballistic_readings.json", res)
+    readings_chart(res, st.folder)
+    return res
+
+
+def _line(s):
+    t = f"v_bl {s['v_bl']:.1f} [{s['bracket'][0]:.1f}, {s['bracket'][1]:.1f}]" if s["v_bl"] is not None else \
+        f"no v_bl ({s['note']})"
+    if "v50" in s:
+        t += f", V50 {s['v50']:.1f} [{s['ci95'][0]:.1f}, {s['ci95'][1]:.1f}] (n={s['n']})"
+    return t + f", {s['seconds']:.0f} s"
+
+
+def grids_chart(res, folder):
+    from taichi_dem.scenes._common import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    grids = sorted(int(n) for n in res["grids"])
+    for k, (mode, law) in enumerate(OPTIONS):
+        key = f"{mode}/{law}"
+        g = [n for n in grids if res["grids"][str(n)]["options"][key]["v_bl"] is not None]
+        o = [res["grids"][str(n)]["options"][key] for n in g]
+        x = np.array(g) + (k - 1.5) * 0.6
+        line, = axes[0].plot(x, [s["v_bl"] for s in o], "o-", label=key)
+        axes[0].vlines(x, [s["bracket"][0] for s in o], [s["bracket"][1] for s in o], color=line.get_color())
+        gv = [(xx, s) for xx, s in zip(x, o) if "v50" in s]
+        if gv:
+            xs, ss = zip(*gv)
+            axes[1].errorbar(xs, [s["v50"] for s in ss],
+                             yerr=[[s["v50"] - s["ci95"][0] for s in ss], [s["ci95"][1] - s["v50"] for s in ss]],
+                             fmt="s-", capsize=3, color=line.get_color(), label=key)
+    for ax, what in zip(axes, ("v_bl (impact at the centre node), bracket as bar", "V50 under scatter, 95 % LR interval")):
+        ax.axhline(200.0, color="gray", ls=":", lw=1)
+        ax.set_xticks(grids)
+        ax.set_xlabel("points a side")
+        ax.set_ylabel("[m/s]")
+        ax.set_title(what, fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0].text(grids[0], 205, "paper: perforates at 200 m/s", fontsize=7, color="gray")
+    fig.tight_layout()
+    return save_figure(fig, folder, "ballistic_grids.png")
+
+
+def readings_chart(res, folder):
+    from taichi_dem.scenes._common import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    rows = res["readings"]
+    y = np.arange(len(rows))[::-1]
+    for yy, r in zip(y, rows):
+        perf = r["at_200"]["outcome"] == "perforation"
+        if r["v_bl"] is not None:
+            ax.barh(yy, r["v_bl"], color="tab:red" if perf else "tab:blue", alpha=0.7)
+            ax.text(r["v_bl"] + 5, yy, f"{r['v_bl']:.0f} m/s; 200 m/s: {r['at_200']['outcome']}", va="center", fontsize=7)
+        else:
+            ax.text(5, yy, f"{r['note']}; 200 m/s: {r['at_200']['outcome']}", va="center", fontsize=7)
+    ax.axvline(200.0, color="k", ls=":", lw=1)
+    ax.set_yticks(y)
+    ax.set_yticklabels([r["reading"] for r in rows], fontsize=8)
+    ax.set_xlabel("ballistic limit v_bl [m/s] (impact at the centre node)")
+    ax.set_title(f"Readings of the paper, {res['grid']} x {res['grid']}: v_bl and the outcome at 200 m/s", fontsize=9)
+    ax.set_xlim(0, max([r["v_bl"] or 0 for r in rows] + [200]) * 1.45)
+    fig.tight_layout()
+    return save_figure(fig, folder, "ballistic_readings.png")
+
+
+PARTS = {"options": part_options, "grids": part_grids, "readings": part_readings}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("parts", nargs="*", default=list(PARTS), help=f"parts to run (default all: {list(PARTS)})")
+    p.add_argument("--quick", action="store_true", help="small plates and coarse tolerances (for tests)")
+    p.add_argument("--out", default=None, help="output folder (default outputs/ballistic_studies[_quick])")
+    args = p.parse_args(argv)
+    bad = [x for x in args.parts if x not in PARTS]
+    if bad:
+        p.error(f"unknown part(s) {bad}; choose from {list(PARTS)}")
+    td.init()
+    st = Study(args.out or ("outputs/ballistic_studies_quick" if args.quick else "outputs/ballistic_studies"), args.quick)
+    out = {}
+    for name in args.parts:
+        t0 = time.perf_counter()
+        print(f"== {name}", flush=True)
+        out[name] = PARTS[name](st)
+        print(f"== {name}: {time.perf_counter() - t0:.0f} s", flush=True)
+    return out
+
+
+if __name__ == "__main__":
+    main()

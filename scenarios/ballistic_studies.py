@@ -12,7 +12,7 @@
 Every run goes to one resumable file, outputs/ballistic_studies/runs.csv: a rerun (or another
 part asking for the same run) takes it from there.
 
-    python scenarios/ballistic_studies.py                 # all three parts (about 20-25 min on 2 cores)
+    python scenarios/ballistic_studies.py                 # all three parts (about 10 min on 2 cores)
     python scenarios/ballistic_studies.py options grids   # some parts
     python scenarios/ballistic_studies.py --quick         # 7 x 7 / 9 x 9 plates, coarse tolerances (< 1 min)
 """
@@ -40,7 +40,7 @@ FULL = {
     "options": {"grid": 21, "tol": 1.0, "per_round": 8, "v50_runs": 100, "v50_batch": 20},
     # grid -> (tol, V50 runs per option, options with V50)
     "grids": {21: (1.0, 100, "all"), 31: (1.0, 40, "all"), 41: (1.0, 40, "all"),
-              61: (2.0, 24, "joint/hertz"), 81: (2.0, 24, "joint/hertz")},
+              61: (1.0, 40, "all"), 81: (1.0, 40, "all")},
     "readings": {"grid": 21, "tol": 1.0},
 }
 QUICK = {

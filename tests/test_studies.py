@@ -70,3 +70,16 @@ def test_impact_convergence_quick_outcome_does_not_depend_on_the_time_step(tmp_p
         grid = [r for r in res["grid"] if r["speed"] == v]
         assert len({r["outcome"] for r in grid}) == 1     # robust across grids, too (21, 41)
     assert (tmp_path / "impact_convergence.png").stat().st_size > 10_000
+
+
+def test_sweep_benchmark_quick_the_paths_agree(tmp_path, study):
+    """The sweep benchmark's quick run (without its Dask part, which starts worker processes): the
+    paths give the same runs and the ratios are consistent."""
+    study("sweep_benchmark").main(["--quick", "--skip-dask", "--out", str(tmp_path)])
+    on_disk = json.loads((tmp_path / "sweep_benchmark.json").read_text())
+    a, b, c = on_disk["sweep_vs_ensemble"], on_disk["dask_vs_local"], on_disk["v50_study"]
+    assert a["runs"] == 44 and a["max_ball_vz_difference"] == 0.0 and a["max_ball_vz_difference_batch16"] == 0.0
+    assert b is None
+    assert a["ratio"] > 0 and a["meets_floor"] == (a["ratio"] <= a["floor"])
+    assert c["runs"] == 40 and 0 < c["perforated"] < 40 and c["ci95"][0] <= c["v50"] <= c["ci95"][1]
+    assert "| measurement |" in (tmp_path / "sweep_benchmark.md").read_text()

@@ -4,6 +4,7 @@
            batched bisection to +-1 m/s, and V50 with its 95 % likelihood-ratio interval from runs
            whose impact point (uniform within one cell around the centre), yield stress (cov 5 %)
            and fracture strain (cov 10 %) are scattered;
+  sources  which scatter moves V50: the impact point alone, the material alone (joint/Hertz, 21 x 21);
   grids    the same on 31, 41, 61, 81 points a side (the paper's fracture rule: a strain limit,
            no length scale), so one sees how far the grid moves v_bl and V50;
   readings "why not 200 m/s": each reading of the paper that the code has (what fails, contact
@@ -12,7 +13,7 @@
 Every run goes to one resumable file, outputs/ballistic_studies/runs.csv: a rerun (or another
 part asking for the same run) takes it from there.
 
-    python scenarios/ballistic_studies.py                 # all three parts (about 10 min on 2 cores)
+    python scenarios/ballistic_studies.py                 # all four parts (about 10 min on 2 cores)
     python scenarios/ballistic_studies.py options grids   # some parts
     python scenarios/ballistic_studies.py --quick         # 7 x 7 / 9 x 9 plates, coarse tolerances (< 1 min)
 """
@@ -246,7 +247,32 @@ def readings_chart(res, folder):
     return save_figure(fig, folder, "ballistic_readings.png")
 
 
-PARTS = {"options": part_options, "grids": part_grids, "readings": part_readings}
+def part_sources(st: Study):
+    """Which scatter moves V50 off the centred v_bl: the impact point alone, the material alone
+    (joint/Hertz on the options grid, 64 runs each, speeds uniform in 200-300 m/s)."""
+    from taichi_dem import sweep
+
+    n = st.cfg["options"]["grid"]
+    half = 0.5 * TABLE1["size"] / (n - 1)
+    what = {"impact point only": {"offset_x": sweep.uniform(-half, half), "offset_y": sweep.uniform(-half, half)},
+            "material only": {"yield_stress": sweep.normal(TABLE1["yield_stress"], cov=SCATTER["yield"]),
+                              "fracture_strain": sweep.normal(TABLE1["fracture_strain"], cov=SCATTER["fracture"])}}
+    res, t0 = {"grid": n, "option": "joint/hertz", "sources": {}}, time.perf_counter()
+    for label, dists in what.items():
+        rows = sweep.sample(64, 5, speed=sweep.uniform(200.0, 300.0), grid=n, dt=dt_for(n), **dists)
+        got = sweep.run(make_case, rows, batch=64, **st.common)
+        try:
+            fit = ballistic.v50(got)
+            res["sources"][label] = {k: fit[k] for k in ("v50", "ci95", "sigma", "n", "perforated")}
+        except ValueError as exc:
+            res["sources"][label] = {"note": str(exc)}
+        print(f"  sources {label}: {res['sources'][label]}", flush=True)
+    res["seconds"] = time.perf_counter() - t0
+    _write(st.folder, "ballistic_sources.json", res)
+    return res
+
+
+PARTS = {"options": part_options, "sources": part_sources, "grids": part_grids, "readings": part_readings}
 
 
 def main(argv=None):

@@ -567,8 +567,3 @@ def lease(structure, n: int) -> Lease:
     BUILT["programs"] += 1
     pool.append(prog)
     return Lease(prog, prog.take(n))
-
-
-def programs_of(structure) -> list:
-    """The Programs of ``structure`` built in this process (for tests and benchmarks)."""
-    return list(_pool().get(structure, []))

@@ -388,7 +388,10 @@ class _Group:
             self._activate(active)
             prog.prepare(targets, rec_steps, rec_n, p_nodes[active], n_probes[active])
             if self.structure.stepping == "fused":
-                prog.advance_fused()
+                if len(active) == 1 and self.slots[active[0]] == 0:
+                    prog.advance_fused_slot0()   # one case alone: its slot is a compile-time constant
+                else:
+                    prog.advance_fused()
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
             out = np.zeros((len(active), cap, REC_WIDTH))

@@ -448,17 +448,29 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         """Each active case advances to its target step, recording on the way (fused stepping)."""
         for qq in range(self.n_act[None] * BLOCK):
             if qq % BLOCK == 0:
-                c = self.act[qq // BLOCK]
-                prm = self._params(c)
-                while True:
-                    if self._due(c) == 1:
-                        self._case_stages(c, prm, DIAGNOSE)
-                        self._record(c, prm)
-                    if self.step_n[c] >= self.target[c] or self.bad_step[c] != NO_BAD_STEP:
-                        break
-                    if self._case_stages(c, prm, STEP) != 0:
-                        self.bad_step[c] = self.step_n[c]
-                    self.step_n[c] += 1
+                self._advance_case(self.act[qq // BLOCK])
+
+    @ti.kernel
+    def advance_fused_slot0(self):
+        """advance_fused for the case in slot 0 alone (a Simulation on its own). With the slot a
+        compile-time constant every field address is known up to (i, j), so LLVM can tell the
+        fields apart and vectorises the row loops: 1.6x the step rate of advance_fused at 21 x 21
+        (370 against 230 M node-updates/s on the 2-core VM)."""
+        for _ in range(1):
+            self._advance_case(0)
+
+    @ti.func
+    def _advance_case(self, c):
+        prm = self._params(c)
+        while True:
+            if self._due(c) == 1:
+                self._case_stages(c, prm, DIAGNOSE)
+                self._record(c, prm)
+            if self.step_n[c] >= self.target[c] or self.bad_step[c] != NO_BAD_STEP:
+                break
+            if self._case_stages(c, prm, STEP) != 0:
+                self.bad_step[c] = self.step_n[c]
+            self.step_n[c] += 1
 
     @ti.kernel
     def advance_one(self):

@@ -109,13 +109,9 @@ class _Group:
         self.prog = self.lease.program
         self.slots = list(self.lease.slots)
         self.started = False
-        prm = np.zeros((len(self.cases), 0))
+        self._provisional = False   # parameters (with dt = 1) uploaded for a Lanczos estimate
         try:
-            rows, self.states = [], []
-            for k, (case, slot) in enumerate(zip(self.cases, self.slots)):
-                rows.append(parameters(case, 1.0))
-            prm = np.array(rows)
-            self._upload(prm)
+            self.states = []
             for k, (case, slot) in enumerate(zip(self.cases, self.slots)):
                 crit = self._critical_dt(k, case)
                 dt = case.dt
@@ -127,8 +123,7 @@ class _Group:
                                      f"Use dt=None for an automatic step, or allow_unstable=True for stability "
                                      f"studies")
                 self.states.append(_CaseState(case, float(dt), crit, slot))
-            prm = np.array([parameters(case, st.dt) for case, st in zip(self.cases, self.states)])
-            self._upload(prm)
+            self._upload(np.array([parameters(case, st.dt) for case, st in zip(self.cases, self.states)]))
         except BaseException:
             self.lease.release()
             raise
@@ -160,6 +155,11 @@ class _Group:
         mass = plate.masses()
 
         def estimate():
+            if not self._provisional:   # the operator kernel reads the cases' parameters (not dt)
+                from .structure import parameters
+
+                self._upload(np.array([parameters(c, 1.0) for c in self.cases]))
+                self._provisional = True
             inv_sqrt_m = 1.0 / np.sqrt(mass[free])
             apply = self.stiffness_operator(k, keep_state=False)
             n_free = int(free.sum())
@@ -394,7 +394,7 @@ class _Group:
                     prog.advance_fused()
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
-            out = np.zeros((len(active), cap, REC_WIDTH))
+            out = np.zeros((len(active), max(1, int(rec_n.max())), REC_WIDTH))   # only the samples asked
             info = np.zeros((len(active), 3), dtype=np.int32)
             prog.read_records(out, info)
             for q, k in enumerate(active):

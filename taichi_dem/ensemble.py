@@ -75,14 +75,25 @@ def _series_names(case) -> list:
     return names
 
 
+def _energy_totals(d):
+    """Modified kinetic, stored and dissipated energy, external work and their balance of the
+    diagnostics vectors d[r] (the energy ledger of stages.ledger)."""
+    from .stages import ledger as L
+
+    e_kin_mod = d[:, L.KE_MOD] + d[:, L.BALL_KE_MOD]
+    stored = d[:, L.ELASTIC] + d[:, L.CONTACT_E]
+    dissipated = d[:, L.PLASTIC_WORK] + d[:, L.FRACTURE]
+    ext = d[:, L.EXT_WORK]
+    return e_kin_mod, stored, dissipated, ext, e_kin_mod + stored + dissipated - ext
+
+
 class _CaseState:
     """What Python keeps of one case between launches: its step count and energy reference."""
 
-    def __init__(self, case, dt, critical_dt, slot):
+    def __init__(self, case, dt, critical_dt):
         self.case = case
         self.dt = dt
         self.critical_dt = critical_dt
-        self.slot = slot
         self.step_count = 0
         self.e0 = None
         self.scale = 0.0
@@ -107,12 +118,12 @@ class _Group:
         self.cases = list(cases)
         self.lease = P.lease(structure, len(self.cases))
         self.prog = self.lease.program
-        self.slots = list(self.lease.slots)
+        self.slots = self.lease.slots   # live: a case may move to slot 0 (Program.move_to_slot0)
         self.started = False
         self._provisional = False   # parameters (with dt = 1) uploaded for a Lanczos estimate
         try:
             self.states = []
-            for k, (case, slot) in enumerate(zip(self.cases, self.slots)):
+            for k, case in enumerate(self.cases):
                 crit = self._critical_dt(k, case)
                 dt = case.dt
                 if dt is None:
@@ -122,7 +133,7 @@ class _Group:
                                      f"model (ratio {dt / crit:.4g}); the explicit scheme would diverge. "
                                      f"Use dt=None for an automatic step, or allow_unstable=True for stability "
                                      f"studies")
-                self.states.append(_CaseState(case, float(dt), crit, slot))
+                self.states.append(_CaseState(case, float(dt), crit))
             self._upload(np.array([parameters(case, st.dt) for case, st in zip(self.cases, self.states)]))
         except BaseException:
             self.lease.release()
@@ -184,11 +195,12 @@ class _Group:
         case = self.cases[k]
         free = ~case.fixed
         shape = case.plate.shape
-        prog, slot = self.prog, self.slots[k]
+        prog = self.prog
         buf = np.zeros(shape)
         out = np.zeros(shape)
 
         def apply(u):
+            slot = self.slots[k]   # read at each call: the case may have moved to slot 0
             prog.activate([slot])
             saved = prog.w.to_numpy()[slot] if keep_state else None
             buf[free] = u
@@ -262,32 +274,37 @@ class _Group:
 
     def ledger(self, k: int, d: np.ndarray, update: bool = True) -> dict:
         """The named ledger of case k from its diagnostics vector (energy_error against its reference)."""
+        return {name: v[0] for name, v in self.ledger_series(k, np.asarray(d)[None, :], update).items()}
+
+    def ledger_series(self, k: int, d: np.ndarray, update: bool = True) -> dict:
+        """The named ledger of case k at consecutive samples, d[r] the diagnostics vector of sample r:
+        a dict of arrays. The energy reference is the case's first sample; the error is scaled by the
+        largest energy seen so far (a running maximum, carried between calls when update)."""
         from .stages import ledger as L
 
         st = self.states[k]
-        e_kin_mod = d[L.KE_MOD] + d[L.BALL_KE_MOD]
-        stored = d[L.ELASTIC] + d[L.CONTACT_E]
-        dissipated = d[L.PLASTIC_WORK] + d[L.FRACTURE]
-        total = e_kin_mod + stored + dissipated - d[L.EXT_WORK]
-        e0 = st.e0 if st.e0 is not None else total
-        scale = max(st.scale, abs(e0) + abs(d[L.EXT_WORK]), abs(e_kin_mod) + abs(stored) + abs(dissipated))
+        e_kin_mod, stored, dissipated, ext, total = _energy_totals(d)
+        e0 = st.e0 if st.e0 is not None else total[0]
+        cand = np.maximum(abs(e0) + np.abs(ext), np.abs(e_kin_mod) + np.abs(stored) + np.abs(dissipated))
+        scale = np.maximum(st.scale, np.maximum.accumulate(cand))
         if update:
-            st.e0, st.scale = e0, scale
-        err = (total - e0) / scale if scale > 0 else 0.0
-        out = {"kinetic_energy": d[L.KE] + d[L.BALL_KE], "elastic_energy": d[L.ELASTIC],
-               "external_work": d[L.EXT_WORK], "energy_error": err}
+            st.e0, st.scale = e0, float(scale[-1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            err = np.where(scale > 0, (total - e0) / np.where(scale > 0, scale, 1.0), 0.0)
+        out = {"kinetic_energy": d[:, L.KE] + d[:, L.BALL_KE], "elastic_energy": d[:, L.ELASTIC].copy(),
+               "external_work": ext.copy(), "energy_error": err}
         case = st.case
         if case.plate.material.plastic:
-            out["plastic_work"] = d[L.PLASTIC_WORK]
-            out["yielded_joints"] = d[L.YIELDED]
+            out["plastic_work"] = d[:, L.PLASTIC_WORK].copy()
+            out["yielded_joints"] = d[:, L.YIELDED].copy()
         if case.plate.material.breakable:
-            out["fracture_energy"] = d[L.FRACTURE]
-            out["broken_joints"] = d[L.BROKEN]
+            out["fracture_energy"] = d[:, L.FRACTURE].copy()
+            out["broken_joints"] = d[:, L.BROKEN].copy()
         if case.ball is not None:
-            out["plate_kinetic_energy"] = d[L.KE]
-            out["ball_kinetic_energy"] = d[L.BALL_KE]
-            out["contact_energy"] = d[L.CONTACT_E]
-            out["contact_force"] = d[L.CONTACT_FORCE]
+            out["plate_kinetic_energy"] = d[:, L.KE].copy()
+            out["ball_kinetic_energy"] = d[:, L.BALL_KE].copy()
+            out["contact_energy"] = d[:, L.CONTACT_E].copy()
+            out["contact_force"] = d[:, L.CONTACT_FORCE].copy()
         return out
 
     def instability(self, k: int, step: int, what: str) -> InstabilityError:
@@ -319,6 +336,18 @@ class _Group:
                                              f"work|, {put_in:.3g} J)")
         return None
 
+    def _first_bad_sample(self, k: int, vals: dict):
+        """Index of the first sample of the series vals that _check_sample rejects, or None."""
+        st = self.states[k]
+        bad = ~np.logical_and.reduce([np.isfinite(v) for v in vals.values()])
+        bad |= np.abs(vals["energy_error"]) > RUNAWAY_ERROR
+        zero = np.zeros_like(vals["energy_error"])
+        held = vals.get("elastic_energy", zero) + vals.get("contact_energy", zero)
+        put_in = abs(st.e0 or 0.0) + np.abs(vals.get("external_work", zero))
+        bad |= held > RUNAWAY_FACTOR * put_in
+        idx = np.flatnonzero(bad)
+        return int(idx[0]) if idx.size else None
+
     # ------------------------------------------------------------------ the run
     def run(self, t_end, probe_nodes, samples, stop, frames, out_dirs, overwrite, snapshots_at, bar):
         """Advance every case to t_end; returns (results, errors) per case (one of the two None)."""
@@ -344,7 +373,7 @@ class _Group:
             events = sorted(frame_steps | set(snap_steps))
             plans.append(dict(n0=st.step_count, n_total=n_total, rec=rec + st.step_count, next_rec=0,
                               frames=frame_steps, snaps=snap_steps, events=[e + st.step_count for e in events],
-                              samples=[], done=False, error=None, stopped=False, snapshots={}))
+                              chunks=[], done=False, error=None, stopped=False, snapshots={}))
         self._start()
         wall0 = _time.perf_counter()
         writers = [self._writer(k, out_dirs[k], overwrite) if frames > 0 and out_dirs[k] is not None else None
@@ -384,6 +413,8 @@ class _Group:
                 targets[q] = tgt
                 rec_n[q] = within.size
                 rec_steps[q, : within.size] = within
+            if self.structure.stepping == "fused" and len(active) == 1:
+                prog.move_to_slot0(self.slots[active[0]])   # then its slot is a compile-time constant
             self._upload_loads(active, targets)
             self._activate(active)
             prog.prepare(targets, rec_steps, rec_n, p_nodes[active], n_probes[active])
@@ -402,29 +433,41 @@ class _Group:
                 st.step_count = int(info[q, 0])
                 n_rec = int(info[q, 2])
                 bad = int(info[q, 1])
-                for r in range(n_rec):
-                    step = int(rec_steps[q, r])
-                    vals = self.ledger(k, out[q, r, :N_DIAG])
-                    sample = dict(t=step * st.dt, step=step, vals=vals,
-                                  probes=out[q, r, REC_PROBES:REC_PROBES + n_probes[k]].copy(),
-                                  ball_x=out[q, r, REC_BALL:REC_BALL + 3].copy(),
-                                  ball_v=out[q, r, REC_BALL + 3:REC_BALL + 6].copy())
-                    pl["next_rec"] += 1
-                    if bad != NO_BAD_STEP and bad < step:
+                if n_rec:
+                    steps = rec_steps[q, :n_rec].astype(np.int64)
+                    diag = out[q, :n_rec, :N_DIAG]
+                    vals = self.ledger_series(k, diag, update=False)
+                    if st.e0 is None:   # the energy reference: the case's first sample
+                        st.e0 = float(_energy_totals(diag[:1])[4][0])
+                    n_ok, err = n_rec, None
+                    if bad != NO_BAD_STEP and steps[-1] > bad:   # samples after a non-finite step
+                        n_ok = int(np.searchsorted(steps, bad, side="right"))
                         err = self.instability(k, bad + 1, "the deflection became non-finite")
-                    else:
-                        err = self._check_sample(k, step, vals)
+                    r_bad = self._first_bad_sample(k, {n: v[:n_ok] for n, v in vals.items()})
+                    if r_bad is not None:
+                        n_ok = r_bad
+                        err = self._check_sample(k, int(steps[r_bad]), {n: v[r_bad] for n, v in vals.items()})
+                    chunk = dict(steps=steps, vals=vals, probes=out[q, :n_rec, REC_PROBES:REC_PROBES + n_probes[k]],
+                                 ball_x=out[q, :n_rec, REC_BALL:REC_BALL + 3],
+                                 ball_v=out[q, :n_rec, REC_BALL + 3:REC_BALL + 6])
+                    if stop is not None:
+                        ball = st.case.ball is not None
+                        for r in range(n_ok):
+                            state = {n: v[r] for n, v in vals.items()}
+                            state.update(t=steps[r] * st.dt, step=int(steps[r]), case=st.case,
+                                         ball_position=chunk["ball_x"][r].copy() if ball else None,
+                                         ball_velocity=chunk["ball_v"][r].copy() if ball else None)
+                            if stop(state):
+                                n_ok, err = r + 1, None
+                                pl["stopped"] = pl["done"] = True
+                                break
+                    if n_ok:
+                        self.ledger_series(k, diag[:n_ok])   # carries the running energy scale on
+                    pl["next_rec"] += n_ok
+                    pl["chunks"].append({n: (v[:n_ok] if not isinstance(v, dict) else {m: a[:n_ok] for m, a in v.items()})
+                                         for n, v in chunk.items()})
                     if err is not None:
                         pl["error"], pl["done"] = err, True
-                        break
-                    pl["samples"].append(sample)
-                    if stop is not None:
-                        state = dict(vals, t=sample["t"], step=step, case=st.case,
-                                     ball_position=sample["ball_x"] if st.case.ball is not None else None,
-                                     ball_velocity=sample["ball_v"] if st.case.ball is not None else None)
-                        if stop(state):
-                            pl["stopped"] = pl["done"] = True
-                            break
                 if pl["done"]:
                     continue
                 if bad != NO_BAD_STEP:
@@ -442,15 +485,21 @@ class _Group:
                 results.append(None)
                 errors.append(pl["error"])
                 continue
-            smp = pl["samples"]
+            chunks = pl["chunks"]
             names = _series_names(st.case)
-            series = {name: np.array([s["vals"][name] for s in smp]) for name in names}
-            probes = {name: np.array([s["probes"][p] for s in smp]) for p, name in enumerate(probe_nodes[k])}
+
+            def cat(key, width):
+                return np.concatenate([c[key] for c in chunks]) if chunks else np.zeros((0, width))
+
+            series = {name: (np.concatenate([c["vals"][name] for c in chunks]) if chunks else np.zeros(0))
+                      for name in names}
+            probe_values = cat("probes", len(probe_nodes[k]))
+            probes = {name: probe_values[:, p].copy() for p, name in enumerate(probe_nodes[k])}
             ball = st.case.ball is not None
             results.append(Result(
-                t=np.array([s["t"] for s in smp]), probes=probes, series=series,
-                ball_position=np.array([s["ball_x"] for s in smp]).reshape(-1, 3) if ball else None,
-                ball_velocity=np.array([s["ball_v"] for s in smp]).reshape(-1, 3) if ball else None,
+                t=cat("steps", 0).reshape(-1) * st.dt if chunks else np.zeros(0), probes=probes, series=series,
+                ball_position=cat("ball_x", 3).copy() if ball else None,
+                ball_velocity=cat("ball_v", 3).copy() if ball else None,
                 snapshots=pl["snapshots"],
                 info={"dt": st.dt, "critical_dt": st.critical_dt, "steps": st.step_count - pl["n0"],
                       "wall_time_s": wall, "stepping": self.structure.stepping, "arch": self.arch,

@@ -56,6 +56,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self.fused = S.stepping == "fused"
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
         self._free = list(range(self.capacity))
+        self._holder = {}     # slot -> the (live) slot list of the Lease that holds it
         self._active = None
         self._allocate()
 
@@ -129,6 +130,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         fbi.place(self.n_act)
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
+        # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
+        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "intact_x",
+                 "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
+                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step")
+        self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
         # template arguments of the joint law; a scene without the physics passes w, never read
         for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
             setattr(self, "_" + name, getattr(self, name, self.w))
@@ -142,10 +148,35 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
     # ------------------------------------------------------------------ slots
     def take(self, n: int) -> list:
         slots, self._free = self._free[:n], self._free[n:]
+        for s in slots:
+            self._holder[s] = slots
         return slots
 
     def give_back(self, slots) -> None:
+        for s in slots:
+            self._holder.pop(s, None)
         self._free = sorted(set(self._free) | set(slots))
+        self._active = None
+
+    def move_to_slot0(self, slot: int) -> None:
+        """Move the case in ``slot`` to slot 0, whose case (if any) takes ``slot``: the state is
+        swapped on the device and both holders' slot lists are updated in place. advance_fused_slot0
+        then runs it, 1.5x faster at 21 x 21 than the kernel with a runtime slot."""
+        if slot == 0:
+            return
+        mine = self._holder[slot]
+        other = self._holder.get(0)
+        self._swap_slots(0, slot)
+        i_mine = mine.index(slot)
+        i_other = other.index(0) if other is not None else None   # (other may be mine)
+        mine[i_mine] = 0
+        self._holder[0] = mine
+        if other is not None:
+            other[i_other] = slot
+            self._holder[slot] = other
+        else:
+            self._holder.pop(slot)
+            self._free = sorted((set(self._free) - {0}) | {slot})
         self._active = None
 
     @property
@@ -162,6 +193,35 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
             self._active = key
 
     # ------------------------------------------------------------------ set-up kernels
+    @ti.func
+    def _swap(self, f: ti.template(), a, b, I):
+        x = f[a, I]
+        f[a, I] = f[b, I]
+        f[b, I] = x
+
+    @ti.kernel
+    def _swap_slots(self, a: ti.i32, b: ti.i32):
+        """Exchange the state of the cases in slots a and b (two loops: the node and cell fields by
+        rows, the rest serially)."""
+        for i in range(self.nx):
+            for f in ti.static(self._case_state):
+                if ti.static(f.shape[1:] == (self.nx, self.ny)):
+                    for j in range(self.ny):
+                        self._swap(f, a, b, ti.Vector([i, j]))
+                elif ti.static(f.shape[1:] == (self.nx - 1, self.ny - 1)):
+                    if i < self.nx - 1:
+                        for j in range(self.ny - 1):
+                            self._swap(f, a, b, ti.Vector([i, j]))
+        for _ in range(1):
+            for f in ti.static(self._case_state):
+                if ti.static(len(f.shape) == 1):
+                    x = f[a]
+                    f[a] = f[b]
+                    f[b] = x
+                elif ti.static(f.shape[1:] != (self.nx, self.ny) and f.shape[1:] != (self.nx - 1, self.ny - 1)):
+                    for I in ti.grouped(ti.ndrange(*f.shape[1:])):
+                        self._swap(f, a, b, I)
+
     @ti.kernel
     def _set_active(self, slots: ti.types.ndarray(), n: ti.i32):
         for q in range(self.capacity):
@@ -558,8 +618,8 @@ class Lease:
 
     def __init__(self, program: Program, slots: list):
         self.program = program
-        self.slots = slots
-        self._finalizer = weakref.finalize(self, program.give_back, list(slots))
+        self.slots = slots      # live: Program.move_to_slot0 updates it in place
+        self._finalizer = weakref.finalize(self, program.give_back, slots)
 
     def release(self):
         self._finalizer()

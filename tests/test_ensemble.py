@@ -238,3 +238,38 @@ def test_frames_of_the_cases_asked_land_in_their_folders(tmp_path):
     assert (tmp_path / "case_1" / "plate.pvd").exists()
     assert not (tmp_path / "case_0").exists()
     ens.close()
+
+
+def test_simulations_that_take_turns_equal_each_run_on_its_own():
+    """A Simulation that runs alone moves into slot 0 (its slot a compile-time constant), swapping
+    with whichever case was there: interleaved runs of three live Simulations (an impact in two
+    fracture modes, plastic state, broken joints, the ball; an elastic plate with a ramp load table)
+    equal each one's runs made with nothing else alive."""
+    cases = [impact_case(250.0), impact_case(200.0, fracture_mode="element"),
+             elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6)]
+    probes = {"centre": (0.06, 0.06)}
+    legs = (0.4, 0.7, 1.0)    # fractions of each case's end time, run one after another
+
+    def t_of(k, f):
+        return f * (T_IMPACT if cases[k].ball is not None else 600 * 2e-6)
+
+    sims = [td.Simulation.from_case(c) for c in cases]
+    together = {k: [] for k in range(3)}
+    for f in legs:
+        for k in (2, 0, 1):
+            together[k].append(sims[k].run(t_of(k, f), probes=probes, samples=7))
+            assert sims[k]._group.slots == [0]   # the case that ran last is in slot 0
+    snaps = [s.snapshot() for s in sims]
+    for s in sims:
+        s.close()
+    assert sims[0].program is sims[1].program
+    for k, c in enumerate(cases):
+        sim = td.Simulation.from_case(c)
+        for leg, f in enumerate(legs):
+            assert_same_result(together[k][leg], sim.run(t_of(k, f), probes=probes, samples=7))
+        alone = sim.snapshot()
+        sim.close()
+        for name, a in snaps[k].items():
+            if isinstance(a, np.ndarray):
+                assert np.allclose(a, alone[name], rtol=1e-12, atol=1e-300), name
+    assert together[0][-1].series["broken_joints"][-1] > 0

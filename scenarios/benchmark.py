@@ -321,7 +321,8 @@ def user_path(td, n, n_steps, repeats, sp):
     dt = _formula_dt(plate)
     load = [td.PointLoad(at=(0.5 * A, 0.5 * A), force=1.0)]
     probe = {"centre": (0.5 * A, 0.5 * A)}
-    best = {k: np.inf for k in ("taichi_build", "taichi_run", "taichi", "scipy_assemble", "scipy_run", "scipy")}
+    best = {k: np.inf for k in ("taichi_build", "taichi_run", "taichi", "scipy_assemble", "scipy_run", "scipy",
+                                "scipy_plain_run", "scipy_plain")}
     agree, samples, stepping = None, None, None
     for _ in range(repeats):   # interleaved
         t0 = time.perf_counter()
@@ -337,8 +338,12 @@ def user_path(td, n, n_steps, repeats, sp):
         t4 = time.perf_counter()
         _, w_sc = sb.leapfrog(asm, sp.f, dt, n_steps, probe_index=sp.c, record_steps=steps)
         t5 = time.perf_counter()
+        # the textbook loop (PERFORMANCE.md's baseline, the one the floors were set against)
+        sb.leapfrog(asm, sp.f, dt, n_steps, probe_index=sp.c, record_steps=steps, method="plain")
+        t6 = time.perf_counter()
         for k, v in (("taichi_build", t1 - t0), ("taichi_run", t2 - t1), ("taichi", t2 - t0),
-                     ("scipy_assemble", t4 - t3), ("scipy_run", t5 - t4), ("scipy", t5 - t3)):
+                     ("scipy_assemble", t4 - t3), ("scipy_run", t5 - t4), ("scipy", t5 - t3),
+                     ("scipy_plain_run", t6 - t5), ("scipy_plain", t6 - t5 + t4 - t3)):
             best[k] = min(best[k], v)
         w = res.probes["centre"]
         agree = float(np.max(np.abs(w - w_sc)) / np.max(np.abs(w_sc)))
@@ -346,11 +351,13 @@ def user_path(td, n, n_steps, repeats, sp):
     row = {"n": n, "steps": n_steps, "samples": samples, "stepping": stepping, "agreement_with_scipy": agree,
            **{f"{k}_s": v for k, v in best.items()}}
     row["ratio"] = best["scipy"] / best["taichi"]
+    row["ratio_to_plain"] = best["scipy_plain"] / best["taichi"]
     row["ratio_run_only"] = best["scipy_run"] / best["taichi_run"]
     fl = USER_FLOORS.get(n)
     if fl is not None:
         row["floor"] = fl
         row["meets_floor"] = bool(row["ratio"] >= fl)
+        row["meets_floor_plain"] = bool(row["ratio_to_plain"] >= fl)
     return row
 
 
@@ -534,18 +541,20 @@ def markdown(res) -> str:
     L.append("")
     L.append("The user's path: a new `Simulation` (default stepping, dt of the baseline, a structure already "
              "compiled in the process) + `run` with the default samples and a centre probe, against the SciPy "
-             "baseline as a user runs it (assemble K, then the tuned leapfrog recording the probe at the same "
-             "steps); min of repeats, interleaved:")
+             "baseline as a user runs it (assemble K, then the leapfrog recording the probe at the same "
+             "steps: the tuned loop, and the textbook one the issue's floors were set against); min of repeats, "
+             "interleaved:")
     L.append("")
-    L.append("| grid | steps | samples | path | taichi_dem build + run | SciPy assemble + run | **ratio** | floor | "
-             "pass | run only: taichi_dem | SciPy | ratio |")
-    L.append("|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---:|---:|")
+    L.append("| grid | steps | samples | path | taichi_dem build + run | SciPy tuned: assemble + run | **ratio** | "
+             "pass | SciPy textbook: assemble + run | **ratio** | pass | floor | run only: taichi_dem | SciPy tuned |")
+    L.append("|---:|---:|---:|---|---:|---:|---:|---|---:|---:|---|---:|---:|---:|")
     for r in res["user_path"]:
         L.append(f"| {r['n']} x {r['n']} | {r['steps']} | {r['samples']} | {r['stepping']} | "
                  f"{r['taichi_build_s']:.3f} + {r['taichi_run_s']:.3f} s | {r['scipy_assemble_s']:.3f} + "
-                 f"{r['scipy_run_s']:.3f} s | **{r['ratio']:.2f}x** | {r.get('floor', 0):.1f}x | "
-                 f"{'yes' if r.get('meets_floor') else 'NO'} | {r['taichi_run_s']:.3f} s | {r['scipy_run_s']:.3f} s | "
-                 f"{r['ratio_run_only']:.2f}x |")
+                 f"{r['scipy_run_s']:.3f} s | **{r['ratio']:.2f}x** | {'yes' if r.get('meets_floor') else 'NO'} | "
+                 f"{r['scipy_assemble_s']:.3f} + {r['scipy_plain_run_s']:.3f} s | **{r['ratio_to_plain']:.2f}x** | "
+                 f"{'yes' if r.get('meets_floor_plain') else 'NO'} | {r.get('floor', 0):.1f}x | "
+                 f"{r['taichi_run_s']:.3f} s | {r['scipy_run_s']:.3f} s |")
     su = res["setup"]
     L.append("")
     L.append(f"Set-up of a structure already compiled in the process: build the Simulation + its first 10 steps "

@@ -69,9 +69,17 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         fbi = ti.FieldsBuilder()
         real = ti.lang.impl.get_runtime().default_fp  # f64 (td.init default) or f32 if asked
 
+        blocks = {}
+
+        def case_block(dtype):
+            key = dtype == ti.i32
+            if key not in blocks:
+                blocks[key] = (fbi if key else fb).dense(ti.i, C)
+            return blocks[key]
+
         def node_field(dtype=real):
             f = ti.field(dtype)
-            (fbi if dtype == ti.i32 else fb).dense(ti.ijk, (C, nx, ny)).place(f)
+            case_block(dtype).dense(ti.jk, (nx, ny)).place(f)
             return f
 
         def case_field(dtype, *shape):
@@ -86,7 +94,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         if not self.beam:
             self.my = node_field()   # y-bending joint moment [N m]
             self.mt = ti.field(real)  # twist cell generalised force T = dU/dc [N]
-            fb.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.mt)
+            case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.mt)
         if self.plastic:
             self.thp_x = node_field()  # plastic angle of the x joint [rad]
             self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
@@ -98,7 +106,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
             if not self.beam:
                 self.intact_y = node_field(ti.i32)
                 self.intact_t = ti.field(ti.i32)
-                fbi.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.intact_t)
+                case_block(ti.i32).dense(ti.jk, (nx - 1, ny - 1)).place(self.intact_t)
             self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
         if self.with_ball:
             self.fc = node_field()                       # contact force on the node [N] (z)

@@ -157,7 +157,7 @@ class _Group:
     def _critical_dt(self, k, case) -> float:
         """2/omega_max: the plate's operator (one Lanczos estimate per structure, scaled) plus a
         bound for the contact's stiffening."""
-        from .stability import (REORTHOGONALISE_MAX, checkerboard_start, contact_lambda_bound, lanczos_lambda_max,
+        from .stability import (REORTHOGONALISE_MAX, checkerboard, contact_lambda_bound, lanczos_lambda_max,
                                 plate_lambda_max)
         from .structure import contact_constant
 
@@ -171,12 +171,24 @@ class _Group:
 
                 self._upload(np.array([parameters(c, 1.0) for c in self.cases]))
                 self._provisional = True
-            inv_sqrt_m = 1.0 / np.sqrt(mass[free])
-            apply = self.stiffness_operator(k, keep_state=False)
-            n_free = int(free.sum())
-            # large grids: start from the checkerboard (about half the iterations of a random start)
-            start = checkerboard_start(plate) * np.sqrt(mass[free]) if n_free > REORTHOGONALISE_MAX else None
-            return lanczos_lambda_max(lambda u: apply(u * inv_sqrt_m) * inv_sqrt_m, n_free, start=start)
+            # Lanczos on M^-1/2 K M^-1/2 over the whole grid with the fixed nodes' entries kept zero
+            # (the operator's spectrum on the free nodes, plus zeros): masks instead of gathers and
+            # scatters, a third of the cost of an iteration at 1281 x 1281
+            scale = np.where(free, 1.0 / np.sqrt(np.where(free, mass, 1.0)), 0.0)
+            prog = self.prog
+
+            def matvec(u):
+                out = np.empty(plate.shape)
+                prog.activate([self.slots[k]])
+                prog.apply_stiffness(u.reshape(plate.shape), scale, out)
+                return out.ravel()
+
+            if int(free.sum()) > REORTHOGONALISE_MAX:
+                # large grids: start from the checkerboard (about half the iterations of a random start)
+                start = (checkerboard(plate) * np.sqrt(mass)).ravel()
+            else:
+                start = np.random.default_rng(0).standard_normal(plate.nx * plate.ny)
+            return lanczos_lambda_max(matvec, plate.nx * plate.ny, start=start * (scale > 0).ravel())
 
         lam = plate_lambda_max(plate, estimate)
         lam_contact = 0.0
@@ -198,15 +210,16 @@ class _Group:
         prog = self.prog
         buf = np.zeros(shape)
         out = np.zeros(shape)
+        ones = np.ones(shape)
 
         def apply(u):
             slot = self.slots[k]   # read at each call: the case may have moved to slot 0
             prog.activate([slot])
             saved = prog.w.to_numpy()[slot] if keep_state else None
             buf[free] = u
-            prog.apply_stiffness(buf, out)
+            prog.apply_stiffness(buf, ones, out)
             if saved is not None:
-                prog.apply_stiffness(saved, np.zeros(shape))   # puts w back (the force pass is harmless)
+                prog.apply_stiffness(saved, ones, np.zeros(shape))   # puts w back (the force pass is harmless)
             return out[free].copy()
 
         return apply

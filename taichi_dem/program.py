@@ -579,10 +579,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                     self._record(c, self._params(c))
 
     @ti.kernel
-    def apply_stiffness(self, u: ti.types.ndarray(), out: ti.types.ndarray()):
-        """out = -force = K u for the first active case (w is overwritten with u; no loads)."""
-        for i, j in ti.ndrange(self.nx, self.ny):
-            self.w[self.act[0], i, j] = u[i, j]
+    def apply_stiffness(self, u: ti.types.ndarray(), s: ti.types.ndarray(), out: ti.types.ndarray()):
+        """out = s K (s u) (s a diagonal scaling, e.g. M^-1/2 masked to the free nodes) for the
+        first active case; w is overwritten with s u; no loads. Copies run by rows."""
+        c0 = self.act[0]
+        for i in range(self.nx):
+            for j in range(self.ny):
+                self.w[c0, i, j] = s[i, j] * u[i, j]
         if ti.static(self.fused):
             for _ in range(1):
                 c = self.act[0]
@@ -590,8 +593,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         else:
             self._all_take_part()
             self._parallel_stages(OPERATOR)
-        for i, j in ti.ndrange(self.nx, self.ny):
-            out[i, j] = -self.force[self.act[0], i, j]
+        for i in range(self.nx):
+            for j in range(self.ny):
+                out[i, j] = -s[i, j] * self.force[c0, i, j]
 
     @ti.kernel
     def joint_angles(self, c: ti.i32, tx: ti.types.ndarray(), ty: ti.types.ndarray(), tt: ti.types.ndarray()):

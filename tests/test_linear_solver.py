@@ -189,3 +189,30 @@ def test_critical_dt_matches_independent_eigenvalue_solver(sim_factory, study, s
     w = sim_factory(plate, loads=loads).static_deflection(rtol=1e-12)
     w_ref = sb.static_solve(asm, f).reshape(plate.shape)
     assert np.max(np.abs(w - w_ref)) <= 1e-9 * np.max(np.abs(w_ref))
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.3])
+def test_large_grid_critical_dt_matches_the_closed_form(sim_factory, nu):
+    """Above REORTHOGONALISE_MAX unknowns the estimate is plain Lanczos from a checkerboard start.
+    For simply supported edges the top eigenpair is known exactly: the (n-2, n-2) sine mode, with
+    lambda_max = D/(rho h) (s_x/dx^2 + s_y/dy^2)^2, s = 4 sin^2((n-2) pi / (2 (n-1))) (the bending,
+    Poisson and twisting terms of the discrete operator add up to the square). Lanczos approaches
+    lambda_max from below, so the estimated step is never below the exact one."""
+    from taichi_dem import stability
+
+    nx, ny = 251, 231
+    assert (nx - 2) * (ny - 2) > stability.REORTHOGONALISE_MAX
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=nu)
+    plate = td.Plate(size=(1.2, 0.9), shape=(nx, ny), thickness=0.008, material=mat, edges=SS)
+    stability.forget_spectral_radii()
+    original = stability._read_disk
+    try:
+        stability._read_disk = lambda: {}      # a fresh estimate, not one cached by an earlier run
+        dt = sim_factory(plate).critical_dt
+    finally:
+        stability._read_disk = original
+    sx = 4.0 * np.sin((nx - 2) * np.pi / (2 * (nx - 1))) ** 2
+    sy = 4.0 * np.sin((ny - 2) * np.pi / (2 * (ny - 1))) ** 2
+    lam = plate.rigidity / (2700.0 * 0.008) * (sx / plate.dx**2 + sy / plate.dy**2) ** 2
+    exact = 2.0 / np.sqrt(lam)
+    assert exact * (1 - 1e-12) <= dt <= exact * (1 + 3e-7)

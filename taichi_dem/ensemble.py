@@ -33,6 +33,7 @@ RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
 # work in the first step of a load that starts from zero.)
 RUNAWAY_FACTOR = 1e6
 DEFAULT_SAMPLES = 1000
+CHUNK_WORK = 40_000_000   # node-updates of a fused launch under constant loads (a progress bar still moves)
 
 
 class InstabilityError(RuntimeError):
@@ -404,6 +405,11 @@ class _Group:
             active = [k for k in range(n) if not plans[k]["done"]]
             if not active:
                 break
+            # a launch is at most MAX_CHUNK steps (the length of a load table); with constant loads
+            # a fused launch may run longer, up to about CHUNK_WORK node-updates (~0.1 s of work)
+            long_chunk = MAX_CHUNK
+            if self.structure.stepping == "fused":
+                long_chunk = max(MAX_CHUNK, CHUNK_WORK // (self.structure.nodes * len(active)))
             targets = np.zeros(len(active), dtype=np.int32)
             rec_steps = np.zeros((len(active), cap), dtype=np.int32)
             rec_n = np.zeros(len(active), dtype=np.int32)
@@ -411,7 +417,7 @@ class _Group:
                 pl, st = plans[k], self.states[k]
                 cur, end = st.step_count, pl["n0"] + pl["n_total"]
                 pending = pl["rec"][pl["next_rec"]:]
-                tgt = min(end, cur + MAX_CHUNK)
+                tgt = min(end, cur + (long_chunk if st.loads_constant else MAX_CHUNK))
                 ev = [e for e in pl["events"] if e > cur]
                 if ev:
                     tgt = min(tgt, ev[0])

@@ -16,12 +16,21 @@ from .loads import PointLoad
 from .plate import Plate
 
 FRACTURE_MODES = ("joint", "element")
+ELEMENT_MASSES = ("tributary", "sphere")
+FAILED_ELEMENTS = ("meet_ball", "vanish")
+TWISTING = ("elastic", "plastic")
 
 
 def default_element_radius(plate: Plate) -> float:
     """Radius r [m] of the plate's element spheres when the ball does not set it: half the spacing
     (the smaller one of a plate; a beam's dx)."""
     return 0.5 * (plate.dx if plate.is_beam else min(plate.dx, plate.dy))
+
+
+def _choice(name, value, allowed):
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} = {value!r}; allowed: {list(allowed)}")
+    return value
 
 
 class Case:
@@ -38,12 +47,25 @@ class Case:
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid; zero on supported edges.
 
+    Readings of the paper it leaves open (the defaults are the model as it was before they existed):
+
+    element_mass: "tributary" (default: node mass rho h a_i b_j, its tributary area) or "sphere"
+              (every node carries the mass of its element sphere, rho 4/3 pi r_e^3, r_e =
+              :attr:`element_radius`; without a ball that is :func:`default_element_radius`).
+    failed_elements: "meet_ball" (default: a failed element keeps its contact sphere) or "vanish"
+              (a failed element no longer meets the ball; its mass point keeps moving freely). Only
+              with fracture_mode="element", a material with a fracture strain and a ball.
+    twisting: "elastic" (default: the twisting joints stay elastic until a crack releases them) or
+              "plastic" (they follow the bending joints' moment law, capped by the same moment per
+              unit width, m_xy <= 1.5 sigma_0 h^2/6). Plates only, material with a yield stress.
+
     The attributes carry the names above; ``load_nodes``, ``w0`` and ``v0`` are derived.
     """
 
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
-                 fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None):
+                 fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
+                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic"):
         if not isinstance(plate, Plate):
             raise TypeError(f"plate must be a taichi_dem.Plate, got {plate!r}")
         if isinstance(loads, PointLoad):
@@ -60,6 +82,7 @@ class Case:
         self.safety = require_real("safety", safety, low=0.0, high=1.0, low_open=True)
         if fracture_mode not in FRACTURE_MODES:
             raise ValueError(f"fracture_mode = {fracture_mode!r}; allowed: {list(FRACTURE_MODES)}")
+        self._check_readings(plate, ball, fracture_mode, element_mass, failed_elements, twisting)
         if dt is not None:
             dt = require_real("dt", dt, positive=True)
         if not isinstance(allow_unstable, (bool, np.bool_)):
@@ -70,6 +93,9 @@ class Case:
         self.dt = dt
         self.allow_unstable = bool(allow_unstable)
         self.fracture_mode = fracture_mode
+        self.element_mass = element_mass
+        self.failed_elements = failed_elements
+        self.twisting = twisting
         self.initial_deflection = initial_deflection
         self.initial_velocity = initial_velocity
         fixed = plate.fixed_mask()
@@ -87,13 +113,59 @@ class Case:
         if ball is not None:
             self._check_ball_start()
 
+    @staticmethod
+    def _check_readings(plate, ball, fracture_mode, element_mass, failed_elements, twisting):
+        """The readings of the paper (element_mass, failed_elements, twisting) and the combinations
+        they need, refused before any work."""
+        _choice("element_mass", element_mass, ELEMENT_MASSES)
+        _choice("failed_elements", failed_elements, FAILED_ELEMENTS)
+        _choice("twisting", twisting, TWISTING)
+        mat = plate.material
+        if failed_elements == "vanish":
+            missing = []
+            if fracture_mode != "element":
+                missing.append(f"fracture_mode='element' (got {fracture_mode!r})")
+            if not mat.breakable:
+                missing.append("a material with a fracture_strain")
+            if ball is None:
+                missing.append("a ball")
+            if missing:
+                raise ValueError(f"failed_elements = 'vanish' (a failed element no longer meets the ball) needs "
+                                 f"{' and '.join(missing)}; allowed otherwise: failed_elements='meet_ball'")
+        if twisting == "plastic":
+            if plate.is_beam:
+                raise ValueError("twisting = 'plastic' needs a plate: a beam (shape (n, 1)) has no twisting "
+                                 "joints; allowed for a beam: twisting='elastic'")
+            if not mat.plastic:
+                raise ValueError("twisting = 'plastic' needs a material with a yield_stress (the moment law "
+                                 "caps the twisting moment at 1.5 sigma_0 h^2/6); allowed for an elastic "
+                                 "material: twisting='elastic'")
+
     @property
-    def element_radius(self) -> Optional[float]:
-        """Radius of the plate's element spheres for the contact [m] (None without a ball)."""
-        if self.ball is None:
-            return None
-        r = self.ball.element_radius
+    def element_radius(self) -> float:
+        """Radius of the plate's element spheres [m]: the ball's ``element_radius`` if it sets one,
+        else :func:`default_element_radius` (half the spacing). The contact uses it, and the
+        sphere masses (element_mass="sphere") too, with or without a ball."""
+        r = self.ball.element_radius if self.ball is not None else None
         return float(r) if r is not None else default_element_radius(self.plate)
+
+    @property
+    def sphere_mass(self) -> float:
+        """Mass of one element sphere, rho 4/3 pi r_e^3 [kg] (the node mass with element_mass="sphere")."""
+        return float(self.plate.material.density * 4.0 / 3.0 * np.pi * self.element_radius**3)
+
+    def masses(self) -> np.ndarray:
+        """The node masses [kg], shape (nx, ny): rho h a_i b_j (element_mass="tributary") or the
+        element sphere's rho 4/3 pi r_e^3 at every node ("sphere"). The one place they are defined
+        for Python (the kernels read the same choice from the parameter row: structure.parameters)."""
+        if self.element_mass == "sphere":
+            return np.full(self.plate.shape, self.sphere_mass)
+        return self.plate.masses()
+
+    @property
+    def plastic_twisting(self) -> bool:
+        """True when the twisting joints follow the moment law (twisting="plastic")."""
+        return self.twisting == "plastic"
 
     @property
     def breaks_elements(self) -> bool:
@@ -142,4 +214,8 @@ class Case:
         parts.append(f"dt={self.dt!r}")
         if self.plate.material.breakable:
             parts.append(f"fracture_mode={self.fracture_mode!r}")
+        for name, default in (("element_mass", "tributary"), ("failed_elements", "meet_ball"),
+                              ("twisting", "elastic")):
+            if getattr(self, name) != default:
+                parts.append(f"{name}={getattr(self, name)!r}")
         return f"Case({', '.join(parts)})"

@@ -164,7 +164,7 @@ class _Group:
 
         plate = case.plate
         free = ~case.fixed
-        mass = plate.masses()
+        mass = case.masses()
 
         def estimate():
             if not self._provisional:   # the operator kernel reads the cases' parameters (not dt)
@@ -191,7 +191,7 @@ class _Group:
                 start = np.random.default_rng(0).standard_normal(plate.nx * plate.ny)
             return lanczos_lambda_max(matvec, plate.nx * plate.ny, start=start * (scale > 0).ravel())
 
-        lam = plate_lambda_max(plate, estimate)
+        lam = plate_lambda_max(plate, estimate, node_mass=case.sphere_mass if case.element_mass == "sphere" else None)
         lam_contact = 0.0
         if case.ball is not None:
             b = case.ball
@@ -564,7 +564,7 @@ class _Group:
     # ------------------------------------------------------------------ state of one case
     def snapshot(self, k: int) -> dict:
         """Current state of case k as NumPy arrays (see Simulation.snapshot)."""
-        from .structure import TH0X, TH0Y
+        from .structure import DY, TH0T, TH0X, TH0Y
 
         self.diagnostics(k)
         st, prog, c = self.states[k], self.prog, self.slots[k]
@@ -572,7 +572,7 @@ class _Group:
         nx, ny = p.shape
         w = prog.w.to_numpy()[c]
         f = prog.force.to_numpy()[c]
-        v = prog.v.to_numpy()[c] + 0.5 * st.dt * f / p.masses()
+        v = prog.v.to_numpy()[c] + 0.5 * st.dt * f / st.case.masses()
         tx = np.zeros((nx, ny))
         ty = np.zeros((nx, ny))
         tt = np.zeros((max(nx - 1, 1), max(ny - 1, 1)))
@@ -590,6 +590,9 @@ class _Group:
                 snap["theta_p_y"] = prog.thp_y.to_numpy()[c]
                 yielded |= prog.thb_y.to_numpy()[c] > par[TH0Y]
             snap["yielded"] = yielded
+            if st.case.plastic_twisting:
+                snap["theta_p_twist"] = prog.thp_t.to_numpy()[c] / par[DY]   # c_p/dy, as theta_twist
+                snap["yielded_twist"] = prog.thb_t.to_numpy()[c] > par[TH0T]
         if mat.breakable:
             ix = prog.intact_x.to_numpy()[c].astype(bool)
             snap["intact_x"] = ix
@@ -601,10 +604,14 @@ class _Group:
             else:
                 iy = it = None
             snap["detached"] = _detached(p, st.case.fixed, ix, iy, it)
+            snap["failed"] = prog.failed.to_numpy()[c].astype(bool)   # element mode (all False in joint mode)
         if st.case.ball is not None:
             from .structure import BALL_M
 
             snap["ball_center"] = prog.ball_x.to_numpy()[c].copy()
+            fc = np.zeros((nx, ny))
+            prog.contact_forces(c, fc)
+            snap["contact_force"] = fc
             snap["ball_velocity"] = prog.ball_v.to_numpy()[c] + 0.5 * st.dt * prog.ball_f.to_numpy()[c] / par[BALL_M]
         return snap
 

@@ -27,7 +27,7 @@ from .stages.geometry import Geometry
 from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
-from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, TH0X, TH0Y
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -50,6 +50,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self.e_x0, self.e_x1, self.e_y0, self.e_y1 = S.edges
         self.cx0, self.cx1, self.cy0, self.cy1 = (S.edge_weight(k) for k in range(4))
         self.plastic, self.breakable = S.plastic, S.breakable
+        self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.poisson = S.poisson
         self.with_ball = S.ball
         self.n_loads = S.n_loads
@@ -101,6 +102,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
             if not self.beam:
                 self.thp_y = node_field()
                 self.thb_y = node_field()
+        if self.plastic_twist:
+            self.thp_t = ti.field(real)   # plastic cross difference c_p of the twist cell [m]
+            self.thb_t = ti.field(real)   # furthest backbone cross difference reached [m]
+            fb.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.thp_t, self.thb_t)
         if self.breakable:
             self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
             if not self.beam:
@@ -139,7 +144,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
         # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
-        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "intact_x",
+        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t", "intact_x",
                  "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
                  "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step")
         self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
@@ -253,6 +258,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                     self.mt[c, i, j] = 0.0
                     if ti.static(self.breakable):
                         self.intact_t[c, i, j] = 1
+                    if ti.static(self.plastic_twist):
+                        self.thp_t[c, i, j] = 0.0
+                        self.thb_t[c, i, j] = prm[q, TH0T]
             if ti.static(self.plastic):
                 self.thp_x[c, i, j] = 0.0
                 self.thb_x[c, i, j] = prm[q, TH0X]
@@ -596,6 +604,17 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         for i in range(self.nx):
             for j in range(self.ny):
                 out[i, j] = -s[i, j] * self.force[c0, i, j]
+
+    @ti.kernel
+    def contact_forces(self, c: ti.i32, out: ti.types.ndarray()):
+        """Contact force [N] (z) of the ball on each node of case c at its current state, by the
+        contact law of the step (a failed element with failed_elements="vanish" carries none)."""
+        for i, j in ti.ndrange(self.nx, self.ny):
+            out[i, j] = 0.0
+            if ti.static(self.with_ball):
+                hit, f, n, e = self._contact_at(c, self._params(c), self.ball_x[c], i, j)
+                if hit == 1:
+                    out[i, j] = -f * n[2]
 
     @ti.kernel
     def joint_angles(self, c: ti.i32, tx: ti.types.ndarray(), ty: ti.types.ndarray(), tt: ti.types.ndarray()):

@@ -32,6 +32,10 @@ class Simulation:
               that involves the node breaks). Used only when the material has a fracture strain.
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid (broadcast over the node coordinates); zero on supported edges.
+    element_mass, failed_elements, twisting: readings of the paper it leaves open (see
+              :class:`Case`): "tributary" / "sphere" node masses; whether a failed element
+              "meet_ball"s or "vanish"es; "elastic" / "plastic" twisting joints. The defaults are
+              the model as it was before these options existed.
     stepping: "auto", "fused" (many steps per kernel launch, serial; CPU only) or "per_step" (one
               parallel launch per step). Both give identical results (to round-off); "auto" picks
               "fused" on the CPU up to FUSED_MAX_NODES nodes, else "per_step".
@@ -43,10 +47,12 @@ class Simulation:
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
                  fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
+                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic",
                  stepping: str = "auto"):
         case = Case(plate, loads, ball, dt, safety=safety, allow_unstable=allow_unstable,
                     fracture_mode=fracture_mode, initial_deflection=initial_deflection,
-                    initial_velocity=initial_velocity)
+                    initial_velocity=initial_velocity, element_mass=element_mass,
+                    failed_elements=failed_elements, twisting=twisting)
         self._init_case(case, stepping)
 
     @classmethod
@@ -64,6 +70,9 @@ class Simulation:
         self.loads = list(case.loads)
         self.ball = case.ball
         self.fracture_mode = case.fracture_mode
+        self.element_mass = case.element_mass
+        self.failed_elements = case.failed_elements
+        self.twisting = case.twisting
         self.safety = case.safety
         self._ens = Ensemble([case], stepping=stepping)
         self._group, self._k = self._ens._where[0]
@@ -184,8 +193,10 @@ class Simulation:
 
         "w" [m], "v" [m/s] (synchronous with w), "theta_x", "theta_y" [rad] (bending angles),
         "theta_twist" [rad] (shape (nx-1, ny-1), per cell, c/dy), and with plasticity
-        "theta_p_x", "theta_p_y", "yielded"; with fracture "intact_x", "intact_y",
-        "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,).
+        "theta_p_x", "theta_p_y", "yielded" (and with twisting="plastic" the cells' "theta_p_twist"
+        [rad, c_p/dy] and "yielded_twist"); with fracture "failed" (element mode), "intact_x", "intact_y",
+        "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,) and
+        "contact_force" [N], the ball's force on each node (z) at this state.
         """
         return self._ens.snapshot(0)
 

@@ -91,6 +91,10 @@ def contact_lambda_bound(k_contact: float, hertz: bool, ball_mass: float, ball_s
 # For a fixed grid, edge kinds, Poisson's ratio and aspect ratio dy/dx, every entry of M^-1 K is
 # D / (rho h dx^4) times a number of the grid alone, so lambda_max = lam_hat D / (rho h dx^4) with a
 # dimensionless lam_hat estimated once (cached in the process and on disk, beside the kernel cache).
+# With element-sphere masses (element_mass="sphere") every node has the same mass m_s, M = m_s I,
+# and every entry of K is D dy / dx^3 times a number of the grid: lambda_max = lam_hat_s D dy /
+# (m_s dx^3), with lam_hat_s = lambda_max(K) dx^3 / (D dy) its own dimensionless number, under its
+# own key (the tributary key is unchanged: "|mass=sphere" is appended for the sphere masses).
 _LAMBDA_HAT: dict = {}
 _DISK_NAME = "taichi_dem_spectral_radius.json"
 # part of every key: raise it when the assembled operator (or how lam_hat is estimated) changes
@@ -98,16 +102,21 @@ _DISK_NAME = "taichi_dem_spectral_radius.json"
 OPERATOR_VERSION = 2
 
 
-def spectral_key(plate) -> str:
-    """What lam_hat depends on: grid, edges, Poisson's ratio (plates) and dy/dx (plates)."""
+def spectral_key(plate, sphere_masses: bool = False) -> str:
+    """What lam_hat depends on: grid, edges, Poisson's ratio (plates), dy/dx (plates) and the mass
+    model (tributary masses, or equal element-sphere masses: another key, "|mass=sphere")."""
     nu = 0.0 if plate.is_beam else float(plate.material.poisson)
     aspect = 1.0 if plate.is_beam else float(plate.dy / plate.dx)
     edges = ",".join(plate.edges[e] for e in ("x0", "x1", "y0", "y1"))
-    return f"v{OPERATOR_VERSION}|{plate.nx}x{plate.ny}|{edges}|nu={nu!r}|dy/dx={aspect!r}"
+    key = f"v{OPERATOR_VERSION}|{plate.nx}x{plate.ny}|{edges}|nu={nu!r}|dy/dx={aspect!r}"
+    return key + "|mass=sphere" if sphere_masses else key
 
 
-def operator_scale(plate) -> float:
-    """D / (rho h dx^4) [1/s^2]: lambda_max of M^-1 K is lam_hat times this."""
+def operator_scale(plate, node_mass=None) -> float:
+    """[1/s^2]: lambda_max of M^-1 K is lam_hat times this. Tributary masses (node_mass None):
+    D / (rho h dx^4); equal node masses node_mass = m_s [kg]: D dy / (m_s dx^3)."""
+    if node_mass is not None:
+        return float(plate.rigidity * plate.dy / (float(node_mass) * plate.dx**3))
     return float(plate.rigidity / (plate.material.density * plate.thickness * plate.dx**4))
 
 
@@ -179,18 +188,21 @@ def checkerboard(plate, seed: int = 0, envelope: bool = True):
     return (-1.0) ** (i + j) * e * (1.0 + 0.1 * r)
 
 
-def plate_lambda_max(plate, estimate) -> float:
+def plate_lambda_max(plate, estimate, node_mass=None) -> float:
     """lambda_max(M^-1 K) of ``plate`` [1/s^2]; ``estimate()`` (a Lanczos run on this plate's own
-    operator) is called only when the structure's lam_hat is neither in the process nor on disk."""
-    key = spectral_key(plate)
+    operator with its own masses) is called only when the structure's lam_hat is neither in the
+    process nor on disk. node_mass: None for the tributary masses rho h a_i b_j, or the mass m_s
+    [kg] of every node (element spheres, element_mass="sphere")."""
+    key = spectral_key(plate, sphere_masses=node_mass is not None)
+    scale = operator_scale(plate, node_mass)
     lam_hat = _LAMBDA_HAT.get(key)
     if lam_hat is None:
         lam_hat = _read_disk().get(key)
         if lam_hat is None:
-            lam_hat = float(estimate()) / operator_scale(plate)
+            lam_hat = float(estimate()) / scale
             _write_disk(key, lam_hat)
         _LAMBDA_HAT[key] = lam_hat
-    return lam_hat * operator_scale(plate)
+    return lam_hat * scale
 
 
 def forget_spectral_radii(disk: bool = False) -> None:

@@ -1,7 +1,9 @@
 """What decides the generated code (Structure) and what only sets numbers in it (parameters).
 
 The modelling options that studies compare side by side (what fails, a joint or its element; the
-contact law) are parameters too, so that one launch steps all of them.
+contact law; the node masses, tributary or element sphere; whether a failed element still meets
+the ball) are parameters too, so that one launch steps all of them. Plastic twisting joints are
+compiled (they need plastic state per twist cell, allocated only then).
 
 Plain Python/NumPy, no Taichi. A :class:`Structure` is frozen and hashable: it is the key of the
 compiled-program cache (taichi_dem.program), so every case with the same structure runs on one
@@ -22,7 +24,10 @@ MAX_PROBES = 32       # probes recorded inside a launch
 
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
- BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, N_PARAMS) = range(25)
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, NODE_MASS, VANISH, TH0T, N_PARAMS) = range(28)
+# NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
+# VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
+# twist cell, 2 M0W / kt [m] (twisting="plastic")
 
 
 @dataclass(frozen=True)
@@ -34,7 +39,8 @@ class Structure:
     poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
     ball: whether a rigid ball is there; n_loads: number of point loads;
     stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
-    per step); precision: "f64" or "f32" (Taichi's default_fp).
+    per step); precision: "f64" or "f32" (Taichi's default_fp); plastic_twist: the twisting joints
+    follow the moment law (Case twisting="plastic"; their plastic state is allocated only then).
     """
 
     shape: tuple
@@ -46,6 +52,7 @@ class Structure:
     n_loads: int
     stepping: str
     precision: str = "f64"
+    plastic_twist: bool = False
 
     @property
     def nx(self) -> int:
@@ -78,7 +85,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
     ball = case.ball is not None
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
-                     stepping=stepping, precision=precision)
+                     stepping=stepping, precision=precision,
+                     plastic_twist=case.plastic_twisting)
 
 
 def contact_constant(case) -> float:
@@ -107,6 +115,7 @@ def parameters(case, dt: float) -> np.ndarray:
     row[NU_D_DXDY] = nu * D / (dx * dy)
     row[KT] = 2.0 * (1.0 - nu) * D / (dx * dy)      # twist: T = kt * c [N]
     row[RHO_H] = mat.density * h
+    row[NODE_MASS] = case.sphere_mass if case.element_mass == "sphere" else 0.0   # 0: rho h a_i b_j
     row[LY] = float(p.size[1])
     row[DT] = float(dt)
     if mat.plastic:
@@ -114,11 +123,17 @@ def parameters(case, dt: float) -> np.ndarray:
         row[M0W] = mat.yield_stress * h**2 / 6.0
         row[TH0X] = row[M0W] * dx / D
         row[TH0Y] = row[M0W] * dy / D
+        # twist cell in (c, T): T = kt c = 2 m_xy, capped by the same M0 per unit width: first
+        # yield at T = 2 M0W, i.e. c_0 = 2 M0W / kt (used with twisting="plastic")
+        if not beam:
+            row[TH0T] = 2.0 * row[M0W] / row[KT]
     if mat.breakable:
         # theta_d = 2 eps_d d_e / h   (eq. 14)
         row[THDX] = 2.0 * mat.fracture_strain * dx / h
         row[THDY] = 2.0 * mat.fracture_strain * dy / h
         row[ELEMENT_MODE] = float(case.breaks_elements)   # what fails: a joint (0) or its element (1)
+        # a failed element no longer meets the ball (1) or keeps its contact sphere (0)
+        row[VANISH] = float(case.breaks_elements and case.failed_elements == "vanish")
     if case.ball is not None:
         b = case.ball
         row[BALL_R], row[BALL_M], row[R_E] = b.radius, b.mass, case.element_radius

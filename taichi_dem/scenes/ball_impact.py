@@ -35,7 +35,8 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     """The Table 1 scene as a :class:`~taichi_dem.Case`: the ball above the centre (moved by
     ``offset_x``, ``offset_y`` [m]), moving down at ``speed`` m/s. ``yield_stress`` [Pa] and
     ``fracture_strain`` replace Table 1's values (for scattered inputs); further keywords go to
-    the Case (safety, allow_unstable, initial_deflection, initial_velocity)."""
+    the Case (safety, allow_unstable, initial_deflection, initial_velocity, element_mass,
+    failed_elements, twisting)."""
     import taichi_dem as td
     from .._checks import require_real
 
@@ -72,7 +73,8 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
     return td.Simulation(case.plate, case.loads, case.ball, case.dt, safety=case.safety,
                          allow_unstable=case.allow_unstable, fracture_mode=case.fracture_mode,
                          initial_deflection=case.initial_deflection, initial_velocity=case.initial_velocity,
-                         stepping=stepping)
+                         element_mass=case.element_mass, failed_elements=case.failed_elements,
+                         twisting=case.twisting, stepping=stepping)
 
 
 def outcome(res, sim) -> dict:

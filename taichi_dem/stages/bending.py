@@ -199,14 +199,17 @@ class BendingJoints:
     @ti.func
     def _mark_failed_row(self, c, prm, i):
         """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
-        every joint that involves a failed element then breaks (_breaks_now). Nothing in joint mode."""
+        every joint that involves a failed element then breaks (_breaks_now). Nothing in joint mode.
+        With failed_elements="vanish" the element also stops meeting the ball, and the energy its
+        contact held is released into FRACTURE (stages.contact._released_contact)."""
         if prm[ELEMENT_MODE] > 0.5:
             self._mark_failed_elements_of_row(c, prm, i)
 
     @ti.func
     def _mark_failed_elements_of_row(self, c, prm, i):
         for j in range(self.ny):
-            f = self.failed[c, i, j]
+            was = self.failed[c, i, j]
+            f = was
             if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 1:
                 if ti.abs(self._theta_x(c, prm, i, j)) >= prm[THDX]:
                     f = 1
@@ -214,4 +217,8 @@ class BendingJoints:
                 if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 1:
                     if ti.abs(self._theta_y(c, prm, i, j)) >= prm[THDY]:
                         f = 1
+            if ti.static(self.with_ball):
+                if f == 1 and was == 0:
+                    # failed_elements="vanish": the contact it held goes with it (0 otherwise)
+                    self.diag[c, FRACTURE] += self._released_contact(c, prm, i, j)
             self.failed[c, i, j] = f

@@ -1,11 +1,66 @@
-"""Contact of the rigid ball with the plate's element spheres (Hertz or linear), one case."""
+"""Contact of the rigid ball with the plate's element spheres (Hertz or linear), one case.
+
+With failed_elements="vanish" (parameter VANISH) a failed element (element mode) no longer meets
+the ball: its sphere is skipped here and its mass point moves on freely. The contact energy it
+held when it failed is released into the fracture energy (:meth:`BallContact._released_contact`).
+"""
 import taichi as ti
 
-from ..structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, WIN, WIN_Y
+from ..structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, VANISH, WIN, WIN_Y
 from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, DIAGNOSE, START, STEP
 
 
 class BallContact:
+    @ti.func
+    def _contact_law(self, prm, delta):
+        """(F [N], stored energy [J]) of an overlap delta > 0 [m]: Hertz K delta^1.5 or linear k delta."""
+        f = 0.0
+        e = 0.0
+        if prm[HERTZ] > 0.5:
+            f = prm[K_C] * delta * ti.sqrt(delta)
+            e = 0.4 * f * delta
+        else:
+            f = prm[K_C] * delta
+            e = 0.5 * f * delta
+        return f, e
+
+    @ti.func
+    def _ball_offset(self, prm, xb, i, j, w):
+        """Ball centre minus the centre of element (i, j) at deflection w [m] (a 3-vector)."""
+        yj = 0.5 * prm[LY]
+        if ti.static(not self.beam):
+            yj = j * prm[DY]
+        return xb - ti.Vector([i * prm[DX], yj, w])
+
+    @ti.func
+    def _meets_ball(self, c, prm, i, j):
+        """1 if the sphere of element (i, j) takes part in the contact: always, except a failed
+        element with failed_elements="vanish"."""
+        m = 1
+        if ti.static(self.breakable):
+            if prm[VANISH] > 0.5:
+                if self.failed[c, i, j] == 1:
+                    m = 0
+        return m
+
+    @ti.func
+    def _contact_at(self, c, prm, xb, i, j):
+        """Contact of the ball (centre xb) with element (i, j): (1 if touching else 0, F [N],
+        unit normal from the element to the ball, stored energy [J])."""
+        hit = 0
+        f = 0.0
+        e = 0.0
+        n = ti.Vector([0.0, 0.0, 0.0])
+        if self._meets_ball(c, prm, i, j) == 1:
+            d = self._ball_offset(prm, xb, i, j, self.w[c, i, j])
+            dist = d.norm()
+            delta = prm[BALL_R] + prm[R_E] - dist
+            if delta > 0.0 and dist > 0.0:
+                hit = 1
+                f, e = self._contact_law(prm, delta)
+                n = d / dist
+        return hit, f, n, e
+
     @ti.func
     def _ball_contact(self, c, prm, mode: ti.template()):
         """Contact forces of case c: fc on the nodes, ball_f on the ball; then the ball's leapfrog."""
@@ -18,28 +73,13 @@ class BallContact:
         if ti.static(not self.beam):
             jc = int(ti.round(xb[1] / prm[DY]))
             nwj = int(prm[WIN_Y])
-        reach = prm[BALL_R] + prm[R_E]
         for a in range(2 * win + 1):
             for b in range(2 * nwj + 1):
                 i = ic - win + a
                 j = jc - nwj + b
                 if 0 <= i and i < self.nx and 0 <= j and j < self.ny:
-                    yj = 0.5 * prm[LY]
-                    if ti.static(not self.beam):
-                        yj = j * prm[DY]
-                    d = xb - ti.Vector([i * prm[DX], yj, self.w[c, i, j]])
-                    dist = d.norm()
-                    delta = reach - dist
-                    if delta > 0.0 and dist > 0.0:
-                        f = 0.0
-                        e = 0.0
-                        if prm[HERTZ] > 0.5:
-                            f = prm[K_C] * delta * ti.sqrt(delta)
-                            e = 0.4 * f * delta
-                        else:
-                            f = prm[K_C] * delta
-                            e = 0.5 * f * delta
-                        n = d / dist
+                    hit, f, n, e = self._contact_at(c, prm, xb, i, j)
+                    if hit == 1:
                         self.fc[c, i, j] = -f * n[2]
                         fb += f * n
                         if ti.static(mode == DIAGNOSE):
@@ -58,3 +98,27 @@ class BallContact:
         if ti.static(mode == STEP):
             self.ball_v[c] += dt * fb / mb
             self.ball_x[c] += dt * self.ball_v[c]
+
+    @ti.func
+    def _released_contact(self, c, prm, i, j):
+        """Energy [J] released when element (i, j) fails at this pass and (VANISH) stops meeting the
+        ball: what its contact held at the previous step plus the work the leapfrog did on it
+        since, by its own trapezoidal rule with the force gone now (as a breaking joint's, see
+        _bending_joint): E_{n-1} - 1/2 F_{n-1} n_{n-1} . (dx_ball - dx_element). The previous state
+        is the current one less dt times the half-step velocities (w_n = w_{n-1} + dt v_{n-1/2}).
+        Called before the contact of the pass (the ball's velocity is still v_{n-1/2}); nothing
+        at the first step, which has no previous contact."""
+        r = 0.0
+        if ti.static(self.with_ball):
+            if prm[VANISH] > 0.5 and self.step_n[c] > 0:
+                dt = prm[DT]
+                vb = self.ball_v[c]
+                vw = self.v[c, i, j]
+                d = self._ball_offset(prm, self.ball_x[c] - dt * vb, i, j, self.w[c, i, j] - dt * vw)
+                dist = d.norm()
+                delta = prm[BALL_R] + prm[R_E] - dist
+                if delta > 0.0 and dist > 0.0:
+                    f, e = self._contact_law(prm, delta)
+                    n = d / dist
+                    r = e - 0.5 * f * n.dot(dt * vb - ti.Vector([0.0, 0.0, dt * vw]))
+        return r

@@ -1,8 +1,19 @@
-"""Twisting joints: the twist of each cell and its moment (eqs. 2, 4), broken with a crack."""
+"""Twisting joints: the twist of each cell and its moment (eqs. 2, 4), broken with a crack.
+
+A twist cell (i..i+1, j..j+1) has the cross difference c = w[i+1,j+1] - w[i+1,j] - w[i,j+1] + w[i,j]
+and the generalised force T = dU/dc = kt c, kt = 2 (1 - nu) D / (dx dy): T = 2 m_xy with the
+twisting moment per unit width m_xy = (1 - nu) D c / (dx dy). Elastic by default; with
+twisting="plastic" (a compile-time flag, Structure.plastic_twist) the cell follows the bending
+joints' moment law (taichi_dem.plasticity.return_map) in (c, T): k = kt, first-yield force
+2 M0W (m_xy = M0W = sigma_0 h^2/6, as a bending joint per unit width), c_0 = 2 M0W / kt, backbone
+to the fully plastic 3 M0W (m_xy -> 1.5 M0W), elastic unloading, isotropic hardening, exact
+plastic work. Its elastic energy is then 1/2 T^2 / kt.
+"""
 import taichi as ti
 
-from ..structure import ELEMENT_MODE, KT
-from .ledger import ELASTIC, FRACTURE
+from ..plasticity import return_map
+from ..structure import ELEMENT_MODE, KT, M0W, TH0T
+from .ledger import ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
 
 
 class TwistingJoints:
@@ -39,11 +50,58 @@ class TwistingJoints:
         return e
 
     @ti.func
+    def _plastic_twisting_joint_at(self, c, prm, i, j, cr, record: ti.template(), linear: ti.template()):
+        """The same cell with the moment law (twisting="plastic"): T = kt (c - c_p), or the return
+        map; a cracked cell releases 1/2 T_n (c - c_p) (what it held plus the work done since, as
+        a bending joint). Returns (elastic energy 1/2 T^2/kt if record, plastic work, 1 if the cell
+        has yielded and record) [J, J, -]."""
+        kt = prm[KT]
+        t = kt * cr
+        dwp = 0.0
+        n_y = 0.0
+        if ti.static(linear):
+            self.mt[c, i, j] = t
+        else:
+            live = 1
+            if ti.static(self.breakable):
+                if self.intact_t[c, i, j] == 1:
+                    if self._cell_cracked(c, prm, i, j) == 1:
+                        self.intact_t[c, i, j] = 0
+                        self.diag[c, FRACTURE] += 0.5 * self.mt[c, i, j] * (cr - self.thp_t[c, i, j])
+                live = self.intact_t[c, i, j]
+            if live == 1:
+                r = return_map(cr, self.thp_t[c, i, j], self.thb_t[c, i, j], kt, prm[TH0T], 2.0 * prm[M0W])
+                t = r[0]
+                self.thp_t[c, i, j] = r[1]
+                self.thb_t[c, i, j] = r[2]
+                dwp = r[3]
+            else:
+                t = 0.0
+            self.mt[c, i, j] = t
+            if ti.static(record):
+                if self.thb_t[c, i, j] > prm[TH0T]:
+                    n_y = 1.0
+        e = 0.0
+        if ti.static(record):
+            e = 0.5 * t * t / kt
+        return ti.Vector([e, dwp, n_y])
+
+    @ti.func
     def _twisting_row(self, c, prm, i, record: ti.template(), linear: ti.template()):
         """The twist cells of row i (i < nx - 1)."""
-        # the row's first cell outside the loop over the others lets LLVM vectorise that loop
-        e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
-        for j in range(1, self.ny - 1):
-            e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
-        if ti.static(record):
-            self.diag[c, ELASTIC] += e
+        if ti.static(self.plastic_twist):
+            acc = self._plastic_twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
+            for j in range(1, self.ny - 1):
+                acc += self._plastic_twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
+            if ti.static(record):
+                self.diag[c, ELASTIC] += acc[0]
+                self.diag[c, YIELDED] += acc[2]
+            if ti.static(not linear):
+                self.diag[c, PLASTIC_WORK] += acc[1]
+        else:
+            # the row's first cell outside the loop over the others lets LLVM vectorise that loop
+            e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
+            for j in range(1, self.ny - 1):
+                e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
+            if ti.static(record):
+                self.diag[c, ELASTIC] += e

@@ -77,10 +77,12 @@ info["ball_outcome"] = B.outcome(res, sim)["outcome"]
 info["ball_stepping"] = sim.stepping
 sim.close()
 
-# (c) an ensemble of impacts (three speeds, joint and element fracture, Hertz and linear contact:
-# one structure, one launch per step on a GPU), stopped once each ball is decided
+# (c) an ensemble of impacts (three speeds, joint and element fracture, Hertz and linear contact,
+# tributary and sphere masses, failed elements meeting the ball or vanishing: one structure, one
+# launch per step on a GPU), stopped once each ball is decided
 cases = [B.table1_case(150.0), B.table1_case(250.0, fracture_mode="element"),
-         B.table1_case(300.0, contact_law="linear")]
+         B.table1_case(300.0, contact_law="linear"), B.table1_case(250.0, element_mass="sphere"),
+         B.table1_case(300.0, fracture_mode="element", failed_elements="vanish")]
 ens = td.Ensemble(cases)
 results = ens.run(ens_steps * 1e-7, samples=ens_steps // 20, stop=td.stop.ball_decided)
 info["ensemble_structures"] = len(ens.structures)
@@ -92,7 +94,20 @@ for k, r in enumerate(results):
     ensemble[f"ens{k}_plastic"] = r.series["plastic_work"]
     ensemble[f"ens{k}_w"] = ens.snapshot(k)["w"]
 ens.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble)
+info["ensemble_cases"] = len(cases)
+
+# (d) plastic twisting joints (a structure of its own: plastic state per twist cell), with the
+# other two readings
+sim = B.table1_simulation(300.0, fracture_mode="element", failed_elements="vanish", element_mass="sphere",
+                          twisting="plastic")
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+twist = {"tw_t": res.t, "tw_vz": res.ball_velocity[:, 2], "tw_w": snap["w"], "tw_theta_p_twist": snap["theta_p_twist"],
+         "tw_plastic": res.series["plastic_work"], "tw_broken": res.series["broken_joints"],
+         "tw_fracture": res.series["fracture_energy"], "tw_error": res.series["energy_error"]}
+info["twist_stepping"] = sim.stepping
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -201,9 +216,24 @@ def test_ensemble_of_impacts_matches_the_cpu(runs, arch):
     cpu_info, cpu = _backend(runs, "cpu")
     info, gpu = _backend(runs, arch)
     assert info["ensemble_structures"] == cpu_info["ensemble_structures"] == 1
-    for k in range(3):
+    for k in range(cpu_info["ensemble_cases"]):
         assert np.array_equal(cpu[f"ens{k}_t"], gpu[f"ens{k}_t"])
         assert cpu[f"ens{k}_broken"][-1] > 0 and cpu[f"ens{k}_plastic"][-1] > 0
         assert np.abs(cpu[f"ens{k}_broken"] - gpu[f"ens{k}_broken"]).max() <= 1
         for key in (f"ens{k}_vz", f"ens{k}_plastic", f"ens{k}_w"):
             assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_plastic_twisting_impact_matches_the_cpu(runs, arch):
+    """The three readings of the paper together (sphere masses, failed elements vanishing, plastic
+    twisting joints: their own structure) give the CPU's history on the GPU path."""
+    cpu_info, cpu = _backend(runs, "cpu")
+    info, gpu = _backend(runs, arch)
+    assert info["twist_stepping"] == "per_step" and cpu_info["twist_stepping"] == "fused"
+    assert np.array_equal(cpu["tw_t"], gpu["tw_t"])
+    assert cpu["tw_broken"][-1] > 0 and np.abs(cpu["tw_theta_p_twist"]).max() > 0
+    assert np.abs(cpu["tw_broken"] - gpu["tw_broken"]).max() <= 1
+    for key in ("tw_vz", "tw_w", "tw_theta_p_twist", "tw_plastic", "tw_fracture"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["tw_error"] - gpu["tw_error"]).max() <= BALL_RTOL

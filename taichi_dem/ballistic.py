@@ -32,16 +32,18 @@ CHI2_95_2 = 5.991464547107979      # ... 2 degrees of freedom (the band of the c
 
 def table1_row(speed: float, fracture_mode: str = "joint", contact_law: str = "hertz", grid: int = 21,
                offset_x: float = 0.0, offset_y: float = 0.0, yield_stress: Optional[float] = None,
-               fracture_strain: Optional[float] = None):
+               fracture_strain: Optional[float] = None, element_mass: str = "tributary",
+               failed_elements: str = "meet_ball", twisting: str = "elastic"):
     """The Table 1 impact as a sweep's make_case: scalar parameters only (``grid`` nodes a side;
     the impact point moved by ``offset_x``, ``offset_y`` [m]; Table 1's yield stress and fracture
-    strain unless given)."""
+    strain unless given; element_mass, failed_elements, twisting: the Case's readings)."""
     from .scenes.ball_impact import table1_case
 
     grid = require_int("grid", grid, low=3)
     return table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, shape=(grid, grid),
                        offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,
-                       fracture_strain=fracture_strain)
+                       fracture_strain=fracture_strain, element_mass=element_mass,
+                       failed_elements=failed_elements, twisting=twisting)
 
 
 def _perforated(run: Mapping) -> bool:
@@ -374,22 +376,50 @@ def chart(entries: Mapping[str, Mapping], folder, name: str = "ballistic_limit.p
 
 # ------------------------------------------------------------------------------ the study (CLI)
 OPTIONS = ("joint/hertz", "element/hertz", "joint/linear", "element/linear")
+# the readings of an option's optional third part (joined with "+"): the Case options they set
+READING_WORDS = {"sphere": ("element_mass", "sphere"), "vanish": ("failed_elements", "vanish"),
+                 "plastic-twist": ("twisting", "plastic")}
 SCATTER_KEYS = ("offset", "yield", "fracture")
 DEFAULT_OUT = "outputs/ballistic_sweep"
 
 
 def parse_options(text: str) -> list[tuple]:
-    """'joint/hertz,element/linear' -> [("joint", "hertz"), ("element", "linear")]."""
+    """'joint/hertz,element/linear' -> [("joint", "hertz"), ("element", "linear")]; an optional third
+    part names readings of the paper, joined with "+": 'element/hertz/vanish+sphere' ->
+    ("element", "hertz", "vanish+sphere") (sphere: element_mass="sphere"; vanish:
+    failed_elements="vanish", element fracture only; plastic-twist: twisting="plastic")."""
     opts = []
     for item in [t.strip() for t in str(text).split(",") if t.strip()]:
-        mode, _, law = item.partition("/")
+        mode, _, rest = item.partition("/")
+        law, _, readings = rest.partition("/")
         if mode not in ("joint", "element") or law not in ("hertz", "linear"):
-            raise ValueError(f"--options {item!r}: use fracture_mode/contact_law, fracture_mode one of joint, "
-                             f"element and contact_law one of hertz, linear (e.g. joint/hertz,element/hertz)")
-        opts.append((mode, law))
+            raise ValueError(f"--options {item!r}: use fracture_mode/contact_law[/readings], fracture_mode one of "
+                             f"joint, element and contact_law one of hertz, linear (e.g. joint/hertz,element/hertz)")
+        if not readings:
+            opts.append((mode, law))
+            continue
+        words = readings.split("+")
+        bad = [w for w in words if w not in READING_WORDS]
+        if bad or len(set(words)) != len(words):
+            raise ValueError(f"--options {item!r}: the readings after the second '/' are {list(READING_WORDS)}, "
+                             f"each at most once, joined with '+' (e.g. element/hertz/vanish+sphere)")
+        if "vanish" in words and mode != "element":
+            raise ValueError(f"--options {item!r}: vanish (failed elements no longer meet the ball) needs "
+                             f"element fracture (element/...)")
+        opts.append((mode, law, "+".join(words)))
     if not opts:
         raise ValueError(f"--options {text!r} names no option (e.g. joint/hertz,element/hertz)")
     return opts
+
+
+def option_row(option) -> dict:
+    """The fixed row keys of an option tuple of :func:`parse_options`."""
+    row = {"fracture_mode": option[0], "contact_law": option[1]}
+    if len(option) > 2:
+        for word in option[2].split("+"):
+            key, value = READING_WORDS[word]
+            row[key] = value
+    return row
 
 
 def parse_scatter(text: Optional[str]) -> dict:
@@ -512,9 +542,9 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
     summary, entries = {"grid": grid, "t_end": t_end, "speeds": list(speeds), "tol": tol, "scatter": scatter,
                         "runs": runs, "seed": seed, "options": {}}, {}
     try:
-        for mode, law in options:
-            key = f"{mode}/{law}"
-            fixed = {"fracture_mode": mode, "contact_law": law, "grid": grid}
+        for option in options:
+            key = "/".join(option)
+            fixed = {**option_row(option), "grid": grid}
             lim = limit(make_case, speeds, tol, per_round=per_round, **common, **fixed)
             entry = {k: lim[k] for k in ("v_bl", "bracket", "a", "p", "rms", "rounds", "note")}
             entry["runs"] = len(lim["runs"])
@@ -596,7 +626,9 @@ def parser():
                     "Rerun with the same --out to resume an interrupted sweep.")
     p.add_argument("--options", default="joint/hertz", type=_arg(parse_options),
                    help="fracture_mode/contact_law pairs, comma-separated (default joint/hertz; all: "
-                        + ",".join(OPTIONS) + ")")
+                        + ",".join(OPTIONS) + "); a third part names readings of the paper joined with '+': "
+                        "sphere (element masses), vanish (failed elements leave the contact; element/...), "
+                        "plastic-twist (twisting joints under the moment law), e.g. element/hertz/vanish+sphere")
     p.add_argument("--grid", type=int, default=21, help="nodes per plate side (default 21, Table 1)")
     p.add_argument("--runs", type=int, default=None, help="randomised runs per option with --scatter (default 40)")
     p.add_argument("--scatter", type=_arg(parse_scatter), default=None,

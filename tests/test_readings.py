@@ -464,3 +464,19 @@ def test_the_readings_are_case_attributes_with_the_old_model_as_default():
     no_ball = td.Case(_plate(PLASTIC), element_mass="sphere", twisting="plastic")
     assert no_ball.element_radius == pytest.approx(0.5 * no_ball.plate.dx)   # defined without a ball too
     assert "element_mass='sphere'" in repr(no_ball) and "twisting='plastic'" in repr(no_ball)
+
+
+def test_the_command_line_options_name_the_readings():
+    from taichi_dem import ballistic
+
+    opts = ballistic.parse_options("joint/hertz,element/hertz/vanish+sphere,joint/linear/plastic-twist")
+    assert opts == [("joint", "hertz"), ("element", "hertz", "vanish+sphere"), ("joint", "linear", "plastic-twist")]
+    assert ballistic.option_row(opts[1]) == {"fracture_mode": "element", "contact_law": "hertz",
+                                             "failed_elements": "vanish", "element_mass": "sphere"}
+    case = ballistic.table1_row(200.0, grid=7, **ballistic.option_row(opts[2]))
+    assert case.twisting == "plastic" and case.ball.contact_law == "linear"
+    for bad, message in (("joint/hertz/vanish", "vanish .* needs element fracture"),
+                         ("element/hertz/heavy", "the readings after the second '/'"),
+                         ("element/hertz/sphere+sphere", "each at most once")):
+        with pytest.raises(ValueError, match=message):
+            ballistic.parse_options(bad)

@@ -8,7 +8,9 @@
   grids    the same on 31, 41, 61, 81 points a side (the paper's fracture rule: a strain limit,
            no length scale), so one sees how far the grid moves v_bl and V50;
   readings "why not 200 m/s": each reading of the paper that the code has (what fails, contact
-           law, contact stiffness) with its v_bl and its outcome at 200 m/s.
+           law, contact stiffness, element mass tributary or sphere, whether a failed element
+           still meets the ball, twisting joints elastic or under the moment law) with its v_bl
+           and its outcome at 200 m/s.
 
 Every run goes to one resumable file, outputs/ballistic_studies/runs.csv: a rerun (or another
 part asking for the same run) takes it from there.
@@ -49,32 +51,39 @@ QUICK = {
     "grids": {7: (25.0, 8, "all"), 9: (25.0, 8, "joint/hertz")},
     "readings": {"grid": 7, "tol": 25.0},
 }
-# (label, fracture_mode, contact_law, contact_scale): contact_scale multiplies the contact modulus
-# (Hertz: F = 4/3 E* sqrt(R*) d^1.5; the linear law's stiffness is derived from the same modulus)
+# (label, fracture_mode, contact_law, contact_scale, other Case options): contact_scale multiplies
+# the contact modulus (Hertz: F = 4/3 E* sqrt(R*) d^1.5; the linear law's stiffness is derived from
+# the same modulus); the other options are the Case's readings (element_mass, failed_elements,
+# twisting), the default where not named
 READINGS = (
-    ("joint / Hertz E* (default)", "joint", "hertz", 1.0),
-    ("element / Hertz E*", "element", "hertz", 1.0),
-    ("joint / linear", "joint", "linear", 1.0),
-    ("element / linear", "element", "linear", 1.0),
-    ("joint / Hertz 0.1 E*", "joint", "hertz", 0.1),
-    ("joint / Hertz 10 E*", "joint", "hertz", 10.0),
-    ("element / Hertz 0.1 E*", "element", "hertz", 0.1),
-    ("element / Hertz 10 E*", "element", "hertz", 10.0),
-)
-NOT_MODELLED = (
-    "element mass as a sphere (the code lumps the tributary area's mass)",
-    "failed elements no longer meeting the ball (a failed element keeps its contact sphere)",
-    "twisting joints capped by the bending moment law (they stay elastic until the crack releases them)",
+    ("joint / Hertz E* (default)", "joint", "hertz", 1.0, {}),
+    ("element / Hertz E*", "element", "hertz", 1.0, {}),
+    ("joint / linear", "joint", "linear", 1.0, {}),
+    ("element / linear", "element", "linear", 1.0, {}),
+    ("joint / Hertz 0.1 E*", "joint", "hertz", 0.1, {}),
+    ("joint / Hertz 10 E*", "joint", "hertz", 10.0, {}),
+    ("element / Hertz 0.1 E*", "element", "hertz", 0.1, {}),
+    ("element / Hertz 10 E*", "element", "hertz", 10.0, {}),
+    ("joint / Hertz, sphere masses", "joint", "hertz", 1.0, {"element_mass": "sphere"}),
+    ("element / Hertz, sphere masses", "element", "hertz", 1.0, {"element_mass": "sphere"}),
+    ("element / Hertz, failed elements vanish", "element", "hertz", 1.0, {"failed_elements": "vanish"}),
+    ("joint / Hertz, plastic twisting", "joint", "hertz", 1.0, {"twisting": "plastic"}),
+    ("element / Hertz, plastic twisting", "element", "hertz", 1.0, {"twisting": "plastic"}),
+    ("element / Hertz, all three (sphere, vanish, plastic twisting)", "element", "hertz", 1.0,
+     {"element_mass": "sphere", "failed_elements": "vanish", "twisting": "plastic"}),
 )
 
 
 def make_case(speed, fracture_mode="joint", contact_law="hertz", grid=21, dt=1e-7, contact_scale=1.0,
-              offset_x=0.0, offset_y=0.0, yield_stress=None, fracture_strain=None):
-    """Table 1 on ``grid`` points a side with time step ``dt``; contact modulus x ``contact_scale``."""
+              offset_x=0.0, offset_y=0.0, yield_stress=None, fracture_strain=None, element_mass="tributary",
+              failed_elements="meet_ball", twisting="elastic"):
+    """Table 1 on ``grid`` points a side with time step ``dt``; contact modulus x ``contact_scale``;
+    element_mass, failed_elements, twisting: the Case's readings of the paper."""
     cm = None if contact_scale == 1.0 else contact_scale * TABLE1["young"]
     return table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, shape=(grid, grid), dt=dt,
                        contact_modulus=cm, offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,
-                       fracture_strain=fracture_strain)
+                       fracture_strain=fracture_strain, element_mass=element_mass, failed_elements=failed_elements,
+                       twisting=twisting)
 
 
 def dt_for(n):
@@ -88,10 +97,12 @@ class Study:
         self.cfg = QUICK if quick else FULL
         self.common = dict(t_end=T_END, out=self.folder / "runs.csv", progress=False)
 
-    def limit(self, grid, mode, law, tol, per_round=8, scale=1.0, speeds=(50.0, 800.0)):
+    def limit(self, grid, mode, law, tol, per_round=8, scale=1.0, speeds=(50.0, 800.0), extra=None):
         fixed = {"fracture_mode": mode, "contact_law": law, "grid": grid, "dt": dt_for(grid)}
         if scale != 1.0:
             fixed["contact_scale"] = scale
+        fixed.update(extra or {})   # only the readings that differ from the default: the rows of the
+        # default reading keep their keys (and their runs in runs.csv)
         return ballistic.limit(make_case, speeds, tol, per_round=per_round, **self.common, **fixed), fixed
 
     def v50(self, fixed, v_bl, runs, batch, seed=0):
@@ -168,9 +179,12 @@ def part_readings(st: Study):
     c = st.cfg["readings"]
     n, t0 = c["grid"], time.perf_counter()
     rows = []
-    for label, mode, law, scale in READINGS:
-        lim, fixed = st.limit(n, mode, law, c["tol"], scale=scale, speeds=(50.0, 1000.0))
+    for label, mode, law, scale, extra in READINGS:
+        lim, fixed = st.limit(n, mode, law, c["tol"], scale=scale, speeds=(50.0, 1000.0), extra=extra)
         rows.append({"reading": label, "fracture_mode": mode, "contact_law": law, "contact_scale": scale,
+                     "element_mass": extra.get("element_mass", "tributary"),
+                     "failed_elements": extra.get("failed_elements", "meet_ball"),
+                     "twisting": extra.get("twisting", "elastic"),
                      **{k: lim[k] for k in ("v_bl", "bracket", "note")}, "_fixed": fixed})
     at200 = sweep.run(make_case, [{**r["_fixed"], "speed": 200.0} for r in rows], **st.common)
     for r, g in zip(rows, at200):
@@ -178,7 +192,7 @@ def part_readings(st: Study):
         r["at_200"] = {k: g.get(k) for k in ("outcome", "residual_speed", "ball_vz", "broken_joints", "plastic_work",
                                               "fracture_energy", "t", "energy_error")}
         print(f"  reading {r['reading']}: v_bl {r['v_bl']}, at 200 m/s {r['at_200']['outcome']}", flush=True)
-    res = {"grid": n, "readings": rows, "not_modelled": list(NOT_MODELLED), "seconds": time.perf_counter() - t0}
+    res = {"grid": n, "readings": rows, "seconds": time.perf_counter() - t0}
     _write(st.folder, "ballistic_readings.json", res)
     readings_chart(res, st.folder)
     return res
@@ -227,8 +241,8 @@ def readings_chart(res, folder):
     from taichi_dem.scenes._common import pyplot, save_figure
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.8))
     rows = res["readings"]
+    fig, ax = plt.subplots(figsize=(9.5, 1.2 + 0.3 * len(rows)))
     y = np.arange(len(rows))[::-1]
     for yy, r in zip(y, rows):
         perf = r["at_200"]["outcome"] == "perforation"

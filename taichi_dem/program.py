@@ -105,7 +105,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         if self.plastic_twist:
             self.thp_t = ti.field(real)   # plastic cross difference c_p of the twist cell [m]
             self.thb_t = ti.field(real)   # furthest backbone cross difference reached [m]
-            fb.dense(ti.ijk, (C, nx - 1, ny - 1)).place(self.thp_t, self.thb_t)
+            for f in (self.thp_t, self.thb_t):
+                case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(f)
         if self.breakable:
             self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
             if not self.beam:
@@ -144,8 +145,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
         # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
-        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t", "intact_x",
-                 "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
+        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",
+                 "intact_x", "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
                  "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step")
         self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
         # template arguments of the joint law; a scene without the physics passes w, never read

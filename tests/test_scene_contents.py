@@ -33,9 +33,14 @@ CASES = [
     ("plastic plate", False, "plastic", False, BASE_SNAP | PLATE_SNAP | {"theta_p_x", "theta_p_y", "yielded"},
      BASE_SERIES | PLASTIC_SERIES),
     ("breakable plate", False, "breakable", False,
-     BASE_SNAP | PLATE_SNAP | {"intact_x", "intact_y", "intact_twist", "detached"}, BASE_SERIES | FRACTURE_SERIES),
-    ("elastic plate and ball", False, "elastic", True, BASE_SNAP | PLATE_SNAP | {"ball_center", "ball_velocity"},
-     BASE_SERIES | BALL_SERIES),
+     BASE_SNAP | PLATE_SNAP | {"intact_x", "intact_y", "intact_twist", "detached", "failed"},
+     BASE_SERIES | FRACTURE_SERIES),
+    ("elastic plate and ball", False, "elastic", True,
+     BASE_SNAP | PLATE_SNAP | {"ball_center", "ball_velocity", "contact_force"}, BASE_SERIES | BALL_SERIES),
+    # twisting="plastic": the twist cells' plastic state too
+    ("plastic twisting plate", False, "plastic", False,
+     BASE_SNAP | PLATE_SNAP | {"theta_p_x", "theta_p_y", "yielded", "theta_p_twist", "yielded_twist"},
+     BASE_SERIES | PLASTIC_SERIES),
 ]
 
 
@@ -46,7 +51,8 @@ def test_a_scene_exposes_exactly_the_physics_it_has(sim_factory, name, beam, kin
     else:
         plate = td.Plate(size=(0.12, 0.12), shape=(9, 9), thickness=0.006, material=material(kind), edges=SS)
     ball = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.02), velocity=(0, 0, -10.0)) if with_ball else None
-    sim = sim_factory(plate, ball=ball, loads=[td.PointLoad(at=(0.12, 0.005) if beam else (0.045, 0.06), force=1.0)])
+    sim = sim_factory(plate, ball=ball, loads=[td.PointLoad(at=(0.12, 0.005) if beam else (0.045, 0.06), force=1.0)],
+                      twisting="plastic" if name == "plastic twisting plate" else "elastic")
     res = sim.run(20 * sim.dt, samples=2)
     snap = sim.snapshot()
     assert set(snap) == snap_keys
@@ -55,12 +61,12 @@ def test_a_scene_exposes_exactly_the_physics_it_has(sim_factory, name, beam, kin
     assert (res.ball_position is None) == (not with_ball) and (res.ball_velocity is None) == (not with_ball)
     nx, ny = plate.shape
     for key in snap_keys & {"w", "v", "theta_x", "theta_y", "theta_p_x", "theta_p_y", "yielded", "intact_x",
-                            "intact_y", "detached"}:
+                            "intact_y", "detached", "failed", "contact_force"}:
         assert snap[key].shape == (nx, ny), key
     if not beam:
         assert snap["theta_twist"].shape == (nx - 1, ny - 1)
-        if "intact_twist" in snap:
-            assert snap["intact_twist"].shape == (nx - 1, ny - 1)
+        for key in snap_keys & {"intact_twist", "theta_p_twist", "yielded_twist"}:
+            assert snap[key].shape == (nx - 1, ny - 1), key
 
 
 def test_static_deflection_refuses_a_plate_with_no_supported_edge(sim_factory):

@@ -9,12 +9,12 @@ from . import stop
 from .ball import RigidBall
 from .case import Case
 from .ensemble import Ensemble
-from .loads import PointLoad
+from .loads import PointLoad, PressureLoad
 from .material import Material
 from .plate import Plate
 from .results import Result
 from .simulation import InstabilityError, Simulation
 
 __version__ = "0.1.0"
-__all__ = ["init", "Material", "Plate", "PointLoad", "RigidBall", "Simulation", "Result",
+__all__ = ["init", "Material", "Plate", "PointLoad", "PressureLoad", "RigidBall", "Simulation", "Result",
            "InstabilityError", "Case", "Ensemble", "stop", "__version__"]

@@ -12,10 +12,11 @@ import numpy as np
 
 from ._checks import require_real
 from .ball import RigidBall
-from .loads import PointLoad
+from .loads import PointLoad, PressureLoad
 from .plate import Plate
 
 FRACTURE_MODES = ("joint", "element")
+KINEMATICS = ("small", "von_karman")
 
 
 def default_element_radius(plate: Plate) -> float:
@@ -37,24 +38,64 @@ class Case:
               node to reach theta_d fails the whole element). Used only with a fracture strain.
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid; zero on supported edges.
+    kinematics: "small" (default: the paper's model, w only, linear kinematics) or "von_karman"
+              (each point also carries the in-plane displacements u, v; axial and in-plane shear
+              joints with von Karman membrane strains; see README "Large deflections"). Elastic
+              only for now: von_karman refuses a yield stress, a fracture strain and a ball; a
+              plate (ny > 1) needs Poisson's ratio 0.
+    initial_u, initial_v: in-plane displacements [m] at t = 0 (von_karman only; same forms as
+              initial_deflection; zero on edges held in-plane; a beam has no v).
 
     The attributes carry the names above; ``load_nodes``, ``w0`` and ``v0`` are derived.
     """
 
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
-                 fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None):
+                 fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
+                 kinematics: str = "small", initial_u=None, initial_v=None):
         if not isinstance(plate, Plate):
             raise TypeError(f"plate must be a taichi_dem.Plate, got {plate!r}")
-        if isinstance(loads, PointLoad):
+        if isinstance(loads, (PointLoad, PressureLoad)):
             loads = [loads]
         try:
             loads = list(loads)
         except TypeError:
-            raise TypeError(f"loads must be a list of taichi_dem.PointLoad, got {loads!r}") from None
+            raise TypeError(f"loads must be a list of taichi_dem.PointLoad (and at most one PressureLoad), "
+                            f"got {loads!r}") from None
+        pressure = None
         for k, ld in enumerate(loads):
-            if not isinstance(ld, PointLoad):
-                raise TypeError(f"loads[{k}] must be a taichi_dem.PointLoad, got {ld!r}")
+            if isinstance(ld, PressureLoad):
+                if pressure is not None:
+                    raise ValueError(f"loads[{k}] is a second PressureLoad; a case takes at most one "
+                                     f"(add the pressures into one)")
+                pressure = ld
+            elif not isinstance(ld, PointLoad):
+                raise TypeError(f"loads[{k}] must be a taichi_dem.PointLoad or PressureLoad, got {ld!r}")
+        loads = [ld for ld in loads if isinstance(ld, PointLoad)]
+        if not isinstance(kinematics, str) or kinematics not in KINEMATICS:
+            raise ValueError(f"kinematics = {kinematics!r}; allowed: {list(KINEMATICS)}")
+        if kinematics == "von_karman":
+            mat = plate.material
+            later = "(elastic von Karman plates only in this version; the layered plastic section, " \
+                    "surface-strain fracture and 3D contact are not available yet)"
+            if mat.plastic:
+                raise ValueError(f"kinematics='von_karman' with a yield stress (material.yield_stress = "
+                                 f"{mat.yield_stress!r}) is not available yet {later}")
+            if mat.breakable:
+                raise ValueError(f"kinematics='von_karman' with fracture (material.fracture_strain = "
+                                 f"{mat.fracture_strain!r}) is not available yet {later}")
+            if ball is not None:
+                raise ValueError(f"kinematics='von_karman' with a ball is not available yet {later}")
+            if not plate.is_beam and mat.poisson != 0.0:
+                raise ValueError(f"kinematics='von_karman' on a plate needs Poisson's ratio 0 (material.poisson = "
+                                 f"{mat.poisson!r}): the membrane joints are uncoupled axial and shear joints "
+                                 f"(plane stress with nu = 0); a beam ignores nu")
+        elif initial_u is not None or initial_v is not None:
+            raise ValueError("initial_u / initial_v (in-plane displacements) need kinematics='von_karman'")
+        if plate.is_beam and initial_v is not None:
+            raise ValueError("initial_v: a beam (ny == 1) has no in-plane displacement v")
+        self.kinematics = kinematics
+        self.pressure = pressure
         if ball is not None and not isinstance(ball, RigidBall):
             raise TypeError(f"ball must be a taichi_dem.RigidBall or None, got {ball!r}")
         self.safety = require_real("safety", safety, low=0.0, high=1.0, low_open=True)
@@ -84,6 +125,11 @@ class Case:
         self.load_nodes = tuple(nodes)
         self.w0 = self._grid_input("initial_deflection", initial_deflection)
         self.v0 = self._grid_input("initial_velocity", initial_velocity)
+        self.initial_u, self.initial_v = initial_u, initial_v
+        if kinematics == "von_karman":
+            held = plate.held_mask()
+            self.u0 = self._grid_input("initial_u", initial_u, held)
+            self.uv0 = self._grid_input("initial_v", initial_v, held)
         if ball is not None:
             self._check_ball_start()
 
@@ -100,7 +146,7 @@ class Case:
         """True when a failing joint fails its whole element (fracture_mode='element' with fracture)."""
         return self.plate.material.breakable and self.fracture_mode == "element"
 
-    def _grid_input(self, name, value):
+    def _grid_input(self, name, value, zero_on=None):
         p = self.plate
         if value is None:
             return np.zeros(p.shape)
@@ -115,7 +161,7 @@ class Case:
             arr = arr.copy()
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite everywhere")
-        arr[self.fixed] = 0.0
+        arr[self.fixed if zero_on is None else zero_on] = 0.0
         return arr
 
     def _check_ball_start(self):
@@ -137,6 +183,10 @@ class Case:
         parts = [f"plate={self.plate!r}"]
         if self.loads:
             parts.append(f"loads={list(self.loads)!r}")
+        if self.pressure is not None:
+            parts.append(f"pressure={self.pressure!r}")
+        if self.kinematics != "small":
+            parts.append(f"kinematics={self.kinematics!r}")
         if self.ball is not None:
             parts.append(f"ball={self.ball!r}")
         parts.append(f"dt={self.dt!r}")

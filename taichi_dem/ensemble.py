@@ -72,6 +72,8 @@ def _series_names(case) -> list:
         names += ["fracture_energy", "broken_joints"]
     if case.ball is not None:
         names += ["plate_kinetic_energy", "ball_kinetic_energy", "contact_energy", "contact_force"]
+    if case.kinematics == "von_karman":
+        names += ["membrane_energy"]
     return names
 
 
@@ -97,7 +99,8 @@ class _CaseState:
         self.step_count = 0
         self.e0 = None
         self.scale = 0.0
-        self.loads_constant = all(ld.is_step for ld in case.loads)
+        self.loads_constant = all(ld.is_step for ld in case.loads) and \
+            (case.pressure is None or case.pressure.is_step)
         self.loads_t0 = None          # step of the uploaded load table's row 0 (None: none yet)
         self.writers = {}
 
@@ -152,7 +155,13 @@ class _Group:
                 ball[k, :3], ball[k, 3:] = c.ball.center, c.ball.velocity
             for l, ij in enumerate(c.load_nodes):
                 loads[k, l] = ij
-        self.prog.reset_slots(np.array(self.slots, dtype=np.int32), w0, v0, np.ascontiguousarray(prm), ball, loads)
+        uv0 = np.zeros((n, 2, nx, ny))
+        for k, c in enumerate(self.cases):
+            if c.kinematics == "von_karman":
+                uv0[k, 0] = c.u0
+                uv0[k, 1] = c.uv0
+        self.prog.reset_slots(np.array(self.slots, dtype=np.int32), w0, v0, np.ascontiguousarray(prm), ball, loads,
+                              uv0)
 
     def _critical_dt(self, k, case) -> float:
         """2/omega_max: the plate's operator (one Lanczos estimate per structure, scaled) plus a
@@ -179,6 +188,14 @@ class _Group:
             return lanczos_lambda_max(lambda u: apply(u * inv_sqrt_m) * inv_sqrt_m, n_free, start=start)
 
         lam = plate_lambda_max(plate, estimate)
+        if case.kinematics == "von_karman":
+            # the in-plane operator (axial waves, dx / sqrt(E / rho), bind on coarse grids); at rest the
+            # tangent operator is block diagonal, so the larger of the two is lambda_max. Tension
+            # stiffens the deformed plate by a factor of about 1 + w_x^2 + eps: the automatic step's
+            # safety 0.9 covers 1 / 0.81 = 1.23, i.e. slopes up to about 0.45 (README, "Large deflections")
+            from .stability import inplane_lambda_max
+
+            lam = max(lam, inplane_lambda_max(plate))
         lam_contact = 0.0
         if case.ball is not None:
             b = case.ball
@@ -229,7 +246,8 @@ class _Group:
         current one when None); a constant table is uploaded once (t0 = -1: row 0 at every step)."""
         from .structure import MAX_CHUNK
 
-        if not self.structure.n_loads:
+        n_cols = self.structure.n_loads + int(self.structure.pressure)
+        if not n_cols:
             return
         todo = []
         for q, k in enumerate(idx):
@@ -243,7 +261,7 @@ class _Group:
                     todo.append((k, tgt - st.step_count))
         if not todo:
             return
-        table = np.zeros((len(todo), MAX_CHUNK + 1, self.structure.n_loads))
+        table = np.zeros((len(todo), MAX_CHUNK + 1, n_cols))
         t0 = np.zeros(len(todo), dtype=np.int32)
         for q, (k, n_steps) in enumerate(todo):
             st = self.states[k]
@@ -252,11 +270,15 @@ class _Group:
                 st.loads_t0 = (-1, -1)
                 for l, ld in enumerate(st.case.loads):
                     table[q, :, l] = ld.force
+                if st.case.pressure is not None:
+                    table[q, :, -1] = st.case.pressure.pressure
             else:
                 t0[q] = st.step_count
                 t = (st.step_count + np.arange(n_steps + 1)) * st.dt
                 for l, ld in enumerate(st.case.loads):
                     table[q, : n_steps + 1, l] = ld.values(t)
+                if st.case.pressure is not None:
+                    table[q, : n_steps + 1, -1] = st.case.pressure.values(t)
                 st.loads_t0 = (st.step_count, st.step_count + n_steps)
         self.prog.set_loads(np.array([self.slots[k] for k, _ in todo], dtype=np.int32), table, t0)
 
@@ -305,6 +327,8 @@ class _Group:
             out["ball_kinetic_energy"] = d[:, L.BALL_KE].copy()
             out["contact_energy"] = d[:, L.CONTACT_E].copy()
             out["contact_force"] = d[:, L.CONTACT_FORCE].copy()
+        if case.kinematics == "von_karman":
+            out["membrane_energy"] = d[:, L.MEMBRANE].copy()
         return out
 
     def instability(self, k: int, step: int, what: str) -> InstabilityError:
@@ -559,6 +583,16 @@ class _Group:
         tt = np.zeros((max(nx - 1, 1), max(ny - 1, 1)))
         prog.joint_angles(c, tx, ty, tt)
         snap = {"w": w, "v": v, "theta_x": tx}
+        if st.case.kinematics == "von_karman":
+            m = p.masses()
+            snap["u"] = prog.ux.to_numpy()[c]
+            snap["u_velocity"] = prog.vux.to_numpy()[c] + 0.5 * st.dt * prog.fux.to_numpy()[c] / m
+            if p.is_beam:
+                snap["v_inplane"] = np.zeros((nx, ny))
+                snap["v_inplane_velocity"] = np.zeros((nx, ny))
+            else:
+                snap["v_inplane"] = prog.uy.to_numpy()[c]
+                snap["v_inplane_velocity"] = prog.vuy.to_numpy()[c] + 0.5 * st.dt * prog.fuy.to_numpy()[c] / m
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt

@@ -461,7 +461,8 @@ def _vtk_array(a: np.ndarray) -> np.ndarray | None:
 def plate_mesh(x: np.ndarray, y: np.ndarray, snapshot: Mapping[str, Any]) -> meshio.Mesh:
     """Mesh of the deflected plate (ny >= 2, quads) or beam (ny == 1, lines).
 
-    Point p = i*ny + j is (x_i, y_j, w_ij). Snapshot entries of shape (nx, ny)
+    Point p = i*ny + j is (x_i, y_j, w_ij), or (x_i + u_ij, y_j + v_ij, w_ij) when the snapshot
+    has the in-plane displacements "u", "v_inplane" (kinematics="von_karman"). Snapshot entries of shape (nx, ny)
     become point data (bool -> uint8; for a beam shape (nx,) is accepted too), entries
     of shape (nx-1, ny-1) become cell data (plates only; cell c = i*(ny-1) + j),
     scalars and length-3 vectors go to ``mesh.field_data`` (note: meshio 5.3's VTU writer
@@ -481,6 +482,16 @@ def plate_mesh(x: np.ndarray, y: np.ndarray, snapshot: Mapping[str, Any]) -> mes
         raise ValueError(f"snapshot['w'] has shape {w.shape}, expected {(nx, ny)}")
 
     X, Y = np.meshgrid(x, y, indexing="ij")
+    # von Karman snapshots carry the in-plane displacements: the point sits at (x + u, y + v, w)
+    for key, grid in (("u", X), ("v_inplane", Y)):
+        if key in snapshot:
+            d = np.asarray(snapshot[key], dtype=np.float64)
+            if d.size == nx * ny:
+                grid = grid + d.reshape(nx, ny)
+            if key == "u":
+                X = grid
+            else:
+                Y = grid
     points = np.column_stack([X.ravel(), Y.ravel(), w.astype(np.float64).ravel()])
 
     idx = np.arange(nx * ny).reshape(nx, ny)

@@ -17,6 +17,7 @@ EDGE_KINDS = ("clamped", "simply_supported", "free")
 EDGE_NAMES = ("x0", "x1", "y0", "y1")
 FREE, SIMPLY_SUPPORTED, CLAMPED = 0, 1, 2
 _EDGE_CODE = {"free": FREE, "simply_supported": SIMPLY_SUPPORTED, "clamped": CLAMPED}
+INPLANE_KINDS = ("held", "free")     # in-plane edge conditions (kinematics="von_karman")
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,10 @@ class Plate:
     edges:     {"x0", "x1", "y0", "y1"} -> "clamped" | "simply_supported" | "free".
                x0 is the edge x = 0, x1 the edge x = lx, y0 and y1 likewise. A beam needs only
                x0 and x1 (its long sides are free by definition; y0/y1 may be given as "free").
+    inplane:   None or {"x0", "x1", "y0", "y1"} -> "held" (u = v = 0 on the edge) | "free": the
+               in-plane edge conditions, used only with kinematics="von_karman". Edges not given
+               (and inplane=None) default to "held" for clamped and simply supported edges and
+               "free" for free edges. A beam's y edges are always free in-plane.
     """
 
     size: tuple
@@ -37,6 +42,7 @@ class Plate:
     thickness: float
     material: Material
     edges: Mapping[str, str] = field(default_factory=lambda: {e: "free" for e in EDGE_NAMES})
+    inplane: Mapping[str, str] | None = None
 
     def __post_init__(self):
         lx, ly = require_vector("Plate.size", self.size, 2)
@@ -74,6 +80,23 @@ class Plate:
                                      f"sides; only x0 and x1 may be supported")
         edges = {e: self.edges.get(e, "free") for e in EDGE_NAMES}
         object.__setattr__(self, "edges", edges)
+        given = {} if self.inplane is None else self.inplane
+        if not isinstance(given, Mapping):
+            raise TypeError(f"Plate.inplane must be None or a dict like {{'x0': 'held', ...}}, got {self.inplane!r}")
+        unknown = sorted(set(given) - set(EDGE_NAMES))
+        if unknown:
+            raise ValueError(f"Plate.inplane has unknown edge name(s) {unknown}; allowed names are {list(EDGE_NAMES)}")
+        for name, kind in given.items():
+            if kind not in INPLANE_KINDS:
+                raise ValueError(f"Plate.inplane[{name!r}] = {kind!r} is not an in-plane edge kind; "
+                                 f"allowed: {list(INPLANE_KINDS)}")
+            if ny == 1 and name in ("y0", "y1") and kind != "free":
+                raise ValueError(f"Plate.inplane[{name!r}] = {kind!r}: a beam (ny == 1) has free long sides; "
+                                 f"only x0 and x1 may be held in-plane")
+        inplane = {e: given.get(e, "free" if edges[e] == "free" else "held") for e in EDGE_NAMES}
+        if ny == 1:
+            inplane["y0"] = inplane["y1"] = "free"
+        object.__setattr__(self, "inplane", inplane)
 
     # ------------------------------------------------------------------ grid
     @property
@@ -145,6 +168,20 @@ class Plate:
             if self.edges["y1"] != "free":
                 fixed[:, -1] = True
         return fixed
+
+    def held_mask(self) -> np.ndarray:
+        """True where a node lies on an edge held in-plane (u = v = 0), shape (nx, ny)."""
+        held = np.zeros(self.shape, dtype=bool)
+        if self.inplane["x0"] == "held":
+            held[0, :] = True
+        if self.inplane["x1"] == "held":
+            held[-1, :] = True
+        if not self.is_beam:
+            if self.inplane["y0"] == "held":
+                held[:, 0] = True
+            if self.inplane["y1"] == "held":
+                held[:, -1] = True
+        return held
 
     def joint_weights_x(self) -> np.ndarray:
         """Weight of the x-bending joint at column i, shape (nx,): 1 inside, 1/2 at a clamped end, else 0."""

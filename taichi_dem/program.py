@@ -24,6 +24,7 @@ import taichi as ti
 from .stages.bending import BendingJoints
 from .stages.contact import BallContact
 from .stages.geometry import Geometry
+from .stages.membrane import MembraneJoints
 from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
@@ -39,7 +40,7 @@ REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x RE
 
 
 @ti.data_oriented
-class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentShear):
+class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallContact, EquivalentShear):
     """Fields and kernels of one structure, for ``capacity`` cases."""
 
     def __init__(self, structure, capacity: int):
@@ -53,6 +54,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         self.poisson = S.poisson
         self.with_ball = S.ball
         self.n_loads = S.n_loads
+        self.von_karman = S.von_karman
+        self.held = tuple(bool(h) for h in S.held)
+        self.pressure = S.pressure
+        self.n_cols = S.n_loads + int(S.pressure)   # columns of the load table: point loads, pressure
         self.fused = S.stepping == "fused"
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
         self._free = list(range(self.capacity))
@@ -114,11 +119,27 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
             self.ball_v = ti.Vector.field(3, real)       # ball velocity [m/s] at t_{n-1/2}
             self.ball_f = ti.Vector.field(3, real)       # contact force on the ball [N]
             fb.dense(ti.i, C).place(self.ball_x, self.ball_v, self.ball_f)
+        if self.von_karman:
+            self.ux = node_field()    # in-plane displacement u [m] at t_n
+            self.vux = node_field()   # its velocity [m/s] at t_{n-1/2}
+            self.fux = node_field()   # in-plane force [N] (diagnostics)
+            self.nax = node_field()   # axial force of the x joint (i, j)-(i+1, j) [N]
+            self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
+            if not self.beam:
+                self.uy = node_field()    # in-plane displacement v [m]
+                self.vuy = node_field()
+                self.fuy = node_field()
+                self.nay = node_field()   # axial force of the y joint (i, j)-(i, j+1) [N]
+                self.qay = node_field()
+                self.tsh, self.pwx, self.pwy = ti.field(real), ti.field(real), ti.field(real)
+                # shear cell: T = G h dx dy gamma [N m], T w_x, T w_y
+                case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.tsh, self.pwx, self.pwy)
+        if self.n_cols:
+            self.load_values = case_field(real, MAX_CHUNK + 1, self.n_cols)   # F_l (and p) at steps t0 + k
+            self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
         if self.n_loads:
-            self.load_values = case_field(real, MAX_CHUNK + 1, self.n_loads)  # F_l at steps t0 + k [N]
             self.load_i = case_field(ti.i32, self.n_loads)                     # node of each load
             self.load_j = case_field(ti.i32, self.n_loads)
-            self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
         self.par = case_field(real, N_PARAMS)            # the parameter table (structure.parameters)
         self.diag = case_field(ti.f64, N_DIAG)           # energies and counters (stages.ledger)
         self.rec = case_field(ti.f64, self.rec_len, REC_WIDTH)   # samples recorded in a launch
@@ -141,7 +162,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
         names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "intact_x",
                  "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
-                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step")
+                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step", "ux", "vux", "uy", "vuy")
         self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
         # template arguments of the joint law; a scene without the physics passes w, never read
         for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
@@ -238,13 +259,23 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
 
     @ti.kernel
     def reset_slots(self, slots: ti.types.ndarray(), w0: ti.types.ndarray(), v0: ti.types.ndarray(),
-                    prm: ti.types.ndarray(), ball: ti.types.ndarray(), loads: ti.types.ndarray()):
+                    prm: ti.types.ndarray(), ball: ti.types.ndarray(), loads: ti.types.ndarray(),
+                    uv0: ti.types.ndarray()):
         """Fresh state of the cases ``slots[q]``: w0, v0 [m, m/s] (nx, ny), parameters, ball centre
-        and velocity (6,), load nodes (n_loads, 2)."""
+        and velocity (6,), load nodes (n_loads, 2), in-plane displacements uv0[q, 0 or 1] (von Karman;
+        at rest)."""
         for q, i, j in ti.ndrange(slots.shape[0], self.nx, self.ny):
             c = slots[q]
             self.w[c, i, j] = w0[q, i, j]
             self.v[c, i, j] = v0[q, i, j]
+            if ti.static(self.von_karman):
+                self.ux[c, i, j] = uv0[q, 0, i, j]
+                self.vux[c, i, j] = 0.0
+                self.fux[c, i, j] = 0.0
+                if ti.static(not self.beam):
+                    self.uy[c, i, j] = uv0[q, 1, i, j]
+                    self.vuy[c, i, j] = 0.0
+                    self.fuy[c, i, j] = 0.0
             self.force[c, i, j] = 0.0
             self.mx[c, i, j] = 0.0
             if ti.static(not self.beam):
@@ -287,10 +318,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
 
     @ti.kernel
     def set_loads(self, slots: ti.types.ndarray(), table: ti.types.ndarray(), t0: ti.types.ndarray()):
-        """Load table of the cases slots[q]: table[q, k, l] = F_l at step t0[q] + k [N]."""
+        """Load table of the cases slots[q]: table[q, k, l] = F_l at step t0[q] + k [N] (the last
+        column the pressure [Pa] when the structure has one)."""
         for q, k in ti.ndrange(slots.shape[0], MAX_CHUNK + 1):
             c = slots[q]
-            for l in ti.static(range(self.n_loads)):
+            for l in ti.static(range(self.n_cols)):
                 self.load_values[c, k, l] = table[q, k, l]
             if k == 0:
                 self.load_t0[c] = t0[q]
@@ -370,7 +402,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
     def _load_row(self, c):
         """Row of case c's load table at its current step (a constant table, t0 < 0: row 0)."""
         k = 0
-        if ti.static(self.n_loads > 0):
+        if ti.static(self.n_cols > 0):
             if self.load_t0[c] >= 0:
                 k = self.step_n[c] - self.load_t0[c]
         return k
@@ -406,6 +438,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
         if ti.static(rec):
             self._reset_diag(c)
         self._case_moments(c, prm, rec, lin, inner)
+        if ti.static(self.von_karman and not lin):
+            for i in range(self.nx):
+                self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
             self._ball_contact(c, prm, mode)
         k = self._load_row(c)
@@ -446,6 +481,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, BallContact, EquivalentSh
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     self._twisting_row(c, self._params(c), i, rec, lin)
+        if ti.static(self.von_karman and not lin):
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._membrane_row(c, self._params(c), i, rec)
         if ti.static(self.with_ball and not lin):
             for q in range(self.capacity):
                 c = self._slot(q)

@@ -23,7 +23,8 @@ class Simulation:
     """An explicit DEM simulation of one plate (and optionally a rigid ball).
 
     plate:    a :class:`Plate`.
-    loads:    sequence of :class:`PointLoad` (applied at the nearest node).
+    loads:    sequence of :class:`PointLoad` (applied at the nearest node) and at most one
+              :class:`PressureLoad` (on the whole plate).
     ball:     a :class:`RigidBall` or None.
     dt:       time step [s]; None picks ``safety * critical_dt``. A dt above ``critical_dt``
               raises ValueError unless ``allow_unstable=True`` (for stability studies).
@@ -32,6 +33,9 @@ class Simulation:
               that involves the node breaks). Used only when the material has a fracture strain.
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid (broadcast over the node coordinates); zero on supported edges.
+    kinematics: "small" (default, the paper's model) or "von_karman" (membrane action; elastic
+              only for now, see :class:`Case`); initial_u, initial_v: its initial in-plane
+              displacements [m].
     stepping: "auto", "fused" (many steps per kernel launch, serial; CPU only) or "per_step" (one
               parallel launch per step). Both give identical results (to round-off); "auto" picks
               "fused" on the CPU up to FUSED_MAX_NODES nodes, else "per_step".
@@ -43,10 +47,11 @@ class Simulation:
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
                  fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
-                 stepping: str = "auto"):
+                 stepping: str = "auto", kinematics: str = "small", initial_u=None, initial_v=None):
         case = Case(plate, loads, ball, dt, safety=safety, allow_unstable=allow_unstable,
                     fracture_mode=fracture_mode, initial_deflection=initial_deflection,
-                    initial_velocity=initial_velocity)
+                    initial_velocity=initial_velocity, kinematics=kinematics, initial_u=initial_u,
+                    initial_v=initial_v)
         self._init_case(case, stepping)
 
     @classmethod
@@ -107,6 +112,9 @@ class Simulation:
         one supported edge so that K is positive definite). Returns w [m] with shape (nx, ny);
         the simulation state is not changed.
         """
+        if self.case.kinematics != "small":
+            raise ValueError("static_deflection is linear (kinematics='small'); the nonlinear static solve "
+                             "of kinematics='von_karman' is not available yet")
         fixed = self.case.fixed
         free = ~fixed
         if not free.any() or fixed.sum() == 0:
@@ -115,6 +123,9 @@ class Simulation:
         rhs = np.zeros(self.plate.shape)
         for ld, (i, j) in zip(self.loads, self.case.load_nodes):
             rhs[i, j] += float(ld.values(np.array([self.time]))[0])
+        if self.case.pressure is not None:
+            p = float(self.case.pressure.values(np.array([self.time]))[0])
+            rhs += p * np.outer(self.plate.tributary_x(), self.plate.tributary_y())
         b = rhs[free]
         apply = self._group.stiffness_operator(self._k)
         x = np.zeros_like(b)
@@ -185,7 +196,9 @@ class Simulation:
         "w" [m], "v" [m/s] (synchronous with w), "theta_x", "theta_y" [rad] (bending angles),
         "theta_twist" [rad] (shape (nx-1, ny-1), per cell, c/dy), and with plasticity
         "theta_p_x", "theta_p_y", "yielded"; with fracture "intact_x", "intact_y",
-        "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,).
+        "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,);
+        with kinematics="von_karman" the in-plane displacements "u", "v_inplane" [m] and their
+        velocities "u_velocity", "v_inplane_velocity" [m/s] (a beam's v is zero).
         """
         return self._ens.snapshot(0)
 

@@ -178,6 +178,95 @@ def plate_lambda_max(plate, estimate) -> float:
     return lam_hat * operator_scale(plate)
 
 
+# ---------------------------------------------------------------------- the in-plane operator (von Karman)
+# The membrane joints linearised about the flat state act on (u, v) alone (the w-u coupling is
+# quadratic in the slope), so the tangent operator at rest is block diagonal: lambda_max of the
+# whole system is the larger of the bending and the in-plane one. Every entry of the in-plane
+# M^-1 K is E / (rho dx^2) times a number of the grid, held edges and dy/dx alone (nu = 0 on a
+# plate), a different scaling from the bending operator's D / (rho h dx^4); so it has a
+# dimensionless value of its own, under a key of its own ("inplane|..."), cached beside the
+# bending one.
+INPLANE_VERSION = 1
+
+
+def inplane_key(plate) -> str:
+    aspect = 1.0 if plate.is_beam else float(plate.dy / plate.dx)
+    held = ",".join(plate.inplane[e] for e in ("x0", "x1", "y0", "y1"))
+    return f"inplane-v{INPLANE_VERSION}|{plate.nx}x{plate.ny}|{held}|dy/dx={aspect!r}"
+
+
+def inplane_scale(plate) -> float:
+    """E / (rho dx^2) [1/s^2]."""
+    return float(plate.material.young / (plate.material.density * plate.dx**2))
+
+
+def inplane_stiffness(plate):
+    """(K, M, free) of the membrane joints linearised at w = 0 (docs: stages/membrane.py) on the
+    dofs (u, then v for a plate) of the nodes not held in-plane: K sparse [N/m], M the lumped
+    masses [kg], free the dof mask. Built in NumPy/SciPy from the same energy as the kernel."""
+    import scipy.sparse as sp
+
+    nx, ny = plate.shape
+    E, h = plate.material.young, plate.thickness
+    G = E / 2.0 if plate.is_beam else E / (2.0 * (1.0 + plate.material.poisson))
+    dx, dy = plate.dx, plate.dy
+    a, b = plate.tributary_x(), plate.tributary_y()
+    n = nx * ny
+    nd = n if plate.is_beam else 2 * n
+    idx = np.arange(n).reshape(nx, ny)
+    rows, cols, vals, wts = [], [], [], []
+    r = 0
+
+    def add(entries, weight):
+        nonlocal r
+        for col, val in entries:
+            rows.append(r)
+            cols.append(col)
+            vals.append(val)
+        wts.append(weight)
+        r += 1
+
+    for i in range(nx - 1):
+        for j in range(ny):
+            add([(idx[i + 1, j], 1.0 / dx), (idx[i, j], -1.0 / dx)], E * h * b[j] * dx)
+    if not plate.is_beam:
+        for i in range(nx):
+            for j in range(ny - 1):
+                add([(n + idx[i, j + 1], 1.0 / dy), (n + idx[i, j], -1.0 / dy)], E * h * a[i] * dy)
+        for i in range(nx - 1):
+            for j in range(ny - 1):
+                e = []
+                for di in (0, 1):
+                    for dj in (0, 1):
+                        e.append((idx[i + di, j + dj], (2 * dj - 1) * 0.5 / dy))
+                        e.append((n + idx[i + di, j + dj], (2 * di - 1) * 0.5 / dx))
+                add(e, G * h * dx * dy)
+    B = sp.csr_matrix((vals, (rows, cols)), shape=(r, nd))
+    K = (B.T @ sp.diags(wts) @ B).tocsr()
+    m = plate.masses().reshape(-1)
+    M = m if plate.is_beam else np.concatenate([m, m])
+    held = plate.held_mask().reshape(-1)
+    free = ~held if plate.is_beam else ~np.concatenate([held, held])
+    return K, M, free
+
+
+def inplane_lambda_max(plate) -> float:
+    """lambda_max(M^-1 K) of the in-plane operator [1/s^2] (von Karman), cached per key."""
+    key = inplane_key(plate)
+    lam_hat = _LAMBDA_HAT.get(key)
+    if lam_hat is None:
+        lam_hat = _read_disk().get(key)
+        if lam_hat is None:
+            K, M, free = inplane_stiffness(plate)
+            Kf = K[free][:, free]
+            s = 1.0 / np.sqrt(M[free])
+            lam = lanczos_lambda_max(lambda x: s * (Kf @ (s * x)), int(free.sum()))
+            lam_hat = float(lam) / inplane_scale(plate)
+            _write_disk(key, lam_hat)
+        _LAMBDA_HAT[key] = lam_hat
+    return lam_hat * inplane_scale(plate)
+
+
 def forget_spectral_radii(disk: bool = False) -> None:
     """Drop the cached lam_hat values (of the process; with disk=True the file too)."""
     import os

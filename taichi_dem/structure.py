@@ -22,7 +22,7 @@ MAX_PROBES = 32       # probes recorded inside a launch
 
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
- BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, N_PARAMS) = range(25)
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, N_PARAMS) = range(27)
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,10 @@ class Structure:
     poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
     ball: whether a rigid ball is there; n_loads: number of point loads;
     stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
-    per step); precision: "f64" or "f32" (Taichi's default_fp).
+    per step); precision: "f64" or "f32" (Taichi's default_fp);
+    kinematics: "small" (w only) or "von_karman" (the in-plane displacements u, v and the membrane
+    joints are compiled); held: which edges (x0, x1, y0, y1) are held in-plane (von_karman; all
+    False in small mode); pressure: whether a uniform pressure (one more load-table column) is there.
     """
 
     shape: tuple
@@ -46,6 +49,13 @@ class Structure:
     n_loads: int
     stepping: str
     precision: str = "f64"
+    kinematics: str = "small"
+    held: tuple = (False, False, False, False)
+    pressure: bool = False
+
+    @property
+    def von_karman(self) -> bool:
+        return self.kinematics == "von_karman"
 
     @property
     def nx(self) -> int:
@@ -76,9 +86,12 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
     edges = (p.edge_code("x0"), p.edge_code("x1"),
              FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
     ball = case.ball is not None
+    vk = case.kinematics == "von_karman"
+    held = tuple(vk and p.inplane[e] == "held" for e in ("x0", "x1", "y0", "y1"))
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
-                     stepping=stepping, precision=precision)
+                     stepping=stepping, precision=precision, kinematics=case.kinematics, held=held,
+                     pressure=case.pressure is not None)
 
 
 def contact_constant(case) -> float:
@@ -109,6 +122,10 @@ def parameters(case, dt: float) -> np.ndarray:
     row[RHO_H] = mat.density * h
     row[LY] = float(p.size[1])
     row[DT] = float(dt)
+    if case.kinematics == "von_karman":
+        # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
+        row[EH] = mat.young * h
+        row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
     if mat.plastic:
         # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
         row[M0W] = mat.yield_stress * h**2 / 6.0

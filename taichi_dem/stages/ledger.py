@@ -1,7 +1,8 @@
 """Indices of the per-case diagnostics vector (the energy ledger and counters)."""
 
 KE, KE_MOD, ELASTIC, PLASTIC_WORK, FRACTURE, CONTACT_E, EXT_WORK, BALL_KE, BALL_KE_MOD, \
-    CONTACT_FORCE, YIELDED, BROKEN, N_DIAG = range(13)
+    CONTACT_FORCE, YIELDED, BROKEN, MEMBRANE, N_DIAG = range(14)
+# MEMBRANE: the membrane part of ELASTIC (von Karman kinematics; ELASTIC includes it)
 CUMULATIVE = (PLASTIC_WORK, FRACTURE, EXT_WORK)   # summed over the run; the others are recomputed
 
 # modes of the stages: the half kick that starts the leapfrog, a time step, the diagnostics at

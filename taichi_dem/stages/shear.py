@@ -83,6 +83,17 @@ class EquivalentShear:
                 for l in ti.static(range(self.n_loads)):
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         f += self.load_values[c, k, l]
+        fu = 0.0
+        fv = 0.0
+        if ti.static(self.von_karman and mode != OPERATOR):
+            fw, fu, fv = self._membrane_forces(c, prm, i, j)
+            f += fw
+            if ti.static(not interior):
+                if self._held(i, j) == 1:
+                    fu = 0.0
+                    fv = 0.0
+        if ti.static(self.pressure and mode != OPERATOR):
+            f += self.load_values[c, k, self.n_loads] * a * b    # p a_i b_j
         if fixed == 1:
             f = 0.0
         m = prm[RHO_H] * a * b
@@ -90,6 +101,10 @@ class EquivalentShear:
         bad = 0
         ke = 0.0
         ke_mod = 0.0
+        if ti.static(self.von_karman and mode != OPERATOR):
+            ke_m = self._inplane_update(c, i, j, fu, fv, m, dt, mode)
+            ke += ke_m[0]
+            ke_mod += ke_m[1]
         if ti.static(mode == START):
             self.v[c, i, j] -= 0.5 * dt * f / m
         if ti.static(mode == STEP):
@@ -102,17 +117,55 @@ class EquivalentShear:
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, l] + self.load_values[c, k + 1, l]) \
                             * dt * vn
+            if ti.static(self.pressure):
+                if fixed == 0:
+                    self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, self.n_loads]
+                                                     + self.load_values[c, k + 1, self.n_loads]) * a * b * dt * vn
             bad = int(not (ti.abs(wn) <= 1e100))
         if ti.static(mode == DIAGNOSE):
             vh = self.v[c, i, j]
             dv = dt * f / m
             vs = vh + 0.5 * dv
-            ke = 0.5 * m * vs * vs
-            ke_mod = 0.5 * m * vh * (vh + dv)
+            ke += 0.5 * m * vs * vs
+            ke_mod += 0.5 * m * vh * (vh + dv)
             self.force[c, i, j] = f
         if ti.static(mode == OPERATOR):
             self.force[c, i, j] = f
         return ti.Vector([float(bad), ke, ke_mod])
+
+    @ti.func
+    def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template()):
+        """The leapfrog of the in-plane displacements u, v (von Karman; same lumped mass as w).
+        Returns (kinetic energy, modified kinetic energy) of u, v in DIAGNOSE mode."""
+        ke = 0.0
+        ke_mod = 0.0
+        if ti.static(mode == START):
+            self.vux[c, i, j] -= 0.5 * dt * fu / m
+            if ti.static(not self.beam):
+                self.vuy[c, i, j] -= 0.5 * dt * fv / m
+        if ti.static(mode == STEP):
+            vn = self.vux[c, i, j] + fu * (dt / m)
+            self.vux[c, i, j] = vn
+            self.ux[c, i, j] += dt * vn
+            if ti.static(not self.beam):
+                vn2 = self.vuy[c, i, j] + fv * (dt / m)
+                self.vuy[c, i, j] = vn2
+                self.uy[c, i, j] += dt * vn2
+        if ti.static(mode == DIAGNOSE):
+            vh = self.vux[c, i, j]
+            dv = dt * fu / m
+            vs = vh + 0.5 * dv
+            ke += 0.5 * m * vs * vs
+            ke_mod += 0.5 * m * vh * (vh + dv)
+            self.fux[c, i, j] = fu
+            if ti.static(not self.beam):
+                vh = self.vuy[c, i, j]
+                dv = dt * fv / m
+                vs = vh + 0.5 * dv
+                ke += 0.5 * m * vs * vs
+                ke_mod += 0.5 * m * vh * (vh + dv)
+                self.fuy[c, i, j] = fv
+        return ti.Vector([ke, ke_mod])
 
     @ti.func
     def _plain_row(self, c, i):

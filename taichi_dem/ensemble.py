@@ -353,7 +353,10 @@ class _Group:
             return self.instability(k, step, f"the energy balance ran away (relative error "
                                              f"{vals['energy_error']:.3g})")
         held = vals.get("elastic_energy", 0.0) + vals.get("contact_energy", 0.0)
-        put_in = abs(st.e0 or 0.0) + abs(vals.get("external_work", 0.0))
+        # before the case's first sample has set its energy reference (a frame at the start of the
+        # first run), the energy it starts with is what it holds now
+        e0 = st.e0 if st.e0 is not None else abs(held) + abs(vals.get("kinetic_energy", 0.0))
+        put_in = abs(e0) + abs(vals.get("external_work", 0.0))
         if held > RUNAWAY_FACTOR * put_in:
             return self.instability(k, step, f"the energy ran away (stored energy {held:.3g} J, more than "
                                              f"{RUNAWAY_FACTOR:.0e} x the initial energy + |external "

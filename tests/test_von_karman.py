@@ -1,0 +1,329 @@
+"""kinematics="von_karman": membrane action of the DEM plate (issue 10, first piece), against closed
+forms.
+
+- A hinged beam with its ends held in-plane, free from w = A sin(pi x / L), moves as Duffing's
+  oscillator q'' + w0^2 (q + 3 q^3 / h^2) = 0 (uniform axial force N = EA/(2L) int w'^2):
+  T(A)/T(0) = 4 K(m) / (2 pi sqrt(1 + 3 (A/h)^2)), m = 3 (A/h)^2 / (2 (1 + 3 (A/h)^2)).
+  The discrete linear period T(0) is that of the grid's own mode: sin(pi x / L) is an exact
+  eigenvector of the simply supported difference operator, omega^2 = EI/(rho A) (2 - 2 cos(pi dx/L))^2 / dx^4.
+  The run starts in the quasi-static in-plane state (u making the discrete axial strain uniform),
+  so that it does not ring with axial waves.
+- The same for a plate in cylindrical bending (y edges free, nu = 0).
+- The ledger, both stepping paths, the in-plane critical step, bad inputs, the pressure load
+  against Navier's series, the outputs.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.special import ellipk
+
+import taichi_dem as td
+
+E, RHO = 70e9, 2700.0
+L, H, N = 1.0, 0.02, 41
+SS = "simply_supported"
+
+
+def duffing_ratio(a_h):
+    m = 3 * a_h**2 / (2 * (1 + 3 * a_h**2))
+    return 4 * ellipk(m) / (2 * math.pi * math.sqrt(1 + 3 * a_h**2))
+
+
+def discrete_period(plate):
+    dx = plate.dx
+    lam = (E * H**2 / 12.0 / RHO) * (2 - 2 * math.cos(math.pi * dx / L)) ** 2 / dx**4
+    return 2 * math.pi / math.sqrt(lam)
+
+
+def mid_period(res, name="mid"):
+    """Mean period from the zero crossings of the probe (linear interpolation between samples)."""
+    t, w = res.t, res.probes[name]
+    s = np.sign(w)
+    i = np.flatnonzero(s[:-1] * s[1:] < 0)
+    tc = t[i] - w[i] * (t[i + 1] - t[i]) / (w[i + 1] - w[i])
+    assert tc.size >= 6, "fewer than three periods recorded"
+    return 2.0 * (tc[-1] - tc[0]) / (tc.size - 1)
+
+
+def hinged(ny=1, width=0.05, edges_y="free"):
+    mat = td.Material(young=E, density=RHO, poisson=0.0)
+    edges = {"x0": SS, "x1": SS}
+    if ny > 1:
+        edges.update(y0=edges_y, y1=edges_y)
+    return td.Plate(size=(L, width), shape=(N, ny), thickness=H, material=mat, edges=edges)
+
+
+def sine_start(plate, a):
+    """w = A sin(pi x / L) and the u that makes every x joint's strain the same (held ends)."""
+    x = plate.x
+    w = a * np.sin(np.pi * x / L)
+    dw = np.diff(w)
+    eps0 = np.sum(0.5 * dw**2 / plate.dx) / L
+    u = np.concatenate([[0.0], np.cumsum(eps0 * plate.dx - 0.5 * dw**2 / plate.dx)])
+    ny = plate.ny
+    return np.repeat(w[:, None], ny, 1), np.repeat(u[:, None], ny, 1)
+
+
+def test_small_amplitude_period_is_the_linear_one(sim_factory):
+    plate = hinged()
+    w0, u0 = sine_start(plate, 0.01 * H)
+    t0 = discrete_period(plate)
+    small = sim_factory(plate, initial_deflection=w0)
+    r_small = small.run(4.2 * t0, probes={"mid": (L / 2, 0.025)}, samples=8000)
+    assert mid_period(r_small) / t0 - 1 == pytest.approx(0.0, abs=1e-4)
+    vk = sim_factory(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0)
+    r_vk = vk.run(4.2 * t0, probes={"mid": (L / 2, 0.025)}, samples=8000)
+    # A/h = 0.01: Duffing's ratio is 1 - 1.1e-4
+    assert mid_period(r_vk) / t0 / duffing_ratio(0.01) - 1 == pytest.approx(0.0, abs=1e-4)
+
+
+@pytest.mark.parametrize("a_h", [0.5, 1.0, 2.0])
+def test_hinged_beam_is_duffing(sim_factory, a_h):
+    plate = hinged()
+    w0, u0 = sine_start(plate, a_h * H)
+    t0 = discrete_period(plate)
+    sim = sim_factory(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0)
+    assert sim.dt == pytest.approx(0.9 * sim.critical_dt)   # the automatic step, A/h = 2 included
+    ratio = duffing_ratio(a_h)
+    res = sim.run(4.2 * ratio * t0, probes={"mid": (L / 2, 0.025)}, samples=8000)
+    err = mid_period(res) / t0 / ratio - 1
+    print(f"A/h = {a_h}: T/T0 = {mid_period(res) / t0:.6f}, Duffing {ratio:.6f}, error {err:+.2e}")
+    assert abs(err) < 5e-3
+    assert np.max(np.abs(res.probes["mid"])) == pytest.approx(a_h * H, rel=1e-3)   # stable, no growth
+    assert np.max(np.abs(res.series["energy_error"])) < 1e-4
+
+
+@pytest.mark.parametrize("a_h", [0.5, 1.0, 2.0])
+def test_plate_in_cylindrical_bending_is_duffing(sim_factory, a_h):
+    plate = hinged(ny=3, width=0.1)
+    assert plate.inplane == {"x0": "held", "x1": "held", "y0": "free", "y1": "free"}
+    w0, u0 = sine_start(plate, a_h * H)
+    t0 = discrete_period(plate)
+    sim = sim_factory(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0)
+    ratio = duffing_ratio(a_h)
+    res = sim.run(4.2 * ratio * t0, probes={"mid": (L / 2, 0.05), "edge": (L / 2, 0.0)}, samples=8000)
+    err = mid_period(res) / t0 / ratio - 1
+    print(f"plate A/h = {a_h}: T/T0 = {mid_period(res) / t0:.6f}, Duffing {ratio:.6f}, error {err:+.2e}")
+    assert abs(err) < 5e-3
+    assert np.allclose(res.probes["edge"], res.probes["mid"], rtol=0, atol=1e-12 * a_h * H)   # cylindrical
+    snap = sim.snapshot()
+    assert np.max(np.abs(snap["v_inplane"])) < 1e-12 * a_h * H
+
+
+def _vk_plate():
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=0.0)
+    return td.Plate(size=(0.12, 0.1), shape=(13, 11), thickness=0.003, material=mat,
+                    edges={"x0": "clamped", "x1": "free", "y0": SS, "y1": SS}, inplane={"y1": "free"})
+
+
+def _bump(x, y):
+    return 0.003 * np.sin(np.pi * y / 0.1) * (x / 0.12) ** 2
+
+
+def _elastic_vk_plate(stepping="auto", bump=True, safety=0.9):
+    """A plate with a free edge (free in-plane there and on y1), a point load and a pressure ramp,
+    from rest, flat or from a bump (w/h up to 1) with u = v = 0 (far from in-plane equilibrium)."""
+    return td.Simulation(_vk_plate(), loads=[td.PointLoad(at=(0.08, 0.04), force=200.0),
+                                             td.PressureLoad([(0.0, 0.0), (2e-4, 5e4)])],
+                         initial_deflection=_bump if bump else None, kinematics="von_karman", stepping=stepping,
+                         safety=safety)
+
+
+def test_ledger_closes_in_elastic_von_karman_runs(sim_factory):
+    """From a flat start under loads (w/h up to 0.3, the in-plane field following quasi-statically)
+    the ledger closes to < 1e-6 over 8000 steps. The leapfrog's modified energy is exact only for a
+    quadratic energy: with the membrane's quartic terms the balance closes to O(dt^2), bounded (no
+    drift), which a start far from in-plane equilibrium (the bump, which rings with axial waves near
+    the grid frequency) shows: 1e-4 at the automatic step, a quarter of it at half the step."""
+    sim = _elastic_vk_plate(bump=False)
+    try:
+        res = sim.run(8000 * sim.dt, samples=80)
+        err = np.abs(res.series["energy_error"])
+        print(f"flat start: max |energy_error| over 8000 steps: {err.max():.2e}")
+        assert err.max() < 1e-6
+        assert res.series["membrane_energy"].max() > 0.005 * res.series["elastic_energy"].max()
+        assert np.all(res.series["membrane_energy"] <= res.series["elastic_energy"] + 1e-15)
+        assert res.series["external_work"][-1] > 0
+        snap = sim.snapshot()
+        assert np.max(np.abs(snap["v_inplane"])) > 0 and np.max(np.abs(snap["u"])) > 0
+        held = sim.plate.held_mask()
+        assert np.all(snap["u"][held] == 0) and np.all(snap["v_inplane"][held] == 0)
+        assert np.any(snap["v_inplane"][:, -1] != 0)      # y1 is free in-plane
+    finally:
+        sim.close()
+    errs = []
+    for safety in (0.9, 0.45):
+        sim = _elastic_vk_plate(safety=safety)
+        try:
+            res = sim.run(8000 * 0.9 / safety * sim.dt, samples=80)
+            e = np.abs(res.series["energy_error"])
+            errs.append(e.max())
+            assert e[40:].max() < 2.0 * e[:40].max()      # bounded, no drift
+        finally:
+            sim.close()
+    print(f"bump start: max |energy_error| {errs[0]:.2e} (dt), {errs[1]:.2e} (dt/2)")
+    assert errs[0] < 2e-4 and errs[1] < 0.35 * errs[0]
+
+
+def test_both_stepping_paths_agree():
+    out = {}
+    for st in ("fused", "per_step"):
+        sim = _elastic_vk_plate(st)
+        res = sim.run(500 * sim.dt, probes={"c": (0.06, 0.05)}, samples=5)
+        out[st] = (res, sim.snapshot())
+        sim.close()
+    (ra, sa), (rb, sb) = out["fused"], out["per_step"]
+    for key in ("w", "u", "v_inplane"):
+        scale = np.max(np.abs(sa[key]))
+        assert scale > 0
+        assert np.max(np.abs(sa[key] - sb[key])) <= 1e-12 * scale, key
+    for key in ("kinetic_energy", "elastic_energy", "membrane_energy", "external_work"):
+        a, b = ra.series[key], rb.series[key]
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), key
+
+
+def test_critical_step_covers_the_axial_waves(sim_factory):
+    plate = hinged()
+    small = sim_factory(plate, initial_deflection=sine_start(plate, H)[0])
+    vk = sim_factory(plate, initial_deflection=sine_start(plate, H)[0], kinematics="von_karman")
+    c = math.sqrt(E / RHO)
+    # held ends: the axial chain of n - 2 free nodes, omega_max = 2 c / dx sin((n - 2) pi / (2 (n - 1)))
+    expect = plate.dx / c / math.sin((N - 2) * math.pi / (2 * (N - 1)))
+    assert vk.critical_dt == pytest.approx(expect, rel=1e-6)
+    assert small.critical_dt > 2 * vk.critical_dt        # bending alone would allow a 2.2 x larger step
+    # and it is a real limit: 2 % above it the run blows up
+    bad = sim_factory(plate, initial_deflection=sine_start(plate, H)[0], kinematics="von_karman",
+                      dt=1.02 * vk.critical_dt, allow_unstable=True)
+    with pytest.raises(td.InstabilityError):
+        bad.run(3000 * bad.dt, samples=30)
+
+
+def test_small_results_unchanged(sim_factory):
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=0.3)
+    plate = td.Plate(size=(0.12, 0.12), shape=(15, 13), thickness=0.006, material=mat,
+                     edges={"x0": "clamped", "x1": "free", "y0": SS, "y1": "clamped"})
+    loads = [td.PointLoad(at=(0.06, 0.06), force=1000.0)]
+    a = sim_factory(plate, loads=loads)
+    b = sim_factory(plate, loads=loads, kinematics="small")
+    ra = a.run(300 * a.dt, probes={"c": (0.06, 0.06)}, samples=6)
+    rb = b.run(300 * b.dt, probes={"c": (0.06, 0.06)}, samples=6)
+    assert a.dt == b.dt
+    assert np.array_equal(a.snapshot()["w"], b.snapshot()["w"])
+    assert np.array_equal(ra.probes["c"], rb.probes["c"])
+    for key in ra.series:
+        assert np.array_equal(ra.series[key], rb.series[key]), key
+    assert "membrane_energy" not in ra.series and "u" not in a.snapshot()
+    assert not hasattr(a.program, "ux")              # no in-plane field allocated in small mode
+
+
+def test_pressure_static_matches_navier(sim_factory):
+    mat = td.Material(young=70e9, density=2700.0, poisson=0.3)
+    a, h, p = 1.0, 0.01, 1000.0
+    D = 70e9 * h**3 / (12 * (1 - 0.09))
+    ws = {}
+    for n in (21, 41):
+        plate = td.Plate(size=(a, a), shape=(n, n), thickness=h, material=mat,
+                         edges={e: SS for e in ("x0", "x1", "y0", "y1")})
+        sim = sim_factory(plate, loads=[td.PressureLoad(p)])
+        ws[n] = sim.static_deflection()[n // 2, n // 2]
+    odd = np.arange(1, 400, 2)
+    M, Nn = np.meshgrid(odd, odd, indexing="ij")
+    navier = np.sum(16 * p / (math.pi**6 * D) * np.sin(M * math.pi / 2) * np.sin(Nn * math.pi / 2)
+                    / (M * Nn * (M**2 + Nn**2) ** 2))
+    assert navier == pytest.approx(0.00406235 * p * a**4 / D, rel=1e-4)   # Timoshenko's coefficient
+    e21, e41 = ws[21] / navier - 1, ws[41] / navier - 1
+    print(f"pressure: centre deflection error 21 x 21 {e21:+.2e}, 41 x 41 {e41:+.2e}")
+    assert abs(e21) < 2e-3 and abs(e41) < 0.3 * abs(e21)       # second order: error / 4
+
+
+def test_pressure_dynamic_ledger_and_forms(sim_factory):
+    mat = td.Material(young=70e9, density=2700.0, poisson=0.0)
+    plate = td.Plate(size=(0.2, 0.02), shape=(21, 1), thickness=0.002, material=mat, edges={"x0": SS, "x1": SS})
+    step = sim_factory(plate, loads=[td.PressureLoad(500.0)])
+    table = sim_factory(plate, loads=[td.PressureLoad([(0.0, 500.0), (1.0, 500.0)])])
+    func = sim_factory(plate, loads=[td.PressureLoad(lambda t: 500.0)])
+    point = sim_factory(plate, loads=[td.PointLoad(at=(x, 0.01), force=500.0 * a * 0.02)
+                                      for x, a in zip(plate.x[1:-1], plate.tributary_x()[1:-1])])
+    runs = [s.run(400 * s.dt, samples=8) for s in (step, table, func, point)]
+    w = [s.snapshot()["w"] for s in (step, table, func, point)]
+    assert np.array_equal(w[0], w[1]) and np.array_equal(w[0], w[2])
+    assert np.allclose(w[0], w[3], rtol=0, atol=1e-13 * np.max(np.abs(w[0])))
+    assert np.max(np.abs(runs[0].series["energy_error"])) < 1e-12
+    assert runs[0].series["external_work"][-1] > 0
+    # von Karman: the same pressure on the held beam deflects it less (membrane tension)
+    big = [td.PressureLoad(2e4)]
+    lin = sim_factory(plate, loads=big).static_deflection()
+    vk = sim_factory(plate, loads=big, kinematics="von_karman")
+    r = vk.run(3000 * vk.dt, probes={"mid": (0.1, 0.01)}, samples=300)
+    assert 0 < np.max(r.probes["mid"]) < 2 * lin[10, 0]
+    # a step load rings the axial waves: O(dt^2) closure (see the ledger test), measured 2.3e-6
+    assert np.max(np.abs(r.series["energy_error"])) < 1e-5
+
+
+def test_bad_inputs_are_refused_before_any_work():
+    mat = td.Material(young=E, density=RHO, poisson=0.0)
+    plate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=mat, edges={"x0": SS, "x1": SS})
+    with pytest.raises(ValueError, match=r"kinematics = 'vonkarman'.*allowed: \['small', 'von_karman'\]"):
+        td.Case(plate, kinematics="vonkarman")
+    with pytest.raises(ValueError, match=r"kinematics"):
+        td.Simulation(plate, kinematics=None)
+    with pytest.raises(ValueError, match=r"Plate.inplane\['x0'\] = 'fixed'.*allowed: \['held', 'free'\]"):
+        td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=mat, edges={"x0": SS, "x1": SS},
+                 inplane={"x0": "fixed"})
+    with pytest.raises(ValueError, match=r"Plate.inplane has unknown edge name"):
+        td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=mat,
+                 edges={e: SS for e in ("x0", "x1", "y0", "y1")}, inplane={"x2": "held"})
+    with pytest.raises(ValueError, match=r"beam .* free long sides"):
+        td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=mat, edges={"x0": SS, "x1": SS},
+                 inplane={"y0": "held"})
+    plastic = td.Material(young=E, density=RHO, poisson=0.0, yield_stress=300e6)
+    pplate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=plastic, edges={"x0": SS, "x1": SS})
+    with pytest.raises(ValueError, match=r"von_karman.*yield stress.*not available yet"):
+        td.Case(pplate, kinematics="von_karman")
+    brittle = td.Material(young=E, density=RHO, poisson=0.0, fracture_strain=0.05)
+    bplate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=brittle, edges={"x0": SS, "x1": SS})
+    with pytest.raises(ValueError, match=r"von_karman.*fracture.*not available yet"):
+        td.Case(bplate, kinematics="von_karman")
+    ball = td.RigidBall(radius=0.01, mass=0.01, center=(0.5, 0.025, 0.05), velocity=(0.0, 0.0, -10.0))
+    with pytest.raises(ValueError, match=r"von_karman.*ball.*not available yet"):
+        td.Case(plate, ball=ball, kinematics="von_karman")
+    nu = td.Material(young=E, density=RHO, poisson=0.3)
+    nplate = td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=nu,
+                      edges={e: SS for e in ("x0", "x1", "y0", "y1")})
+    with pytest.raises(ValueError, match=r"Poisson's ratio 0"):
+        td.Case(nplate, kinematics="von_karman")
+    with pytest.raises(ValueError, match=r"initial_u.*von_karman"):
+        td.Case(plate, initial_u=np.zeros((11, 1)))
+    with pytest.raises(ValueError, match=r"beam .* no in-plane displacement v"):
+        td.Case(plate, kinematics="von_karman", initial_v=np.zeros((11, 1)))
+    with pytest.raises(ValueError, match=r"second PressureLoad"):
+        td.Case(plate, loads=[td.PressureLoad(1.0), td.PressureLoad(2.0)])
+    with pytest.raises(TypeError, match=r"PressureLoad.pressure must be a number"):
+        td.PressureLoad("high")
+    with pytest.raises(ValueError, match=r"not available yet"):
+        td.Simulation(plate, kinematics="von_karman").static_deflection()
+
+
+def test_inplane_defaults():
+    mat = td.Material(young=E, density=RHO, poisson=0.0)
+    p = td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=mat,
+                 edges={"x0": "clamped", "x1": SS, "y0": "free", "y1": "free"}, inplane={"x1": "free", "y0": "held"})
+    assert p.inplane == {"x0": "held", "x1": "free", "y0": "held", "y1": "free"}
+    held = p.held_mask()
+    assert held[0].all() and held[:, 0].all() and not held[1:, 1:].any()
+
+
+def test_vtu_points_carry_the_inplane_displacements(tmp_path, sim_factory):
+    import meshio
+
+    plate = hinged()
+    w0, u0 = sine_start(plate, H)
+    sim = sim_factory(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0)
+    sim.run(50 * sim.dt, frames=1, out_dir=tmp_path)
+    snap = sim.snapshot()
+    files = sorted((tmp_path).rglob("*.vtu"))
+    mesh = meshio.read(files[-1])
+    assert np.allclose(mesh.points[:, 0], plate.x + snap["u"][:, 0], rtol=0, atol=1e-15)
+    assert np.allclose(mesh.points[:, 2], snap["w"][:, 0], rtol=0, atol=1e-15)
+    assert "u" in mesh.point_data and "v_inplane" in mesh.point_data

@@ -327,3 +327,64 @@ def test_vtu_points_carry_the_inplane_displacements(tmp_path, sim_factory):
     assert np.allclose(mesh.points[:, 0], plate.x + snap["u"][:, 0], rtol=0, atol=1e-15)
     assert np.allclose(mesh.points[:, 2], snap["w"][:, 0], rtol=0, atol=1e-15)
     assert "u" in mesh.point_data and "v_inplane" in mesh.point_data
+
+
+VK_DRIVER = r'''
+import json, sys, warnings
+import numpy as np
+import taichi_dem as td
+
+arch, out = sys.argv[1], sys.argv[2]
+with warnings.catch_warnings(record=True):
+    warnings.simplefilter("always")
+    used = td.init(arch)
+info = {"used": used}
+if used == arch:
+    mat = td.Material(young=71.6e9, density=2700.0, poisson=0.0)
+    plate = td.Plate(size=(0.12, 0.1), shape=(13, 11), thickness=0.003, material=mat,
+                     edges={"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "simply_supported"},
+                     inplane={"y1": "free"})
+    bump = lambda x, y: 0.003 * np.sin(np.pi * y / 0.1) * (x / 0.12) ** 2
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.08, 0.04), force=200.0),
+                                      td.PressureLoad([(0.0, 0.0), (2e-4, 5e4)])],
+                        initial_deflection=bump, kinematics="von_karman", dt=1e-7)
+    res = sim.run(400e-7, probes={"c": (0.06, 0.05)}, samples=8)
+    snap = sim.snapshot()
+    info["stepping"] = sim.stepping
+    np.savez(out + ".npz", w=snap["w"], u=snap["u"], v=snap["v_inplane"], c=res.probes["c"],
+             membrane=res.series["membrane_energy"], kinetic=res.series["kinetic_energy"])
+json.dump(info, open(out + ".json", "w"))
+'''
+
+
+def test_vulkan_agrees_in_von_karman_mode(tmp_path):
+    """The per-step SPIR-V path (Vulkan; lavapipe on a machine without a GPU) gives the CPU's
+    fused answers; skipped where Vulkan is not available (td.init falls back to the CPU)."""
+    import json
+    import os
+    import pathlib
+    import subprocess
+    import sys
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env.setdefault("TAICHI_DEM_CACHE", str(root / ".taichi_cache"))
+    env.pop("TI_ARCH", None)
+    procs = {a: subprocess.Popen([sys.executable, "-c", VK_DRIVER, a, str(tmp_path / a)], cwd=root, env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for a in ("cpu", "vulkan")}
+    for a, p in procs.items():
+        _, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err[-3000:]
+    info = {a: json.loads((tmp_path / f"{a}.json").read_text()) for a in procs}
+    if info["vulkan"]["used"] != "vulkan":
+        pytest.skip("Vulkan is not available here (td.init fell back to the CPU)")
+    assert info["cpu"]["stepping"] == "fused" and info["vulkan"]["stepping"] == "per_step"
+    cpu, gpu = (np.load(tmp_path / f"{a}.npz") for a in ("cpu", "vulkan"))
+    for key in ("w", "u", "v", "c", "membrane", "kinetic"):
+        scale = np.max(np.abs(cpu[key]))
+        assert scale > 0, key
+        rel = np.max(np.abs(cpu[key] - gpu[key])) / scale
+        print(f"vulkan vs cpu {key}: {rel:.1e}")
+        assert rel <= 1e-12, (key, rel)

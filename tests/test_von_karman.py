@@ -388,3 +388,23 @@ def test_vulkan_agrees_in_von_karman_mode(tmp_path):
         rel = np.max(np.abs(cpu[key] - gpu[key])) / scale
         print(f"vulkan vs cpu {key}: {rel:.1e}")
         assert rel <= 1e-12, (key, rel)
+
+
+def test_kernel_inplane_force_is_the_stability_operator(sim_factory):
+    """At w = 0 the kernel's in-plane forces are -K (u, v) with the K that the critical step's
+    in-plane estimate uses (stability.inplane_stiffness): one energy, two implementations."""
+    from taichi_dem.stability import inplane_stiffness
+
+    plate = _vk_plate()
+    rng = np.random.default_rng(1)
+    u0, v0 = 1e-6 * rng.standard_normal(plate.shape), 1e-6 * rng.standard_normal(plate.shape)
+    sim = sim_factory(plate, kinematics="von_karman", initial_u=u0, initial_v=v0)
+    sim.snapshot()                       # the diagnostics pass writes the in-plane forces
+    c = sim._group.slots[sim._k]
+    f = np.concatenate([sim.program.fux.to_numpy()[c].ravel(), sim.program.fuy.to_numpy()[c].ravel()])
+    K, M, free = inplane_stiffness(plate)
+    held = plate.held_mask()
+    uv = np.concatenate([np.where(held, 0, u0).ravel(), np.where(held, 0, v0).ravel()])
+    expect = -(K @ uv)
+    expect[~free] = 0.0
+    assert np.max(np.abs(f - expect)) <= 1e-12 * np.max(np.abs(expect))

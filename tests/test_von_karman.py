@@ -408,3 +408,30 @@ def test_kernel_inplane_force_is_the_stability_operator(sim_factory):
     expect = -(K @ uv)
     expect[~free] = 0.0
     assert np.max(np.abs(f - expect)) <= 1e-12 * np.max(np.abs(expect))
+
+
+def test_ensemble_of_von_karman_cases_equals_each_run_alone(sim_factory):
+    """Two von Karman beams and a small-mode one in one Ensemble (two structures; the von Karman
+    pair on the kernel with a runtime slot) give each case its own Simulation's history."""
+    plate = hinged()
+    cases = []
+    for a_h in (0.5, 1.0):
+        w0, u0 = sine_start(plate, a_h * H)
+        cases.append(td.Case(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0))
+    cases.append(td.Case(plate, initial_deflection=sine_start(plate, H)[0]))
+    ens = td.Ensemble(cases)
+    try:
+        assert len(ens.structures) == 2
+        t_end = 600 * float(ens.dt.min())
+        res = ens.run(t_end, probes={"mid": (L / 2, 0.025)}, samples=6)
+        snaps = [ens.snapshot(k) for k in range(3)]
+    finally:
+        ens.close()
+    for k, case in enumerate(cases):
+        sim = sim_factory(plate, initial_deflection=case.w0, kinematics=case.kinematics, initial_u=case.initial_u)
+        r = sim.run(t_end, probes={"mid": (L / 2, 0.025)}, samples=6)
+        s = sim.snapshot()
+        keys = ("w", "u") if case.kinematics == "von_karman" else ("w",)
+        for key in keys:
+            assert np.max(np.abs(s[key] - snaps[k][key])) <= 1e-12 * np.max(np.abs(s[key])), (k, key)
+        assert np.max(np.abs(r.probes["mid"] - res[k].probes["mid"])) <= 1e-12 * H, k

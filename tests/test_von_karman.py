@@ -435,3 +435,21 @@ def test_ensemble_of_von_karman_cases_equals_each_run_alone(sim_factory):
         for key in keys:
             assert np.max(np.abs(s[key] - snaps[k][key])) <= 1e-12 * np.max(np.abs(s[key])), (k, key)
         assert np.max(np.abs(r.probes["mid"] - res[k].probes["mid"])) <= 1e-12 * H, k
+
+
+def test_large_amplitude_stays_stable_on_the_automatic_step(sim_factory):
+    """A/h = 3 (slope 0.19 at the ends), 12 periods on dt = 0.9 critical_dt: no growth. Measured:
+    the amplitude beats slowly by up to 3 % (energy traded with the in-plane motion, which Duffing's
+    reduction neglects), so the period is 0.14 % off Duffing's over the first four periods and
+    0.64 % over twelve; the ledger stays at 1.5e-5."""
+    plate = hinged()
+    a_h = 3.0
+    w0, u0 = sine_start(plate, a_h * H)
+    t0 = discrete_period(plate)
+    sim = sim_factory(plate, initial_deflection=w0, kinematics="von_karman", initial_u=u0)
+    ratio = duffing_ratio(a_h)
+    res = sim.run(12 * ratio * t0, probes={"mid": (L / 2, 0.025)}, samples=12000)
+    amp = np.abs(res.probes["mid"]) / (a_h * H)
+    assert amp.max() < 1.05
+    assert np.max(np.abs(res.series["energy_error"])) < 1e-4
+    assert abs(mid_period(res) / t0 / ratio - 1) < 1e-2

@@ -214,33 +214,34 @@ def inplane_stiffness(plate):
     n = nx * ny
     nd = n if plate.is_beam else 2 * n
     idx = np.arange(n).reshape(nx, ny)
+    blocks = []   # (columns (k, r), values (k, r), weights (r,)) of the strain rows of each joint kind
+
+    ones = np.ones((nx - 1) * ny)
+    blocks.append((np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()]), np.stack([ones / dx, -ones / dx]),
+                   (E * h * dx * np.broadcast_to(b[None, :], (nx - 1, ny))).ravel()))
+    if not plate.is_beam:
+        ones = np.ones(nx * (ny - 1))
+        blocks.append((n + np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()]),
+                       np.stack([ones / dy, -ones / dy]),
+                       (E * h * dy * np.broadcast_to(a[:, None], (nx, ny - 1))).ravel()))
+        cols_, vals_ = [], []
+        nc = (nx - 1) * (ny - 1)
+        for di in (0, 1):
+            for dj in (0, 1):
+                corner = idx[di:nx - 1 + di, dj:ny - 1 + dj].ravel()
+                cols_ += [corner, n + corner]
+                vals_ += [np.full(nc, (2 * dj - 1) * 0.5 / dy), np.full(nc, (2 * di - 1) * 0.5 / dx)]
+        blocks.append((np.stack(cols_), np.stack(vals_), np.full(nc, G * h * dx * dy)))
     rows, cols, vals, wts = [], [], [], []
     r = 0
-
-    def add(entries, weight):
-        nonlocal r
-        for col, val in entries:
-            rows.append(r)
-            cols.append(col)
-            vals.append(val)
-        wts.append(weight)
-        r += 1
-
-    for i in range(nx - 1):
-        for j in range(ny):
-            add([(idx[i + 1, j], 1.0 / dx), (idx[i, j], -1.0 / dx)], E * h * b[j] * dx)
-    if not plate.is_beam:
-        for i in range(nx):
-            for j in range(ny - 1):
-                add([(n + idx[i, j + 1], 1.0 / dy), (n + idx[i, j], -1.0 / dy)], E * h * a[i] * dy)
-        for i in range(nx - 1):
-            for j in range(ny - 1):
-                e = []
-                for di in (0, 1):
-                    for dj in (0, 1):
-                        e.append((idx[i + di, j + dj], (2 * dj - 1) * 0.5 / dy))
-                        e.append((n + idx[i + di, j + dj], (2 * di - 1) * 0.5 / dx))
-                add(e, G * h * dx * dy)
+    for c_, v_, w_ in blocks:
+        k, m_rows = c_.shape
+        rows.append(np.broadcast_to(r + np.arange(m_rows), (k, m_rows)).ravel())
+        cols.append(c_.ravel())
+        vals.append(v_.ravel())
+        wts.append(w_)
+        r += m_rows
+    rows, cols, vals, wts = (np.concatenate(x) for x in (rows, cols, vals, wts))
     B = sp.csr_matrix((vals, (rows, cols)), shape=(r, nd))
     K = (B.T @ sp.diags(wts) @ B).tocsr()
     m = plate.masses().reshape(-1)

@@ -23,7 +23,8 @@ class Simulation:
     """An explicit DEM simulation of one plate (and optionally a rigid ball).
 
     plate:    a :class:`Plate`.
-    loads:    sequence of :class:`PointLoad` (applied at the nearest node).
+    loads:    sequence of :class:`PointLoad` (applied at the nearest node) and at most one
+              :class:`PressureLoad` (on the whole plate).
     ball:     a :class:`RigidBall` or None.
     dt:       time step [s]; None picks ``safety * critical_dt``. A dt above ``critical_dt``
               raises ValueError unless ``allow_unstable=True`` (for stability studies).
@@ -32,6 +33,9 @@ class Simulation:
               that involves the node breaks). Used only when the material has a fracture strain.
     initial_deflection, initial_velocity: (nx, ny) arrays [m], [m/s] or callables f(x, y) on the
               grid (broadcast over the node coordinates); zero on supported edges.
+    kinematics: "small" (default, the paper's model) or "von_karman" (membrane action; elastic
+              only for now, see :class:`Case`); initial_u, initial_v: its initial in-plane
+              displacements [m].
     element_mass, failed_elements, twisting: readings of the paper it leaves open (see
               :class:`Case`): "tributary" / "sphere" node masses; whether a failed element
               "meet_ball"s or "vanish"es; "elastic" / "plastic" twisting joints. The defaults are
@@ -47,12 +51,13 @@ class Simulation:
     def __init__(self, plate: Plate, loads: Sequence[PointLoad] = (), ball: Optional[RigidBall] = None,
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
                  fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
-                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic",
-                 stepping: str = "auto"):
+                 stepping: str = "auto", kinematics: str = "small", initial_u=None, initial_v=None,
+                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic"):
         case = Case(plate, loads, ball, dt, safety=safety, allow_unstable=allow_unstable,
                     fracture_mode=fracture_mode, initial_deflection=initial_deflection,
-                    initial_velocity=initial_velocity, element_mass=element_mass,
-                    failed_elements=failed_elements, twisting=twisting)
+                    initial_velocity=initial_velocity, kinematics=kinematics, initial_u=initial_u,
+                    initial_v=initial_v, element_mass=element_mass, failed_elements=failed_elements,
+                    twisting=twisting)
         self._init_case(case, stepping)
 
     @classmethod
@@ -116,6 +121,9 @@ class Simulation:
         one supported edge so that K is positive definite). Returns w [m] with shape (nx, ny);
         the simulation state is not changed.
         """
+        if self.case.kinematics != "small":
+            raise ValueError("static_deflection is linear (kinematics='small'); the nonlinear static solve "
+                             "of kinematics='von_karman' is not available yet")
         fixed = self.case.fixed
         free = ~fixed
         if not free.any() or fixed.sum() == 0:
@@ -124,6 +132,9 @@ class Simulation:
         rhs = np.zeros(self.plate.shape)
         for ld, (i, j) in zip(self.loads, self.case.load_nodes):
             rhs[i, j] += float(ld.values(np.array([self.time]))[0])
+        if self.case.pressure is not None:
+            p = float(self.case.pressure.values(np.array([self.time]))[0])
+            rhs += p * np.outer(self.plate.tributary_x(), self.plate.tributary_y())
         b = rhs[free]
         apply = self._group.stiffness_operator(self._k)
         x = np.zeros_like(b)
@@ -196,7 +207,9 @@ class Simulation:
         "theta_p_x", "theta_p_y", "yielded" (and with twisting="plastic" the cells' "theta_p_twist"
         [rad, c_p/dy] and "yielded_twist"); with fracture "failed" (element mode), "intact_x", "intact_y",
         "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,) and
-        "contact_force" [N], the ball's force on each node (z) at this state.
+        "contact_force" [N], the ball's force on each node (z) at this state;
+        with kinematics="von_karman" the in-plane displacements "u", "v_inplane" [m] and their
+        velocities "u_velocity", "v_inplane_velocity" [m/s] (a beam's v is zero).
         """
         return self._ens.snapshot(0)
 

@@ -205,6 +205,96 @@ def plate_lambda_max(plate, estimate, node_mass=None) -> float:
     return lam_hat * scale
 
 
+# ---------------------------------------------------------------------- the in-plane operator (von Karman)
+# The membrane joints linearised about the flat state act on (u, v) alone (the w-u coupling is
+# quadratic in the slope), so the tangent operator at rest is block diagonal: lambda_max of the
+# whole system is the larger of the bending and the in-plane one. Every entry of the in-plane
+# M^-1 K is E / (rho dx^2) times a number of the grid, held edges and dy/dx alone (nu = 0 on a
+# plate), a different scaling from the bending operator's D / (rho h dx^4); so it has a
+# dimensionless value of its own, under a key of its own ("inplane|..."), cached beside the
+# bending one.
+INPLANE_VERSION = 1
+
+
+def inplane_key(plate) -> str:
+    aspect = 1.0 if plate.is_beam else float(plate.dy / plate.dx)
+    held = ",".join(plate.inplane[e] for e in ("x0", "x1", "y0", "y1"))
+    return f"inplane-v{INPLANE_VERSION}|{plate.nx}x{plate.ny}|{held}|dy/dx={aspect!r}"
+
+
+def inplane_scale(plate) -> float:
+    """E / (rho dx^2) [1/s^2]."""
+    return float(plate.material.young / (plate.material.density * plate.dx**2))
+
+
+def inplane_stiffness(plate):
+    """(K, M, free) of the membrane joints linearised at w = 0 (docs: stages/membrane.py) on the
+    dofs (u, then v for a plate) of the nodes not held in-plane: K sparse [N/m], M the lumped
+    masses [kg], free the dof mask. Built in NumPy/SciPy from the same energy as the kernel."""
+    import scipy.sparse as sp
+
+    nx, ny = plate.shape
+    E, h = plate.material.young, plate.thickness
+    G = E / 2.0 if plate.is_beam else E / (2.0 * (1.0 + plate.material.poisson))
+    dx, dy = plate.dx, plate.dy
+    a, b = plate.tributary_x(), plate.tributary_y()
+    n = nx * ny
+    nd = n if plate.is_beam else 2 * n
+    idx = np.arange(n).reshape(nx, ny)
+    blocks = []   # (columns (k, r), values (k, r), weights (r,)) of the strain rows of each joint kind
+
+    ones = np.ones((nx - 1) * ny)
+    blocks.append((np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()]), np.stack([ones / dx, -ones / dx]),
+                   (E * h * dx * np.broadcast_to(b[None, :], (nx - 1, ny))).ravel()))
+    if not plate.is_beam:
+        ones = np.ones(nx * (ny - 1))
+        blocks.append((n + np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()]),
+                       np.stack([ones / dy, -ones / dy]),
+                       (E * h * dy * np.broadcast_to(a[:, None], (nx, ny - 1))).ravel()))
+        cols_, vals_ = [], []
+        nc = (nx - 1) * (ny - 1)
+        for di in (0, 1):
+            for dj in (0, 1):
+                corner = idx[di:nx - 1 + di, dj:ny - 1 + dj].ravel()
+                cols_ += [corner, n + corner]
+                vals_ += [np.full(nc, (2 * dj - 1) * 0.5 / dy), np.full(nc, (2 * di - 1) * 0.5 / dx)]
+        blocks.append((np.stack(cols_), np.stack(vals_), np.full(nc, G * h * dx * dy)))
+    rows, cols, vals, wts = [], [], [], []
+    r = 0
+    for c_, v_, w_ in blocks:
+        k, m_rows = c_.shape
+        rows.append(np.broadcast_to(r + np.arange(m_rows), (k, m_rows)).ravel())
+        cols.append(c_.ravel())
+        vals.append(v_.ravel())
+        wts.append(w_)
+        r += m_rows
+    rows, cols, vals, wts = (np.concatenate(x) for x in (rows, cols, vals, wts))
+    B = sp.csr_matrix((vals, (rows, cols)), shape=(r, nd))
+    K = (B.T @ sp.diags(wts) @ B).tocsr()
+    m = plate.masses().reshape(-1)
+    M = m if plate.is_beam else np.concatenate([m, m])
+    held = plate.held_mask().reshape(-1)
+    free = ~held if plate.is_beam else ~np.concatenate([held, held])
+    return K, M, free
+
+
+def inplane_lambda_max(plate) -> float:
+    """lambda_max(M^-1 K) of the in-plane operator [1/s^2] (von Karman), cached per key."""
+    key = inplane_key(plate)
+    lam_hat = _LAMBDA_HAT.get(key)
+    if lam_hat is None:
+        lam_hat = _read_disk().get(key)
+        if lam_hat is None:
+            K, M, free = inplane_stiffness(plate)
+            Kf = K[free][:, free]
+            s = 1.0 / np.sqrt(M[free])
+            lam = lanczos_lambda_max(lambda x: s * (Kf @ (s * x)), int(free.sum()))
+            lam_hat = float(lam) / inplane_scale(plate)
+            _write_disk(key, lam_hat)
+        _LAMBDA_HAT[key] = lam_hat
+    return lam_hat * inplane_scale(plate)
+
+
 def forget_spectral_radii(disk: bool = False) -> None:
     """Drop the cached lam_hat values (of the process; with disk=True the file too)."""
     import os

@@ -24,7 +24,7 @@ MAX_PROBES = 32       # probes recorded inside a launch
 
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
- BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, NODE_MASS, VANISH, TH0T, N_PARAMS) = range(28)
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, N_PARAMS) = range(30)
 # NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
 # twist cell, 2 M0W / kt [m] (twisting="plastic")
@@ -39,8 +39,12 @@ class Structure:
     poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
     ball: whether a rigid ball is there; n_loads: number of point loads;
     stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
-    per step); precision: "f64" or "f32" (Taichi's default_fp); plastic_twist: the twisting joints
-    follow the moment law (Case twisting="plastic"; their plastic state is allocated only then).
+    per step); precision: "f64" or "f32" (Taichi's default_fp);
+    kinematics: "small" (w only) or "von_karman" (the in-plane displacements u, v and the membrane
+    joints are compiled); held: which edges (x0, x1, y0, y1) are held in-plane (von_karman; all
+    False in small mode); pressure: whether a uniform pressure (one more load-table column) is there;
+    plastic_twist: the twisting joints follow the moment law (Case twisting="plastic"; their
+    plastic state is allocated only then).
     """
 
     shape: tuple
@@ -52,7 +56,14 @@ class Structure:
     n_loads: int
     stepping: str
     precision: str = "f64"
+    kinematics: str = "small"
+    held: tuple = (False, False, False, False)
+    pressure: bool = False
     plastic_twist: bool = False
+
+    @property
+    def von_karman(self) -> bool:
+        return self.kinematics == "von_karman"
 
     @property
     def nx(self) -> int:
@@ -83,10 +94,12 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
     edges = (p.edge_code("x0"), p.edge_code("x1"),
              FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
     ball = case.ball is not None
+    vk = case.kinematics == "von_karman"
+    held = tuple(vk and p.inplane[e] == "held" for e in ("x0", "x1", "y0", "y1"))
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
-                     stepping=stepping, precision=precision,
-                     plastic_twist=case.plastic_twisting)
+                     stepping=stepping, precision=precision, kinematics=case.kinematics, held=held,
+                     pressure=case.pressure is not None, plastic_twist=case.plastic_twisting)
 
 
 def contact_constant(case) -> float:
@@ -118,6 +131,10 @@ def parameters(case, dt: float) -> np.ndarray:
     row[NODE_MASS] = case.sphere_mass if case.element_mass == "sphere" else 0.0   # 0: rho h a_i b_j
     row[LY] = float(p.size[1])
     row[DT] = float(dt)
+    if case.kinematics == "von_karman":
+        # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
+        row[EH] = mat.young * h
+        row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
     if mat.plastic:
         # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
         row[M0W] = mat.yield_stress * h**2 / 6.0

@@ -442,6 +442,8 @@ BALL = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.02), velocit
      r"failed_elements = 'vanish'.*fracture_strain"),
     (dict(twisting="plastic", material=td.Material(young=E, density=RHO)), r"twisting = 'plastic' needs a material with a yield_stress"),
     (dict(twisting="plastic", shape=(11, 1)), r"twisting = 'plastic' needs a plate: a beam"),
+    (dict(element_mass="sphere", kinematics="von_karman", material=td.Material(young=E, density=RHO), ball=None),
+     r"element_mass = 'sphere' needs kinematics='small' \(got 'von_karman'\)"),
 ])
 @pytest.mark.parametrize("make", ["Case", "Simulation"])
 def test_bad_readings_are_refused_before_any_work(kwargs, message, make):

@@ -28,29 +28,7 @@ class PointLoad:
 
     def __post_init__(self):
         object.__setattr__(self, "at", require_vector("PointLoad.at", self.at, 2))
-        f = self.force
-        if isinstance(f, numbers.Real) and not isinstance(f, bool):
-            object.__setattr__(self, "force", require_real("PointLoad.force", f))
-        elif callable(f):
-            try:
-                v0 = float(f(0.0))
-            except Exception as exc:  # noqa: BLE001 - report the user's error clearly
-                raise ValueError(f"PointLoad.force is a callable but F(0.0) failed: {exc!r}") from exc
-            if not math.isfinite(v0):
-                raise ValueError(f"PointLoad.force(0.0) must be finite, got {v0!r}")
-        else:
-            try:
-                table = np.asarray(f, dtype=float)
-            except (TypeError, ValueError):
-                raise TypeError("PointLoad.force must be a number [N], a callable F(t) or a table of (t, F) "
-                                f"rows, got {f!r}") from None
-            if table.ndim != 2 or table.shape[1] != 2 or table.shape[0] < 1:
-                raise ValueError(f"PointLoad.force table must have shape (n, 2) of (t, F) rows, got shape {table.shape}")
-            if not np.all(np.isfinite(table)):
-                raise ValueError("PointLoad.force table must contain only finite numbers")
-            if np.any(np.diff(table[:, 0]) <= 0):
-                raise ValueError("PointLoad.force table times (first column) must be strictly increasing")
-            object.__setattr__(self, "force", table)
+        object.__setattr__(self, "force", _checked_history("PointLoad.force", "F", self.force, unit=" [N]"))
 
     @property
     def is_step(self) -> bool:
@@ -59,22 +37,11 @@ class PointLoad:
 
     def values(self, t) -> np.ndarray:
         """Force [N] at the times ``t`` (array)."""
-        t = np.asarray(t, dtype=float)
-        f = self.force
-        if self.is_step:
-            return np.full(t.shape, f)
-        if callable(f):
-            out = np.array([float(f(float(ti))) for ti in t.ravel()]).reshape(t.shape)
-        else:
-            out = np.interp(t, f[:, 0], f[:, 1])
-        if not np.all(np.isfinite(out)):
-            bad = float(t[~np.isfinite(out)].ravel()[0])
-            raise ValueError(f"PointLoad.force returned a non-finite value at t = {bad!r} s")
-        return out
+        return _history_values("PointLoad.force", self.force, t)
 
 
-def _checked_history(name: str, what: str, f):
-    """A number, a callable of t or a (t, value) table, checked as PointLoad.force is."""
+def _checked_history(name: str, what: str, f, unit: str = ""):
+    """A number, a callable of t or a (t, value) table (a load's history), checked."""
     if isinstance(f, numbers.Real) and not isinstance(f, bool):
         return require_real(name, f)
     if callable(f):
@@ -88,7 +55,7 @@ def _checked_history(name: str, what: str, f):
     try:
         table = np.asarray(f, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, a callable {what}(t) or a table of (t, {what}) rows, "
+        raise TypeError(f"{name} must be a number{unit}, a callable {what}(t) or a table of (t, {what}) rows, "
                         f"got {f!r}") from None
     if table.ndim != 2 or table.shape[1] != 2 or table.shape[0] < 1:
         raise ValueError(f"{name} table must have shape (n, 2) of (t, {what}) rows, got shape {table.shape}")
@@ -97,6 +64,21 @@ def _checked_history(name: str, what: str, f):
     if np.any(np.diff(table[:, 0]) <= 0):
         raise ValueError(f"{name} table times (first column) must be strictly increasing")
     return table
+
+
+def _history_values(name: str, f, t) -> np.ndarray:
+    """The values of a history checked by _checked_history at the times ``t`` (array)."""
+    t = np.asarray(t, dtype=float)
+    if isinstance(f, float):
+        return np.full(t.shape, f)
+    if callable(f):
+        out = np.array([float(f(float(ti))) for ti in t.ravel()]).reshape(t.shape)
+    else:
+        out = np.interp(t, f[:, 0], f[:, 1])
+    if not np.all(np.isfinite(out)):
+        bad = float(t[~np.isfinite(out)].ravel()[0])
+        raise ValueError(f"{name} returned a non-finite value at t = {bad!r} s")
+    return out
 
 
 @dataclass(frozen=True)
@@ -120,15 +102,4 @@ class PressureLoad:
 
     def values(self, t) -> np.ndarray:
         """Pressure [Pa] at the times ``t`` (array)."""
-        t = np.asarray(t, dtype=float)
-        f = self.pressure
-        if self.is_step:
-            return np.full(t.shape, f)
-        if callable(f):
-            out = np.array([float(f(float(ti))) for ti in t.ravel()]).reshape(t.shape)
-        else:
-            out = np.interp(t, f[:, 0], f[:, 1])
-        if not np.all(np.isfinite(out)):
-            bad = float(t[~np.isfinite(out)].ravel()[0])
-            raise ValueError(f"PressureLoad.pressure returned a non-finite value at t = {bad!r} s")
-        return out
+        return _history_values("PressureLoad.pressure", self.pressure, t)

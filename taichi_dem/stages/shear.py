@@ -7,6 +7,14 @@ from ..structure import DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
 from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, START, STEP
 
 
+@ti.func
+def _kinetic(m, vh, dv):
+    """Kinetic energy at t_n of a mass m with leapfrog velocity vh = v_{n-1/2} and kick dv = dt F / m:
+    with the synchronous velocity vh + dv/2, and the leapfrog's modified form m vh (vh + dv) / 2."""
+    vs = vh + 0.5 * dv
+    return ti.Vector([0.5 * m * vs * vs, 0.5 * m * vh * (vh + dv)])
+
+
 class EquivalentShear:
     @ti.func
     def _y_bending_and_twist_sums(self, c, i, j):
@@ -125,11 +133,9 @@ class EquivalentShear:
                                                      + self.load_values[c, k + 1, self.n_loads]) * a * b * dt * vn
             bad = int(not (ti.abs(wn) <= 1e100))
         if ti.static(mode == DIAGNOSE):
-            vh = self.v[c, i, j]
-            dv = dt * f / m
-            vs = vh + 0.5 * dv
-            ke += 0.5 * m * vs * vs
-            ke_mod += 0.5 * m * vh * (vh + dv)
+            e = _kinetic(m, self.v[c, i, j], dt * f / m)
+            ke += e[0]
+            ke_mod += e[1]
             self.force[c, i, j] = f
         if ti.static(mode == OPERATOR):
             self.force[c, i, j] = f
@@ -154,18 +160,14 @@ class EquivalentShear:
                 self.vuy[c, i, j] = vn2
                 self.uy[c, i, j] += dt * vn2
         if ti.static(mode == DIAGNOSE):
-            vh = self.vux[c, i, j]
-            dv = dt * fu / m
-            vs = vh + 0.5 * dv
-            ke += 0.5 * m * vs * vs
-            ke_mod += 0.5 * m * vh * (vh + dv)
+            e = _kinetic(m, self.vux[c, i, j], dt * fu / m)
+            ke += e[0]
+            ke_mod += e[1]
             self.fux[c, i, j] = fu
             if ti.static(not self.beam):
-                vh = self.vuy[c, i, j]
-                dv = dt * fv / m
-                vs = vh + 0.5 * dv
-                ke += 0.5 * m * vs * vs
-                ke_mod += 0.5 * m * vh * (vh + dv)
+                e = _kinetic(m, self.vuy[c, i, j], dt * fv / m)
+                ke += e[0]
+                ke_mod += e[1]
                 self.fuy[c, i, j] = fv
         return ti.Vector([ke, ke_mod])
 

@@ -171,14 +171,20 @@ def test_one_unstable_case_is_named_and_the_others_are_whole():
     ens.close()
 
 
-def test_scaled_critical_step_equals_a_fresh_estimate(monkeypatch):
-    from taichi_dem import stability
-
+def two_plates_of_one_structure():
+    """Two plates of one structure (grid, edges, nu, dy/dx) with other sizes, thickness and material."""
     edges = {"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "clamped"}
     base = td.Plate(size=(0.3, 0.2), shape=(13, 9), thickness=0.005, material=td.Material(70e9, 2700.0, 0.25),
                     edges=edges)
     other = td.Plate(size=(0.6, 0.4), shape=(13, 9), thickness=0.011, material=td.Material(2e11, 7800.0, 0.25),
                      edges=edges)
+    return base, other
+
+
+def test_scaled_critical_step_equals_a_fresh_estimate(monkeypatch):
+    from taichi_dem import stability
+
+    base, other = two_plates_of_one_structure()
     monkeypatch.setattr(stability, "_disk_path", lambda: None)   # the process cache only
     stability.forget_spectral_radii()
     td.Simulation(base).close()                     # estimates lam_hat for the structure

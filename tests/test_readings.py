@@ -16,7 +16,7 @@ from scipy import integrate
 import taichi_dem as td
 from taichi_dem import program as P
 from taichi_dem.scenes.ball_impact import TABLE1, table1_case
-from test_ensemble import assert_same_result
+from test_ensemble import assert_same_result, two_plates_of_one_structure
 
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 FREE = {e: "free" for e in ("x0", "x1", "y0", "y1")}
@@ -83,11 +83,7 @@ def test_sphere_critical_step_equals_the_dense_eigenvalue_and_a_fresh_estimate(m
     scaled value equals a fresh Lanczos run on another plate of the structure."""
     from taichi_dem import stability
 
-    edges = {"x0": "clamped", "x1": "free", "y0": "simply_supported", "y1": "clamped"}
-    base = td.Plate(size=(0.3, 0.2), shape=(13, 9), thickness=0.005, material=td.Material(70e9, 2700.0, 0.25),
-                    edges=edges)
-    other = td.Plate(size=(0.6, 0.4), shape=(13, 9), thickness=0.011, material=td.Material(2e11, 7800.0, 0.25),
-                     edges=edges)
+    base, other = two_plates_of_one_structure()
     monkeypatch.setattr(stability, "_disk_path", lambda: None)   # the process cache only
     stability.forget_spectral_radii()
     calls = []

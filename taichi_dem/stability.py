@@ -167,10 +167,10 @@ def _write_disk(key: str, value: float) -> None:
         pass
 
 
-def checkerboard(plate, seed: int = 0, envelope: bool = True):
+def checkerboard(plate, seed: int = 0):
     """(-1)^(i+j) sin(pi x/lx) sin(pi y/ly) (1 + 0.1 r), r standard normal, shape (nx, ny): a start
     vector close to the plate's top eigenvector, which alternates from node to node under a smooth
-    envelope (envelope=False: the flat checkerboard).
+    envelope.
 
     With simply supported edges the sine envelope is exactly the top eigenvector; with the other
     edges it is nearly so (the top mode lives in the interior). Measured at 321 x 321, five edge
@@ -180,11 +180,9 @@ def checkerboard(plate, seed: int = 0, envelope: bool = True):
     """
     i, j = np.meshgrid(np.arange(plate.nx), np.arange(plate.ny), indexing="ij")
     r = np.random.default_rng(seed).standard_normal(plate.shape)
-    e = np.ones(plate.shape)
-    if envelope:
-        ex = np.sin(np.pi * np.arange(plate.nx) / max(plate.nx - 1, 1))
-        ey = np.ones(1) if plate.is_beam else np.sin(np.pi * np.arange(plate.ny) / max(plate.ny - 1, 1))
-        e = np.outer(ex, ey)
+    ex = np.sin(np.pi * np.arange(plate.nx) / max(plate.nx - 1, 1))
+    ey = np.ones(1) if plate.is_beam else np.sin(np.pi * np.arange(plate.ny) / max(plate.ny - 1, 1))
+    e = np.outer(ex, ey)
     return (-1.0) ** (i + j) * e * (1.0 + 0.1 * r)
 
 

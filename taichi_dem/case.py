@@ -49,9 +49,11 @@ class Case:
               grid; zero on supported edges.
     kinematics: "small" (default: the paper's model, w only, linear kinematics) or "von_karman"
               (each point also carries the in-plane displacements u, v; axial and in-plane shear
-              joints with von Karman membrane strains; see README "Large deflections"). Elastic
-              only for now: von_karman refuses a yield stress, a fracture strain and a ball; a
-              plate (ny > 1) needs Poisson's ratio 0.
+              joints with von Karman membrane strains; see README "Large deflections"). With a
+              yield stress or a fracture strain the links between the points carry layered
+              elastic-plastic sections (membrane force and moment together, taichi_dem.section)
+              and break on the surface strain |eps_m| + h/2 |kappa| = eps_d; a ball meets the
+              element spheres at (x + u, y + v, w). A plate (ny > 1) needs Poisson's ratio 0.
     initial_u, initial_v: in-plane displacements [m] at t = 0 (von_karman only; same forms as
               initial_deflection; zero on edges held in-plane; a beam has no v).
 
@@ -98,16 +100,6 @@ class Case:
             raise ValueError(f"kinematics = {kinematics!r}; allowed: {list(KINEMATICS)}")
         if kinematics == "von_karman":
             mat = plate.material
-            later = "(elastic von Karman plates only in this version; the layered plastic section, " \
-                    "surface-strain fracture and 3D contact are not available yet)"
-            if mat.plastic:
-                raise ValueError(f"kinematics='von_karman' with a yield stress (material.yield_stress = "
-                                 f"{mat.yield_stress!r}) is not available yet {later}")
-            if mat.breakable:
-                raise ValueError(f"kinematics='von_karman' with fracture (material.fracture_strain = "
-                                 f"{mat.fracture_strain!r}) is not available yet {later}")
-            if ball is not None:
-                raise ValueError(f"kinematics='von_karman' with a ball is not available yet {later}")
             if not plate.is_beam and mat.poisson != 0.0:
                 raise ValueError(f"kinematics='von_karman' on a plate needs Poisson's ratio 0 (material.poisson = "
                                  f"{mat.poisson!r}): the membrane joints are uncoupled axial and shear joints "

@@ -621,7 +621,12 @@ class _Group:
             snap["theta_twist"] = tt
         mat = p.material
         par = prog.par.to_numpy()[c]
-        if mat.plastic:
+        if mat.plastic and prog.sections:
+            # layered sections: theta_p = theta - M / k, the angle the joint's moment lags behind
+            # the elastic line (small mode's M = k (theta - theta_p)); yielded: a fibre of one of
+            # the joint's section points has yielded
+            snap.update(_section_plastic_state(p, prog, c, tx, ty))
+        elif mat.plastic:
             snap["theta_p_x"] = prog.thp_x.to_numpy()[c]
             yielded = prog.thb_x.to_numpy()[c] > par[TH0X]
             if not p.is_beam:
@@ -669,6 +674,35 @@ class _Group:
 
     def close(self):
         self.lease.release()
+
+
+def _section_plastic_state(p, prog, c, tx, ty):
+    """theta_p_x/y and yielded of the joints made by layered section points (Structure.sections)."""
+    from .stages.membrane import PLASTIC_BIT
+
+    nx, ny = p.shape
+    D = p.rigidity
+    out = {}
+    yielded = np.zeros((nx, ny), dtype=bool)
+    parts = [("x", tx, p.joint_weights_x()[:, None], np.asarray(p.tributary_y())[None, :], p.dx, 0)]
+    if not p.is_beam:
+        parts.append(("y", ty, p.joint_weights_y()[None, :], np.asarray(p.tributary_x())[:, None], p.dy, 1))
+    for d, theta, cw, width, length, axis in parts:
+        m = (prog.mx if d == "x" else prog.my).to_numpy()[c]
+        k = D * width / length * np.ones((nx, ny))
+        cw = np.broadcast_to(cw, (nx, ny))
+        has = cw > 0
+        out["theta_p_" + d] = np.where(has, theta - m / np.where(has, cw * k, 1.0), 0.0)
+        flags = prog.hf.to_numpy()[c][..., 2 * axis: 2 * axis + 2]
+        plastic = (flags & PLASTIC_BIT) != 0
+        at_node = plastic[..., 0].copy()                  # end 0 of the link stored at the node
+        if axis == 0:
+            at_node[1:, :] |= plastic[:-1, :, 1]           # end 1 of the link from the node before
+        else:
+            at_node[:, 1:] |= plastic[:, :-1, 1]
+        yielded |= at_node & has
+    out["yielded"] = yielded
+    return out
 
 
 def _detached(p, fixed, ix, iy, it):

@@ -28,6 +28,7 @@ from .stages.membrane import MembraneJoints
 from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
+from .section import LAYERS
 from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
@@ -51,6 +52,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self.e_x0, self.e_x1, self.e_y0, self.e_y1 = S.edges
         self.cx0, self.cx1, self.cy0, self.cy1 = (S.edge_weight(k) for k in range(4))
         self.plastic, self.breakable = S.plastic, S.breakable
+        self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
+        self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.poisson = S.poisson
         self.with_ball = S.ball
@@ -65,6 +68,48 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self._holder = {}     # slot -> the (live) slot list of the Lease that holds it
         self._active = None
         self._allocate()
+        self._compile_options()
+
+    # ------------------------------------------------------------------ compile options
+    KERNELS = ("_swap_slots", "_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag",
+               "start", "advance_fused", "advance_fused_slot0", "advance_one", "diagnose", "apply_stiffness",
+               "contact_forces", "joint_angles")
+
+    def _compile_options(self):
+        """Taichi's own IR optimisations (advanced_optimization) take most of the compile time of
+        the large kernels of plasticity, fracture, the ball and von Karman mode, and their store
+        forwarding is superlinear in the kernel's size: the Table 1 impact compiles in 10 s
+        without them instead of 60 s (von Karman with sections 20 s instead of 210 s) and runs
+        as fast, LLVM optimising the code. The elastic plates keep them: their vectorised inner
+        loops run 2x slower without (scenarios/compile_options.py measures both). Switched per
+        kernel launch on the LLVM backends (CPU, CUDA); SPIR-V backends keep the defaults."""
+        S = self.structure
+        heavy = S.plastic or S.breakable or S.ball or S.von_karman
+        arch = str(ti.lang.impl.current_cfg().arch)
+        self._options = {"advanced_optimization": False} if heavy and ("x64" in arch or "arm64" in arch
+                                                                        or "cuda" in arch) else {}
+        if not self._options:
+            return
+        for name in self.KERNELS:
+            setattr(self, name, self._with_options(getattr(self, name)))
+
+    def _with_options(self, kernel):
+        options = self._options
+
+        def launch(*args):
+            cfg = ti.lang.impl.current_cfg()
+            saved = [(k, getattr(cfg, k)) for k in options]
+            for k, v in options.items():
+                setattr(cfg, k, v)
+            try:
+                return kernel(*args)
+            finally:
+                for k, v in saved:
+                    setattr(cfg, k, v)
+
+        launch.__name__ = getattr(kernel, "__name__", "kernel")
+        launch.__doc__ = getattr(kernel, "__doc__", None)
+        return launch
 
     # ------------------------------------------------------------------ fields
     def _allocate(self):
@@ -101,7 +146,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self.my = node_field()   # y-bending joint moment [N m]
             self.mt = ti.field(real)  # twist cell generalised force T = dU/dc [N]
             case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.mt)
-        if self.plastic:
+        if self.plastic_joints:
             self.thp_x = node_field()  # plastic angle of the x joint [rad]
             self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
             if not self.beam:
@@ -140,6 +185,29 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.tsh, self.pwx, self.pwy = ti.field(real), ti.field(real), ti.field(real)
                 # shear cell: T = G h dx dy gamma [N m], T w_x, T w_y
                 case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.tsh, self.pwx, self.pwy)
+        if self.sections:
+            # per link (stored at its first node) and end: [N, M, eps, kappa] of the last update,
+            # flags (stages.membrane BROKEN_BIT, PLASTIC_BIT), the fibres' plastic strains
+            def link_field(dtype, k):
+                f = ti.field(dtype)
+                case_block(dtype).dense(ti.jkl, (nx, ny, k)).place(f)
+                return f
+
+            nd = 1 if self.beam else 2
+            self.hs = link_field(real, 8 * nd)      # point q = 2 direction + end: [N, M, eps, kappa] at 4 q
+            self.hf = link_field(ti.i32, 2 * nd)    # flags of point q
+            self._section_fields = [self.hs, self.hf]
+            if self.plastic:
+                self.ep = link_field(real, 2 * nd * LAYERS)   # plastic strains of point q's fibres at LAYERS q
+                self._section_fields.append(self.ep)
+            if self.with_ball:
+                self.fcu = node_field()   # in-plane contact force components on the node [N]
+                if not self.beam:
+                    self.fcv = node_field()
+        elif self.von_karman and self.with_ball:
+            self.fcu = node_field()
+            if not self.beam:
+                self.fcv = node_field()
         if self.n_cols:
             self.load_values = case_field(real, MAX_CHUNK + 1, self.n_cols)   # F_l (and p) at steps t0 + k
             self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
@@ -168,7 +236,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
         names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",
                  "intact_x", "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
-                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step", "ux", "vux", "uy", "vuy")
+                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step", "ux", "vux", "uy", "vuy",
+                 "hs", "hf", "ep", "fcu", "fcv", "tsh")
         self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
         # template arguments of the joint law; a scene without the physics passes w, never read
         for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
@@ -293,7 +362,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     if ti.static(self.plastic_twist):
                         self.thp_t[c, i, j] = 0.0
                         self.thb_t[c, i, j] = prm[q, TH0T]
-            if ti.static(self.plastic):
+            if ti.static(self.plastic_joints):
                 self.thp_x[c, i, j] = 0.0
                 self.thb_x[c, i, j] = prm[q, TH0X]
                 if ti.static(not self.beam):
@@ -306,6 +375,17 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.failed[c, i, j] = 0
             if ti.static(self.with_ball):
                 self.fc[c, i, j] = 0.0
+                if ti.static(self.von_karman):
+                    self.fcu[c, i, j] = 0.0
+                    if ti.static(not self.beam):
+                        self.fcv[c, i, j] = 0.0
+            if ti.static(self.von_karman and not self.beam):
+                if i < self.nx - 1 and j < self.ny - 1:
+                    self.tsh[c, i, j] = 0.0
+            if ti.static(self.sections):
+                for f in ti.static(self._section_fields):
+                    for k in range(f.shape[3]):
+                        f[c, i, j, k] = 0
         for q in range(slots.shape[0]):
             c = slots[q]
             for k in ti.static(range(N_PARAMS)):
@@ -438,6 +518,23 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self._twisting_row(c, prm, i, record, linear)
 
     @ti.func
+    def _case_sections(self, c, prm, record: ti.template(), mode: ti.template()):
+        """The links' section points and the bending joints they make (Structure.sections)."""
+        if ti.static(self.breakable):
+            for i in range(self.nx):
+                self._mark_failed_sections_row(c, prm, i)
+        for i in range(self.nx):
+            self._section_row(c, prm, i, record, mode)
+        for i in range(self.nx):
+            self._section_joints_row(c, prm, i, record)
+        if ti.static(record and self.breakable):
+            for i in range(self.nx):
+                self._count_broken_row(c, i)
+        if ti.static(not self.beam):
+            for i in range(self.nx - 1):
+                self._twisting_row(c, prm, i, record, False)
+
+    @ti.func
     def _case_stages(self, c, prm, mode: ti.template()):
         """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
         rec = ti.static(mode == DIAGNOSE)
@@ -446,7 +543,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             self._reset_diag(c)
-        self._case_moments(c, prm, rec, lin, inner)
+        if ti.static(self.sections and not lin):
+            self._case_sections(c, prm, rec, mode)
+        else:
+            self._case_moments(c, prm, rec, lin, inner)
         if ti.static(self.von_karman and not lin):
             for i in range(self.nx):
                 self._membrane_row(c, prm, i, rec)
@@ -475,11 +575,24 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for q, i in ti.ndrange(self.capacity, self.nx):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
-                    self._mark_failed_row(c, self._params(c), i)
-        for q, i in ti.ndrange(self.capacity, self.nx):
-            c = self._slot(q)
-            if c >= 0 and self.part[c] == 1:
-                self._bending_row(c, self._params(c), i, rec, lin, inner)
+                    if ti.static(self.sections):
+                        self._mark_failed_sections_row(c, self._params(c), i)
+                    else:
+                        self._mark_failed_row(c, self._params(c), i)
+        if ti.static(self.sections and not lin):
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._section_row(c, self._params(c), i, rec, mode)
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._section_joints_row(c, self._params(c), i, rec)
+        else:
+            for q, i in ti.ndrange(self.capacity, self.nx):
+                c = self._slot(q)
+                if c >= 0 and self.part[c] == 1:
+                    self._bending_row(c, self._params(c), i, rec, lin, inner)
         if ti.static(rec and self.breakable):
             for q, i in ti.ndrange(self.capacity, self.nx):
                 c = self._slot(q)

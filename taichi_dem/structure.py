@@ -24,10 +24,12 @@ MAX_PROBES = 32       # probes recorded inside a launch
 
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
- BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, N_PARAMS) = range(30)
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
+ N_PARAMS) = range(33)
 # NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
-# twist cell, 2 M0W / kt [m] (twisting="plastic")
+# twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D: thickness h [m], yield stress
+# sigma_0 [Pa] and fracture surface strain eps_d of the layered sections (von Karman, Structure.sections)
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,12 @@ class Structure:
     @property
     def von_karman(self) -> bool:
         return self.kinematics == "von_karman"
+
+    @property
+    def sections(self) -> bool:
+        """von Karman kinematics with plasticity or fracture: the links between the points are
+        section-integrated (stages.membrane, taichi_dem.section), not the joints of small mode."""
+        return self.von_karman and (self.plastic or self.breakable)
 
     @property
     def nx(self) -> int:
@@ -135,6 +143,9 @@ def parameters(case, dt: float) -> np.ndarray:
         # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
         row[EH] = mat.young * h
         row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
+        row[THICK] = h
+        row[SIG0] = mat.yield_stress if mat.plastic else 0.0
+        row[EPS_D] = mat.fracture_strain if mat.breakable else 0.0
     if mat.plastic:
         # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
         row[M0W] = mat.yield_stress * h**2 / 6.0

@@ -74,7 +74,7 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
                          allow_unstable=case.allow_unstable, fracture_mode=case.fracture_mode,
                          initial_deflection=case.initial_deflection, initial_velocity=case.initial_velocity,
                          element_mass=case.element_mass, failed_elements=case.failed_elements,
-                         twisting=case.twisting, stepping=stepping)
+                         twisting=case.twisting, kinematics=case.kinematics, stepping=stepping)
 
 
 def outcome(res, sim) -> dict:

@@ -1,5 +1,9 @@
 """Contact of the rigid ball with the plate's element spheres (Hertz or linear), one case.
 
+The sphere of element (i, j) sits at (x_i, y_j, w) in small mode and at (x_i + u, y_j + v, w) with
+von Karman kinematics, where the force along the line of centres acts on all three displacements
+(fc, fcu, fcv) and on the ball.
+
 With failed_elements="vanish" (parameter VANISH) a failed element (element mode) no longer meets
 the ball: its sphere is skipped here and its mass point moves on freely. The contact energy it
 held when it failed is released into the fracture energy (:meth:`BallContact._released_contact`).
@@ -25,12 +29,33 @@ class BallContact:
         return f, e
 
     @ti.func
-    def _ball_offset(self, prm, xb, i, j, w):
-        """Ball centre minus the centre of element (i, j) at deflection w [m] (a 3-vector)."""
+    def _element_displacement(self, c, i, j):
+        """(u, v, w) of element (i, j) [m]: w alone in small mode, the sphere moves with the
+        in-plane displacements too with von Karman kinematics (3D contact)."""
+        d = ti.Vector([0.0, 0.0, self.w[c, i, j]])
+        if ti.static(self.von_karman):
+            d[0] = self.ux[c, i, j]
+            if ti.static(not self.beam):
+                d[1] = self.uy[c, i, j]
+        return d
+
+    @ti.func
+    def _element_velocity(self, c, i, j):
+        """Leapfrog velocity (u, v, w) of element (i, j) at t_{n-1/2} [m/s]."""
+        d = ti.Vector([0.0, 0.0, self.v[c, i, j]])
+        if ti.static(self.von_karman):
+            d[0] = self.vux[c, i, j]
+            if ti.static(not self.beam):
+                d[1] = self.vuy[c, i, j]
+        return d
+
+    @ti.func
+    def _ball_offset(self, prm, xb, i, j, disp):
+        """Ball centre minus the centre of element (i, j) displaced by disp = (u, v, w) [m]."""
         yj = 0.5 * prm[LY]
         if ti.static(not self.beam):
             yj = j * prm[DY]
-        return xb - ti.Vector([i * prm[DX], yj, w])
+        return xb - ti.Vector([i * prm[DX], yj, 0.0]) - disp
 
     @ti.func
     def _meets_ball(self, c, prm, i, j):
@@ -52,7 +77,7 @@ class BallContact:
         e = 0.0
         n = ti.Vector([0.0, 0.0, 0.0])
         if self._meets_ball(c, prm, i, j) == 1:
-            d = self._ball_offset(prm, xb, i, j, self.w[c, i, j])
+            d = self._ball_offset(prm, xb, i, j, self._element_displacement(c, i, j))
             dist = d.norm()
             delta = prm[BALL_R] + prm[R_E] - dist
             if delta > 0.0 and dist > 0.0:
@@ -81,6 +106,10 @@ class BallContact:
                     hit, f, n, e = self._contact_at(c, prm, xb, i, j)
                     if hit == 1:
                         self.fc[c, i, j] = -f * n[2]
+                        if ti.static(self.von_karman):   # along the line of centres, on u and v too
+                            self.fcu[c, i, j] = -f * n[0]
+                            if ti.static(not self.beam):
+                                self.fcv[c, i, j] = -f * n[1]
                         fb += f * n
                         if ti.static(mode == DIAGNOSE):
                             self.diag[c, CONTACT_E] += e
@@ -113,12 +142,12 @@ class BallContact:
             if prm[VANISH] > 0.5 and self.step_n[c] > 0:
                 dt = prm[DT]
                 vb = self.ball_v[c]
-                vw = self.v[c, i, j]
-                d = self._ball_offset(prm, self.ball_x[c] - dt * vb, i, j, self.w[c, i, j] - dt * vw)
+                ve = self._element_velocity(c, i, j)
+                d = self._ball_offset(prm, self.ball_x[c] - dt * vb, i, j, self._element_displacement(c, i, j) - dt * ve)
                 dist = d.norm()
                 delta = prm[BALL_R] + prm[R_E] - dist
                 if delta > 0.0 and dist > 0.0:
                     f, e = self._contact_law(prm, delta)
                     n = d / dist
-                    r = e - 0.5 * f * n.dot(dt * vb - ti.Vector([0.0, 0.0, dt * vw]))
+                    r = e - 0.5 * f * n.dot(dt * vb - dt * ve)
         return r

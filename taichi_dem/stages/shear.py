@@ -96,6 +96,12 @@ class EquivalentShear:
         if ti.static(self.von_karman and mode != OPERATOR):
             fw, fu, fv = self._membrane_forces(c, prm, i, j)
             f += fw
+            if ti.static(self.with_ball):   # the contact force's in-plane components (3D contact)
+                fu += self.fcu[c, i, j]
+                self.fcu[c, i, j] = 0.0
+                if ti.static(not self.beam):
+                    fv += self.fcv[c, i, j]
+                    self.fcv[c, i, j] = 0.0
             if ti.static(not interior):
                 if self._held(i, j) == 1:
                     fu = 0.0

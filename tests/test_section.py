@@ -1,0 +1,117 @@
+"""The layered elastic-plastic section of von Karman mode (taichi_dem.section), against closed forms.
+
+A rectangular section of elastic-perfectly plastic fibres has, in closed form:
+- pure bending: M = EI kappa up to M0 = b sigma_0 h^2/6, then the paper's eq. 12,
+  M / M0 = 3/2 [1 - (kappa_0 / kappa)^2 / 3];
+- pure tension: N = EA eps up to N_p = sigma_0 b h, then N_p;
+- fully plastic combinations on M / M_p + (N / N_p)^2 = 1 (M_p = 1.5 M0);
+- unloading from a plastic state with the elastic slope; fibres reverse one by one, so reversed
+  yield starts after the moment has changed by about 2 M0 (not 2 M_bb as the isotropic reading);
+- the work put in, int N deps + M dkappa, is the stored energy plus the plastic work.
+"""
+import numpy as np
+import pytest
+
+from taichi_dem.plasticity import moment_angle_path
+from taichi_dem.section import LAYERS, Z_MAX, section_path
+
+E, S0, H, B = 70e9, 300e6, 0.006, 0.01
+EI, EA = E * B * H**3 / 12, E * B * H
+M0 = B * S0 * H**2 / 6
+MP = 1.5 * M0
+NP = S0 * B * H
+K0 = 2 * S0 / (E * H)     # curvature at first yield
+E0 = S0 / E               # strain at first yield
+
+
+def path(eps, kappa):
+    return section_path(np.asarray(eps, float), np.asarray(kappa, float), young=E, yield_stress=S0,
+                        thickness=H, width=B)
+
+
+def eq12(kappa):
+    k = np.abs(kappa)
+    return np.sign(kappa) * np.where(k <= K0, EI * k, 1.5 * M0 * (1 - (K0 / np.maximum(k, 1e-300)) ** 2 / 3))
+
+
+def test_pure_bending_follows_eq12_within_one_percent_with_the_exact_elastic_slope():
+    kappa = np.linspace(0, 30 * K0, 6001)[1:]
+    r = path(np.zeros_like(kappa), kappa)
+    err = np.max(np.abs(r["M"] - eq12(kappa))) / M0
+    print(f"{LAYERS} layers: max |M - eq.12| = {err:.4f} M0")
+    assert err < 0.01
+    elastic = kappa < K0 * 2 * Z_MAX          # the outermost fibre still elastic
+    assert np.allclose(r["M"][elastic], EI * kappa[elastic], rtol=1e-12, atol=0)
+    assert r["M"][-1] == pytest.approx(MP, rel=0.005)     # tends to the fully plastic moment
+    assert np.all(r["N"] == pytest.approx(0.0, abs=1e-9 * NP))   # symmetric section: no axial force
+
+
+def test_pure_tension_yields_at_sigma0_b_h():
+    eps = np.linspace(0, 8 * E0, 801)
+    r = path(eps, np.zeros_like(eps))
+    assert np.allclose(r["N"][eps <= E0], EA * eps[eps <= E0], rtol=1e-12)
+    assert np.allclose(r["N"][eps > E0], NP, rtol=1e-12)
+    assert np.max(np.abs(r["M"])) < 1e-9 * M0
+
+
+@pytest.mark.parametrize("angle", [0.85, 1.0, 1.15, 1.3, 1.45])
+def test_fully_plastic_combinations_lie_on_the_interaction_curve(angle):
+    """Proportional paths eps = t cos(a) eps_0, kappa = t sin(a) kappa_0 taken far into the plastic
+    range (neutral axis at z = -h/2 cot(a), inside the section for a > pi/4) end on
+    M/M_p + (N/N_p)^2 = 1 (to the resolution of the layers)."""
+    t = np.linspace(0, 200, 4001)
+    r = path(t * np.cos(angle) * E0, t * np.sin(angle) * K0)
+    n, m = r["N"][-1] / NP, r["M"][-1] / MP
+    print(f"a = {angle}: N/Np = {n:.4f}, M/Mp = {m:.4f}, M/Mp + (N/Np)^2 = {m + n * n:.5f}")
+    assert 0.05 < n < 1 and 0.0 < m < 1.01
+    assert m + n * n == pytest.approx(1.0, abs=0.01)
+
+
+def test_unloading_is_elastic_and_reversed_yield_comes_after_2_m0():
+    up = np.linspace(0, 5 * K0, 501)[1:]
+    down = np.linspace(5 * K0, -5 * K0, 2001)[1:]
+    kappa = np.concatenate([up, down])
+    r = path(np.zeros_like(kappa), kappa)
+    m_top = r["M"][up.size - 1]
+    m_down = r["M"][up.size:]
+    dm = m_top - m_down
+    dk = 5 * K0 - down
+    # elastic slope while the moment has changed by less than 2 M0 (every fibre reverses elastically)
+    early = dm < 1.99 * M0
+    assert early.sum() > 100
+    assert np.allclose(dm[early], EI * dk[early], rtol=1e-10)
+    # and yielding again soon after: the first fibre reverses at 2 sigma_0 over its strain range
+    first = 2 * S0 / (E * Z_MAX * H) * EI    # the moment change at which the outer fibre yields back
+    late = dk > 1.05 * first / EI
+    assert np.all(dm[late] < 0.999 * EI * dk[late])
+    assert m_down[-1] == pytest.approx(-MP * (1 - (1 / 5) ** 2 / 3), rel=0.01)   # eq. 12 reversed
+    # the isotropic reading of small mode stays elastic down to -M_bb(theta_B): a wider loop
+    k = EI / 0.01                        # a joint of length 0.01 m: theta = kappa * 0.01
+    iso = moment_angle_path(kappa * 0.01, k=k, m0=M0)
+    iso_dm = iso["moment"][up.size - 1] - iso["moment"][up.size:]
+    iso_elastic = np.isclose(iso_dm, k * dk * 0.01, rtol=1e-9)
+    assert iso_dm[iso_elastic].max() > 2.9 * M0 > 2.2 * M0 > dm[early].max()
+
+
+def test_work_in_equals_stored_energy_plus_plastic_work():
+    """A cyclic path mixing tension and bending: int N deps + M dkappa (trapezoidal, fine steps)
+    equals the stored energy plus the plastic work, to the path's discretisation error."""
+    s = np.linspace(0, 1, 40001)
+    eps = 3 * E0 * np.sin(5 * s) * s
+    kappa = 6 * K0 * np.sin(9 * s) * (1 - 0.5 * s)
+    r = path(eps, kappa)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (r["N"][1:] + r["N"][:-1]) * np.diff(eps)
+                                          + 0.5 * (r["M"][1:] + r["M"][:-1]) * np.diff(kappa))])
+    # the first entry already carries N, M of the first state (zero here)
+    assert r["plastic_work"][-1] > 0.5 * work[-1] > 0
+    closure = np.max(np.abs(work - r["energy"] - r["plastic_work"])) / np.max(work)
+    assert closure < 1e-4
+
+
+def test_bad_inputs_are_refused():
+    with pytest.raises(ValueError, match="same length"):
+        path([0.0, 1e-4], [0.0])
+    with pytest.raises(ValueError, match="yield_stress"):
+        section_path([0.0], [0.0], young=E, yield_stress=-1.0, thickness=H)
+    with pytest.raises(ValueError, match="finite"):
+        path([np.nan], [0.0])

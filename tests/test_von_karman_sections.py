@@ -1,0 +1,164 @@
+"""Von Karman mode with plasticity, fracture and the ball (issue 10, items 2-5): the links' layered
+section points (stages.membrane), fracture on the surface strain, 3D contact, stability.
+
+- While no fibre yields and nothing breaks, the section points are exactly the elastic joints of
+  von Karman mode (same motion to round-off): the assembly of moments and axial forces is right.
+- Fracture on the surface strain reduces to eq. 14 when the membrane strain is negligible: the same
+  joints break as in small mode; with membrane strain the criterion |eps| + h/2 |kappa| >= eps_d
+  picks the points a NumPy evaluation of it picks, and their release is the energy they held.
+- 3D contact: a free plate hit obliquely: the ball's and the plate's momentum (all three
+  components) is conserved; the ledger closes.
+- Stability: the Table 1 impact at 800 m/s on the automatic step.
+"""
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem.scenes.ball_impact import outcome, table1_simulation
+
+E, RHO = 70e9, 2700.0
+SS = "simply_supported"
+
+
+def _plate(mat, shape=(11, 9), edges=None):
+    edges = edges or {"x0": "clamped", "x1": "free", "y0": SS, "y1": SS}
+    return td.Plate(size=(0.1, 0.08), shape=shape, thickness=0.004, material=mat, edges=edges, inplane={"y1": "free"})
+
+
+def _bump(x, y):
+    return 0.006 * np.sin(np.pi * y / 0.08) * (x / 0.1) ** 2
+
+
+def test_sections_that_stay_elastic_are_the_elastic_joints(sim_factory):
+    """A yield stress and a fracture strain never reached: the same motion as the elastic von Karman
+    plate (w/h up to 1.5, clamped, simply supported and free edges, twist) to round-off."""
+    elastic = sim_factory(_plate(td.Material(young=E, density=RHO)), initial_deflection=_bump,
+                          kinematics="von_karman", loads=[td.PointLoad(at=(0.06, 0.03), force=500.0)])
+    sections = sim_factory(_plate(td.Material(young=E, density=RHO, yield_stress=1e14, fracture_strain=50.0)),
+                           initial_deflection=_bump, kinematics="von_karman", dt=elastic.dt,
+                           loads=[td.PointLoad(at=(0.06, 0.03), force=500.0)])
+    n = 600
+    re = elastic.run(n * elastic.dt, samples=50)
+    rs = sections.run(n * elastic.dt, samples=50)
+    a, b = elastic.snapshot(), sections.snapshot()
+    scale = np.max(np.abs(a["w"]))
+    assert scale > 0.003
+    for key in ("w", "u", "v_inplane"):
+        assert np.max(np.abs(a[key] - b[key])) < 1e-9 * scale, key
+    assert np.allclose(re.series["elastic_energy"], rs.series["elastic_energy"], rtol=1e-8)
+    assert np.allclose(re.series["membrane_energy"], rs.series["membrane_energy"], rtol=1e-8, atol=1e-12)
+    assert rs.series["plastic_work"][-1] == 0.0 and not b["yielded"].any()
+    assert b["intact_x"].all() and b["intact_y"].all()
+
+
+def _beam(mat, n=21, inplane=None):
+    return td.Plate(size=(0.5, 0.02), shape=(n, 1), thickness=0.01, material=mat,
+                    edges={"x0": "clamped", "x1": "clamped"}, inplane=inplane)
+
+
+def test_fracture_reduces_to_eq14_when_the_membrane_strain_is_negligible(sim_factory):
+    """eps_d = 1e-7: joints break at slopes ~1e-6, where w'^2/2 is 1e-5 of eps_d. From a rough
+    initial deflection the same joints break at the first pass as in small mode (|theta| >= theta_d,
+    eq. 14), and in the motion that follows the first fracture events come at the same steps (later
+    ones may part: a joint within 1e-5 of its limit can go either way, and then the motions differ)."""
+    mat = td.Material(young=E, density=RHO, fracture_strain=1e-7)
+    rng = np.random.default_rng(3)
+    w0 = np.zeros((21, 1))
+    w0[1:-1, 0] = 4e-9 * rng.standard_normal(19)     # |theta| ~ theta_d = 5e-7
+    v0 = lambda x, y: 1e-3 * np.exp(-((x - 0.2) / 0.03) ** 2)   # noqa: E731
+    vk = sim_factory(_beam(mat), initial_deflection=w0, initial_velocity=v0, kinematics="von_karman")
+    small = sim_factory(_beam(mat), initial_deflection=w0, initial_velocity=v0, dt=vk.dt)   # the in-plane step binds
+    first_small, first_vk = ~small.snapshot()["intact_x"][:, 0], ~vk.snapshot()["intact_x"][:, 0]
+    theta_d = 2 * 1e-7 * small.plate.dx / small.plate.thickness
+    assert 2 <= first_small.sum() <= 15
+    assert np.array_equal(first_small, np.abs(small.snapshot()["theta_x"][:, 0]) >= theta_d)
+    assert np.array_equal(first_small, first_vk)
+    t = 3000 * small.dt
+    rs = small.run(t, samples=3000)
+    rv = vk.run(t, samples=3000)
+    bs, bv = rs.series["broken_joints"], rv.series["broken_joints"]
+    n0 = first_small.sum()
+    assert bs[-1] >= n0 + 3
+    upto = np.flatnonzero(bs >= n0 + 3)[0]      # the first three fracture events of the motion
+    assert np.array_equal(bs[:upto + 1], bv[:upto + 1])
+    assert abs(rv.series["energy_error"]).max() < 1e-6
+
+
+@pytest.mark.parametrize("eps_part, bend_part", [(0.6, 0.5), (0.6, 0.0), (0.0, 0.5), (0.3, 0.75)])
+def test_surface_strain_criterion_and_released_energy(sim_factory, eps_part, bend_part):
+    """A hinged beam free in-plane, started with a uniform link strain eps_0 = eps_part eps_d and a
+    sine deflection whose largest h/2 |kappa| is bend_part eps_d. The section points whose
+    |eps| + h/2 |kappa| reaches eps_d (evaluated here in NumPy from the discrete strains) break at
+    the first pass, releasing the energy they held, 1/2 (EA eps^2 + EI kappa^2) dx/2 each."""
+    eps_d = 0.01
+    mat = td.Material(young=E, density=RHO, fracture_strain=eps_d)
+    L, h, b, n = 0.5, 0.01, 0.02, 21
+    plate = td.Plate(size=(L, b), shape=(n, 1), thickness=h, material=mat, edges={"x0": SS, "x1": SS},
+                     inplane={"x0": "free", "x1": "free"})
+    x = plate.x
+    dx = plate.dx
+    kmax = bend_part * eps_d / (h / 2)
+    lam = (2 - 2 * np.cos(np.pi * dx / L)) / dx**2        # discrete curvature of sin(pi x / L) per unit A
+    amp = kmax / lam
+    w = amp * np.sin(np.pi * x / L)
+    # u makes every link's strain eps_0: u' = eps_0 - w'^2 / 2 link by link
+    u = np.concatenate([[0.0], np.cumsum(eps_part * eps_d * dx - 0.5 * np.diff(w) ** 2 / dx)])
+    sim = sim_factory(plate, initial_deflection=w[:, None], initial_u=u[:, None], kinematics="von_karman")
+    snap = sim.snapshot()
+    # the discrete strains, in NumPy
+    s = np.diff(w) / dx
+    eps = np.diff(u) / dx + 0.5 * s**2
+    kappa = np.zeros(n)
+    kappa[1:-1] = (w[2:] - 2 * w[1:-1] + w[:-2]) / dx**2      # simply supported ends: no joint there
+    strain = np.stack([np.abs(eps) + h / 2 * np.abs(kappa[:-1]), np.abs(eps) + h / 2 * np.abs(kappa[1:])])
+    breaks = strain >= eps_d * (1 - 1e-12)
+    expected_broken_joint = np.zeros(n, bool)
+    expected_broken_joint[:-1] |= breaks[0]
+    expected_broken_joint[1:] |= breaks[1]
+    intact = snap["intact_x"][:, 0]
+    assert np.array_equal(~intact, expected_broken_joint)
+    released = sim.energies()["fracture_energy"]
+    ei, ea = E * b * h**3 / 12, E * b * h
+    held = 0.5 * (ea * np.stack([eps, eps]) ** 2 + ei * np.stack([kappa[:-1], kappa[1:]]) ** 2) * dx / 2
+    assert released == pytest.approx(held[breaks].sum(), rel=1e-10, abs=1e-300)
+    assert np.allclose(eps, eps_part * eps_d, rtol=1e-9, atol=1e-15)
+    assert breaks.any() == (eps_part + bend_part >= 1)
+
+
+def test_oblique_ball_on_a_free_plate_conserves_momentum_in_three_components(sim_factory):
+    """No support, nothing held in-plane: the ball's momentum goes into the plate's u, v and w; the
+    total (ball + nodes) is conserved to round-off, and the in-plane part is not zero."""
+    mat = td.Material(young=E, density=RHO)
+    free = {e: "free" for e in ("x0", "x1", "y0", "y1")}
+    plate = td.Plate(size=(0.1, 0.1), shape=(11, 11), thickness=0.004, material=mat, edges=free)
+    ball = td.RigidBall(radius=0.01, mass=0.02, center=(0.052, 0.047, 0.0105 + 0.005),
+                        velocity=(30.0, -20.0, -60.0))
+    sim = sim_factory(plate, ball=ball, kinematics="von_karman")
+    m = sim.case.masses()
+    p0 = ball.mass * np.array(ball.velocity)
+    res = sim.run(150e-6, samples=200)
+    assert res.series["contact_force"].max() > 0
+    snap = sim.snapshot()
+    plate_p = np.array([(m * snap["u_velocity"]).sum(), (m * snap["v_inplane_velocity"]).sum(), (m * snap["v"]).sum()])
+    total = ball.mass * snap["ball_velocity"] + plate_p
+    assert np.allclose(total, p0, rtol=0, atol=1e-10 * np.abs(p0).max())
+    assert abs(plate_p[0]) > 1e-3 * abs(p0[0]) and abs(plate_p[1]) > 1e-3 * abs(p0[1])
+    assert abs(res.series["energy_error"]).max() < 1e-3
+
+
+@pytest.mark.slow
+def test_table1_impact_at_800_m_s_is_stable_on_the_automatic_step():
+    """The ball at 800 m/s through the von Karman plate (plasticity, fracture, 3D contact) on the
+    automatic step: no instability, perforation, a bounded ledger."""
+    sim = table1_simulation(800.0, dt=None, kinematics="von_karman")
+    try:
+        assert sim.dt == pytest.approx(sim.case.safety * sim.critical_dt)
+        res = sim.run(80e-6, samples=400)
+        o = outcome(res, sim)
+        assert o["outcome"] == "perforation" and o["residual_speed"] > 100.0
+        assert np.all(np.isfinite(res.series["elastic_energy"]))
+        assert abs(res.series["energy_error"]).max() < 1e-2
+        snap = sim.snapshot()
+        assert snap["yielded"].any() and not snap["intact_x"].all()
+    finally:
+        sim.close()

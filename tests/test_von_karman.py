@@ -277,17 +277,11 @@ def test_bad_inputs_are_refused_before_any_work():
     with pytest.raises(ValueError, match=r"beam .* free long sides"):
         td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=mat, edges={"x0": SS, "x1": SS},
                  inplane={"y0": "held"})
-    plastic = td.Material(young=E, density=RHO, poisson=0.0, yield_stress=300e6)
+    # plasticity, fracture and a ball are available with von Karman kinematics (test_von_karman_sections)
+    plastic = td.Material(young=E, density=RHO, poisson=0.0, yield_stress=300e6, fracture_strain=0.05)
     pplate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=plastic, edges={"x0": SS, "x1": SS})
-    with pytest.raises(ValueError, match=r"von_karman.*yield stress.*not available yet"):
-        td.Case(pplate, kinematics="von_karman")
-    brittle = td.Material(young=E, density=RHO, poisson=0.0, fracture_strain=0.05)
-    bplate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=brittle, edges={"x0": SS, "x1": SS})
-    with pytest.raises(ValueError, match=r"von_karman.*fracture.*not available yet"):
-        td.Case(bplate, kinematics="von_karman")
     ball = td.RigidBall(radius=0.01, mass=0.01, center=(0.5, 0.025, 0.05), velocity=(0.0, 0.0, -10.0))
-    with pytest.raises(ValueError, match=r"von_karman.*ball.*not available yet"):
-        td.Case(plate, ball=ball, kinematics="von_karman")
+    assert td.Case(pplate, ball=ball, kinematics="von_karman").kinematics == "von_karman"
     nu = td.Material(young=E, density=RHO, poisson=0.3)
     nplate = td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=nu,
                       edges={e: SS for e in ("x0", "x1", "y0", "y1")})

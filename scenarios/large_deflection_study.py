@@ -1,0 +1,187 @@
+"""The paper's Table 1 impact with and without membrane action (issue 10, item 8).
+
+    python scenarios/large_deflection_study.py            # both parts (~30-40 min on 2 cores)
+    python scenarios/large_deflection_study.py impact     # part 1 only (~1 min)
+    python scenarios/large_deflection_study.py --quick    # 11 / 15 points a side, coarse tolerance
+
+impact   Table 1 at 200 m/s, kinematics "small" (the paper's) and "von_karman" side by side:
+         centre deflection, the energy split (bending / membrane stored, plastic work, fracture),
+         the plastic zone and the broken joints at 160 us, the outcome.
+limits   the ballistic limit v_bl of both on 21, 41 and 81 points a side (batched bisection with
+         taichi_dem.ballistic.limit, runs kept in a resumable runs.csv): does membrane action make
+         v_bl settle with the grid?
+
+Writes ``large_deflection.png``, ``ballistic_kinematics.png`` and ``large_deflection.json`` to
+``outputs/large_deflection/`` (--reference copies the pictures to outputs/reference/).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+KINEMATICS = ("small", "von_karman")
+DT = {11: 1e-7, 15: 1e-7, 21: 1e-7, 41: 1e-7, 81: 4e-8}   # the same step for both kinematics
+T_END = 800e-6
+
+
+def make_case(speed, grid=21, kinematics="small"):
+    """Table 1 on ``grid`` points a side, time step DT[grid], the given kinematics."""
+    from taichi_dem.scenes.ball_impact import table1_case
+
+    return table1_case(speed, shape=(grid, grid), dt=DT[grid], kinematics=kinematics)
+
+
+def impact(grid=21, t_end=320e-6):
+    import taichi_dem as td
+    from taichi_dem.scenes.ball_impact import outcome
+
+    out = {}
+    for kin in KINEMATICS:
+        case = make_case(200.0, grid, kin)
+        sim = td.Simulation(case.plate, ball=case.ball, dt=case.dt, kinematics=kin)
+        c = 0.5 * case.plate.size[0]
+        t0 = time.perf_counter()
+        res = sim.run(t_end, probes={"centre": (c, c)}, samples=640, snapshots_at=(160e-6,))
+        wall = time.perf_counter() - t0
+        snap = res.snapshots[min(res.snapshots, key=lambda t: abs(t - 160e-6))]
+        s = res.series
+        membrane = s["membrane_energy"] if kin == "von_karman" else np.zeros_like(s["elastic_energy"])
+        o = outcome(res, sim)
+        out[kin] = {
+            "t_us": (res.t * 1e6).tolist(), "centre_w_mm": (res.probes["centre"] * 1e3).tolist(),
+            "ball_z_mm": (res.ball_position[:, 2] * 1e3).tolist(),
+            "bending_energy": (s["elastic_energy"] - membrane).tolist(), "membrane_energy": membrane.tolist(),
+            "plastic_work": s["plastic_work"].tolist(), "fracture_energy": s["fracture_energy"].tolist(),
+            "ball_kinetic_energy": s["ball_kinetic_energy"].tolist(),
+            "max_energy_error": float(np.max(np.abs(s["energy_error"]))),
+            "outcome": o, "wall_s": wall, "dt": sim.dt,
+            "yielded_160us": snap["yielded"].astype(int).tolist(),
+            "broken_160us": ((~snap["intact_x"]).astype(int) + (~snap["intact_y"]).astype(int)).tolist(),
+            "w_160us_mm": (snap["w"] * 1e3).tolist(),
+            "yielded_joints_160us": int(snap["yielded"].sum()),
+            "broken_joints_final": int(s["broken_joints"][-1]),
+        }
+        sim.close()
+        print(f"impact {kin:10s}: {o['outcome']:11s} lowest plate point {o['lowest_plate_point'] * 1e3:7.2f} mm, "
+              f"plastic work {s['plastic_work'][-1]:6.1f} J, fracture {s['fracture_energy'][-1]:5.1f} J, "
+              f"membrane energy (max) {membrane.max():5.2f} J, wall {wall:.1f} s", flush=True)
+    return out
+
+
+def limits(grids, tol, folder):
+    from taichi_dem import ballistic
+
+    out = {}
+    for n in grids:
+        for kin in KINEMATICS:
+            t0 = time.perf_counter()
+            lim = ballistic.limit(make_case, speeds=(100.0, 600.0), tol=tol, t_end=T_END, per_round=6,
+                                  out=folder / "runs.csv", progress=False, grid=n, kinematics=kin)
+            wall = time.perf_counter() - t0
+            out[f"{kin}/{n}"] = {"grid": n, "kinematics": kin, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
+                                 "note": lim["note"], "runs": len(lim["runs"]), "wall_s": wall,
+                                 "a": lim["a"], "p": lim["p"]}
+            print(f"v_bl {kin:10s} {n:3d} x {n:<3d}: {lim['v_bl']} m/s, bracket {lim['bracket']}, "
+                  f"{len(lim['runs'])} runs, {wall:.0f} s{'; ' + lim['note'] if lim['note'] else ''}", flush=True)
+    return out
+
+
+def chart_impact(res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 4, figsize=(16, 3.8))
+    for kin, style in zip(KINEMATICS, ("-", "--")):
+        r = res[kin]
+        t = np.array(r["t_us"])
+        ax[0].plot(t, r["centre_w_mm"], style, label=f"{kin}: centre w")
+        ax[0].plot(t, r["ball_z_mm"], style, lw=0.8, label=f"{kin}: ball centre z")
+        ax[1].plot(t, r["plastic_work"], style, color="C0", label=f"{kin}: plastic work")
+        ax[1].plot(t, r["fracture_energy"], style, color="C3", label=f"{kin}: fracture")
+        ax[1].plot(t, r["bending_energy"], style, color="C2", label=f"{kin}: bending (stored)")
+        if kin == "von_karman":
+            ax[1].plot(t, r["membrane_energy"], style, color="C4", label=f"{kin}: membrane (stored)")
+    ax[0].set_ylim(-40, 25)
+    ax[0].set_xlabel("t [us]")
+    ax[0].set_ylabel("[mm]")
+    ax[0].legend(fontsize=7)
+    ax[0].set_title("deflection and ball, 200 m/s", fontsize=10)
+    ax[1].set_xlabel("t [us]")
+    ax[1].set_ylabel("[J]")
+    ax[1].legend(fontsize=7)
+    ax[1].set_title("energy split", fontsize=10)
+    for k, kin in enumerate(KINEMATICS):
+        y = np.array(res[kin]["yielded_160us"]) + 2 * (np.array(res[kin]["broken_160us"]) > 0)
+        a = ax[2 + k]
+        a.imshow(y.T, origin="lower", cmap="magma_r", vmin=0, vmax=3)
+        a.set_title(f"{kin}, 160 us: yielded (1) / cracked (3)", fontsize=9)
+        a.set_xticks([])
+        a.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def chart_limits(lim, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for kin, m in zip(KINEMATICS, ("o-", "s--")):
+        rows = sorted((v for v in lim.values() if v["kinematics"] == kin and v["v_bl"] is not None),
+                      key=lambda v: v["grid"])
+        ax.plot([v["grid"] for v in rows], [v["v_bl"] for v in rows], m, label=kin)
+    ax.set_xlabel("points a side")
+    ax.set_ylabel("ballistic limit v_bl [m/s]")
+    ax.set_title("Table 1 plate: v_bl against the grid", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("parts", nargs="*", default=["impact", "limits"], choices=["impact", "limits"])
+    ap.add_argument("--quick", action="store_true", help="11 and 15 points a side, tolerance 25 m/s")
+    ap.add_argument("--out", default=str(ROOT / "outputs" / "large_deflection"))
+    ap.add_argument("--reference", action="store_true")
+    args = ap.parse_args(argv)
+    import taichi_dem as td
+
+    td.init()
+    folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
+    summary_path = folder / "large_deflection.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    if "impact" in args.parts:
+        summary["impact"] = impact(grid=11 if args.quick else 21)
+        chart_impact(summary["impact"], folder / "large_deflection.png")
+    if "limits" in args.parts:
+        grids, tol = ((11, 15), 25.0) if args.quick else ((21, 41, 81), 2.0)
+        summary["limits"] = limits(grids, tol, folder)
+        chart_limits(summary["limits"], folder / "ballistic_kinematics.png")
+    tmp = folder / "large_deflection.json.part"
+    tmp.write_text(json.dumps(summary))
+    tmp.replace(summary_path)
+    if args.reference:
+        for name in ("large_deflection.png", "ballistic_kinematics.png"):
+            if (folder / name).exists():
+                shutil.copy(folder / name, ROOT / "outputs" / "reference" / name)
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -616,6 +616,9 @@ class _Group:
             else:
                 snap["v_inplane"] = prog.uy.to_numpy()[c]
                 snap["v_inplane_velocity"] = prog.vuy.to_numpy()[c] + 0.5 * st.dt * prog.fuy.to_numpy()[c] / m
+            # membrane force resultants per unit width [N/m] from the joint forces of the diagnostics pass
+            snap.update(membrane_resultants(p, prog.nax.to_numpy()[c], None if p.is_beam else prog.nay.to_numpy()[c],
+                                            None if p.is_beam else prog.tsh.to_numpy()[c]))
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt
@@ -669,6 +672,48 @@ class _Group:
 
     def close(self):
         self.lease.release()
+
+
+def membrane_resultants(p, nax, nay=None, tsh=None) -> dict:
+    """Membrane force resultants per unit width [N/m] at the nodes, (nx, ny) arrays, from the joint
+    forces of kinematics="von_karman" (stages/membrane.py): "N_x", the mean of the x joints
+    (i-1, j)-(i, j) and (i, j)-(i+1, j) that exist, each N / b_j = E h eps_x; "N_y" likewise from
+    the y joints (N / a_i = E h eps_y); "N_xy", the mean of the up to four shear cells around the
+    node, T / (dx dy) = G h gamma. nax, nay: the joint force fields (entries past the last joint
+    are not read); tsh: the cells' T. A beam (nay, tsh None) has N_y = N_xy = 0."""
+    nx, ny = p.shape
+    a, b = p.tributary_x(), p.tributary_y()
+
+    def node_mean(joint, axis):
+        s = np.zeros((nx, ny))
+        cnt = np.zeros((nx, ny))
+        if axis == 0:
+            s[:-1] += joint
+            s[1:] += joint
+            cnt[:-1] += 1
+            cnt[1:] += 1
+        else:
+            s[:, :-1] += joint
+            s[:, 1:] += joint
+            cnt[:, :-1] += 1
+            cnt[:, 1:] += 1
+        return s / np.maximum(cnt, 1)
+
+    out = {"N_x": node_mean(np.asarray(nax)[:nx - 1] / b[None, :], 0)}
+    if p.is_beam or nay is None:
+        out["N_y"] = np.zeros((nx, ny))
+        out["N_xy"] = np.zeros((nx, ny))
+        return out
+    out["N_y"] = node_mean(np.asarray(nay)[:, :ny - 1] / a[:, None], 1)
+    cell = np.asarray(tsh) / (p.dx * p.dy)
+    s = np.zeros((nx, ny))
+    cnt = np.zeros((nx, ny))
+    for di in (0, 1):
+        for dj in (0, 1):
+            s[di:nx - 1 + di, dj:ny - 1 + dj] += cell
+            cnt[di:nx - 1 + di, dj:ny - 1 + dj] += 1
+    out["N_xy"] = s / cnt
+    return out
 
 
 def _detached(p, fixed, ix, iy, it):

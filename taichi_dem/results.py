@@ -11,7 +11,7 @@ UNITS = {
     "kinetic_energy": "J", "elastic_energy": "J", "plastic_work": "J", "fracture_energy": "J",
     "contact_energy": "J", "external_work": "J", "energy_error": "1", "broken_joints": "count",
     "yielded_joints": "count", "contact_force": "N", "plate_kinetic_energy": "J",
-    "ball_kinetic_energy": "J",
+    "ball_kinetic_energy": "J", "membrane_energy": "J",
 }
 
 

@@ -6,7 +6,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ._checks import require_real
+from ._checks import require_int, require_real
 from .ball import RigidBall
 from .case import FRACTURE_MODES, Case  # noqa: F401  (FRACTURE_MODES: part of this module's API)
 from .ensemble import (FUSED_MAX_NODES, RUNAWAY_ERROR, RUNAWAY_FACTOR, Ensemble,  # noqa: F401
@@ -115,20 +115,64 @@ class Simulation:
         return self._group.stiffness_operator(self._k)
 
     def static_deflection(self, *, rtol: float = 1e-10, max_iter: int | None = None) -> np.ndarray:
-        """Linear-elastic static solution K w = F for the loads' values at the current time.
+        """Static deflection w [m], shape (nx, ny), under the loads' values at the current time.
 
-        Solved by conjugate gradients with the solver's own stiffness operator (needs at least
-        one supported edge so that K is positive definite). Returns w [m] with shape (nx, ny);
-        the simulation state is not changed.
+        kinematics="small": the linear-elastic solution K w = F, by conjugate gradients with the
+        solver's own stiffness operator; rtol is CG's relative residual, max_iter its iterations
+        (default 10 n + 100).
+        kinematics="von_karman": the nonlinear static equilibrium of the same discrete model
+        (bending, twisting and membrane joints; w, u, v), see :meth:`static_state`, whose "w" this
+        returns.
+
+        Needs at least one supported edge (K positive definite). The simulation state is not changed.
         """
-        if self.case.kinematics != "small":
-            raise ValueError("static_deflection is linear (kinematics='small'); the nonlinear static solve "
-                             "of kinematics='von_karman' is not available yet")
+        if self.case.kinematics == "von_karman":
+            return self.static_state(rtol=rtol, max_iter=max_iter)["w"]
+        rtol, max_iter = self._static_inputs(rtol, max_iter)
+        return self._linear_static(rtol, max_iter)
+
+    def static_state(self, *, rtol: float = 1e-10, max_iter: int | None = None) -> dict:
+        """The static equilibrium under the loads' values at the current time, as grid arrays (nx, ny).
+
+        kinematics="small": {"w"} from the linear solve of :meth:`static_deflection`.
+        kinematics="von_karman": zero net force on every free node for w, u and v, the forces being
+        the solver's own (its diagnostics pass: bending, twisting, membrane joints, point loads and
+        pressure); solved by Newton's method with the exact tangent stiffness of the same energy and
+        a line search (``taichi_dem.statics``), converged when the net forces on the free degrees of
+        freedom satisfy ||R||_2 <= rtol ||F||_2 (F the load vector [N]; 1 N for a load-free case),
+        RuntimeError if that is not reached in max_iter Newton iterations (default 100). Returns
+        "w", "u", "v_inplane" [m] (a beam's v is zero), the membrane force resultants "N_x", "N_y",
+        "N_xy" [N/m] (as in :meth:`snapshot`), and "newton_iterations", "relative_residual".
+        Without an edge held in-plane, the rigid in-plane motions are fixed by zero mean translation
+        and rotation. The start is the flat plate (w = u = v = 0).
+
+        rtol: in (0, 1); max_iter: an integer >= 1 or None. The simulation state is not changed.
+        """
+        rtol, max_iter = self._static_inputs(rtol, max_iter)
+        if self.case.kinematics != "von_karman":
+            return {"w": self._linear_static(rtol, max_iter)}
+        from .statics import solve_von_karman
+
+        self._check_supported()
+        return solve_von_karman(self._group, self._k, self.time, rtol, max_iter or 100)
+
+    @staticmethod
+    def _static_inputs(rtol, max_iter):
+        rtol = require_real("rtol", rtol, low=0.0, high=1.0, low_open=True, high_open=True)
+        if max_iter is not None:
+            max_iter = require_int("max_iter", max_iter, low=1)
+        return rtol, max_iter
+
+    def _check_supported(self):
         fixed = self.case.fixed
-        free = ~fixed
-        if not free.any() or fixed.sum() == 0:
+        if not (~fixed).any() or fixed.sum() == 0:
             raise ValueError("static_deflection needs a supported plate (some clamped or simply supported edge)")
         self._ens._check_open()
+
+    def _linear_static(self, rtol, max_iter):
+        """K w = F by conjugate gradients (kinematics="small")."""
+        self._check_supported()
+        free = ~self.case.fixed
         rhs = np.zeros(self.plate.shape)
         for ld, (i, j) in zip(self.loads, self.case.load_nodes):
             rhs[i, j] += float(ld.values(np.array([self.time]))[0])
@@ -209,7 +253,10 @@ class Simulation:
         "intact_twist" (cells), "detached"; with a ball "ball_center", "ball_velocity" (3,) and
         "contact_force" [N], the ball's force on each node (z) at this state;
         with kinematics="von_karman" the in-plane displacements "u", "v_inplane" [m] and their
-        velocities "u_velocity", "v_inplane_velocity" [m/s] (a beam's v is zero).
+        velocities "u_velocity", "v_inplane_velocity" [m/s] (a beam's v is zero), and the membrane
+        force resultants per unit width "N_x", "N_y", "N_xy" [N/m] at the nodes (nu = 0:
+        N_x = E h eps_x, N_y = E h eps_y, N_xy = G h gamma; each node the mean of the axial joints,
+        or shear cells, that touch it: see ``ensemble.membrane_resultants``; a beam's N_y, N_xy are zero).
         """
         return self._ens.snapshot(0)
 

@@ -301,8 +301,6 @@ def test_bad_inputs_are_refused_before_any_work():
         td.Case(plate, loads=[td.PressureLoad(1.0), td.PressureLoad(2.0)])
     with pytest.raises(TypeError, match=r"PressureLoad.pressure must be a number"):
         td.PressureLoad("high")
-    with pytest.raises(ValueError, match=r"not available yet"):
-        td.Simulation(plate, kinematics="von_karman").static_deflection()
 
 
 def test_inplane_defaults():

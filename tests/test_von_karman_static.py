@@ -1,0 +1,385 @@
+"""Nonlinear statics of kinematics="von_karman" (Simulation.static_state / static_deflection) against
+independent SciPy solutions, and the membrane outputs (snapshot, VTU, CSV).
+
+References (written here, sharing nothing with the package):
+- Clamped-clamped beam, both ends held, central point load P: EI w'''' - N w'' = P delta(x - L/2) with
+  the uniform axial force of held ends N = EA/(2L) int_0^L w'^2 dx. For a given N the half beam is
+  w = A + B x + C cosh kx + D sinh kx (k^2 = N/EI; w(0) = w'(0) = w'(L/2) = 0,
+  EI w'''(L/2-) = -P/2), and N solves that compatibility condition (scipy.optimize.brentq).
+- Simply supported square plate, edges held in-plane (u = v = 0), nu = 0, uniform pressure p: the von
+  Karman energy (bending D/2 (w_xx^2 + w_yy^2 + 2 w_xy^2), membrane E h/2 (eps_x^2 + eps_y^2) +
+  G h/2 gamma^2 with eps_x = u_x + w_x^2/2, gamma = u_y + v_x + w_x w_y, G = E/2) minimised by
+  Rayleigh-Ritz over double sine series w = sum W_mn sin sin (m, n odd), u = sum U_pq sin sin (p even,
+  q odd), v its mirror image (the square's x <-> y symmetry), Gauss-Legendre quadrature, SciPy's
+  trust-exact minimiser then MINPACK's hybrj on the gradient. Measured truncation error of the centre
+  deflection with terms up to 13 (w_c/h = 1.94): 2e-5 (against terms up to 21), 1/30 of the DEM's
+  error on the 21 x 21 grid. (Levy's tables, NACA TN 846 (1942), are for nu = 0.316, which the DEM
+  plate's membrane, nu = 0 only, cannot take.)
+The DEM is a second-order finite-difference model, so its errors must fall by 4 when dx halves.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize, root
+
+import taichi_dem as td
+
+E, RHO = 70e9, 2700.0
+SS = "simply_supported"
+MAT = td.Material(young=E, density=RHO, poisson=0.0)
+# the beam: L = 1 m, b = 0.05 m, h = 0.02 m
+L, B, H = 1.0, 0.05, 0.02
+# the plate: a = 1 m, h = 0.01 m
+A, HP = 1.0, 0.01
+D_PLATE = E * HP**3 / 12.0
+
+
+# ---------------------------------------------------------------------------- references
+def beam_reference(P):
+    """(w(L/2), N) of the clamped-clamped, held beam under a central point load P [N]."""
+    EI, EA = E * B * H**3 / 12.0, E * B * H
+    xg, wg = np.polynomial.legendre.leggauss(64)
+    xg, wg = 0.25 * L * (xg + 1.0), 0.25 * L * wg          # Gauss points on [0, L/2]
+
+    def coefficients(N):
+        k, c = math.sqrt(N / EI), L / 2
+        M = np.array([[1, 0, 1, 0], [0, 1, 0, k], [0, 1, k * math.sinh(k * c), k * math.cosh(k * c)],
+                      [0, 0, k**3 * math.sinh(k * c), k**3 * math.cosh(k * c)]])
+        return k, np.linalg.solve(M, [0.0, 0.0, 0.0, -P / (2 * EI)])
+
+    def mismatch(N):
+        k, (_, b, c, d) = coefficients(N)
+        slope = b + k * (c * np.sinh(k * xg) + d * np.cosh(k * xg))
+        return N - EA / (2 * L) * 2 * (wg @ slope**2)
+
+    N = brentq(mismatch, EI / L**2, 0.1 * EA, xtol=1e-14 * EA, rtol=1e-15)
+    k, (a_, b, c, d) = coefficients(N)
+    return a_ + b * L / 2 + c * math.cosh(k * L / 2) + d * math.sinh(k * L / 2), N
+
+
+def ritz_plate(Q, terms=13, nq=30):
+    """w(a/2, a/2)/h of the simply supported, held square plate under Q = p a^4/(D h) (nu = 0), and
+    a^2/h^2 eps_x at the centre (N_x = E h eps_x there), by Rayleigh-Ritz (module docstring)."""
+    odd, even = np.arange(1, terms + 1, 2), np.arange(2, terms + 2, 2)
+    pw = [(m, n) for m in odd for n in odd if m <= n]      # W_mn = W_nm
+    pu = [(p, q) for p in even for q in odd]               # u_pq and v_qp = u_pq
+    x, wt = np.polynomial.legendre.leggauss(nq)
+    x, wt = 0.25 * (x + 1.0), 0.25 * wt                    # on [0, 1/2]: the energy density is symmetric
+    qw = 4.0 * np.outer(wt, wt).ravel()
+
+    def S(k):
+        return np.sin(np.pi * k * x)
+
+    def C(k):
+        return np.pi * k * np.cos(np.pi * k * x)
+
+    def tp(f, g):
+        return np.outer(f, g).ravel()
+
+    def wcol(m, n):
+        cx, cy = tp(C(m), S(n)), tp(S(m), C(n))
+        if m != n:
+            cx, cy = cx + tp(C(n), S(m)), cy + tp(S(n), C(m))
+        return cx, cy
+
+    Wx, Wy = (np.column_stack(c) for c in zip(*[wcol(m, n) for m, n in pw]))
+    Ux = np.column_stack([tp(C(p), S(q)) for p, q in pu])
+    Uy = np.column_stack([tp(S(p), C(q)) for p, q in pu])
+    Vx = np.column_stack([tp(C(q), S(p)) for p, q in pu])
+    Vy = np.column_stack([tp(S(q), C(p)) for p, q in pu])
+    mult = np.array([1.0 if m == n else 2.0 for m, n in pw])
+    M, N = np.array(pw).T
+    bend = mult * np.pi**4 * (M**2 + N**2) ** 2 / 4        # (in units D h^2 / a^2)
+    load = mult * Q * 4 / (M * N * np.pi**2)
+    nw = len(pw)
+
+    def strains(z):
+        W, U = z[:nw], z[nw:]
+        sx, sy = Wx @ W, Wy @ W
+        return W, sx, sy, Ux @ U + 0.5 * sx**2, Vy @ U + 0.5 * sy**2, (Uy + Vx) @ U + sx * sy
+
+    def fun(z):      # energy / (D h^2 / a^2): E h^3 / D = 12
+        W, sx, sy, ex, ey, g = strains(z)
+        e = 0.5 * W @ (bend * W) + 12 * qw @ (0.5 * ex**2 + 0.5 * ey**2 + 0.25 * g**2) - load @ W
+        gw = bend * W - load + 12 * (Wx.T @ (qw * (ex * sx + 0.5 * g * sy)) + Wy.T @ (qw * (ey * sy + 0.5 * g * sx)))
+        gu = 12 * (Ux.T @ (qw * ex) + Vy.T @ (qw * ey) + 0.5 * (Uy + Vx).T @ (qw * g))
+        return e, np.concatenate([gw, gu])
+
+    def hess(z):
+        W, sx, sy, ex, ey, g = strains(z)
+        J = np.vstack([np.hstack([sx[:, None] * Wx, Ux]), np.hstack([sy[:, None] * Wy, Vy]),
+                       np.hstack([sy[:, None] * Wx + sx[:, None] * Wy, Uy + Vx])])
+        c = 12 * np.concatenate([qw, qw, 0.5 * qw])
+        Hm = J.T @ (c[:, None] * J)
+        cross = Wx.T @ ((qw * g)[:, None] * Wy)
+        Hm[:nw, :nw] += np.diag(bend) + 12 * (Wx.T @ ((qw * ex)[:, None] * Wx) + Wy.T @ ((qw * ey)[:, None] * Wy)
+                                             + 0.5 * (cross + cross.T))
+        return Hm
+
+    z0 = np.zeros(nw + len(pu))
+    z0[:nw] = load / bend                                  # the linear (Navier) solution
+    res = minimize(fun, z0, jac=True, hess=hess, method="trust-exact", options={"gtol": 1e-7 * np.linalg.norm(load)})
+    assert res.success, res.message
+    res = root(lambda z: fun(z)[1], res.x, jac=hess, method="hybr", options={"xtol": 1e-14})
+    assert np.linalg.norm(res.fun) < 1e-11 * np.linalg.norm(load), res.message
+    P_, Q_ = np.array(pu).T
+    eps_c = res.x[nw:] @ (np.pi * P_ * np.cos(P_ * np.pi / 2) * np.sin(Q_ * np.pi / 2))
+    return float((mult * np.sin(M * np.pi / 2) * np.sin(N * np.pi / 2)) @ res.x[:nw]), float(eps_c)
+
+
+def membrane_resultants_numpy(plate, w, u, v):
+    """N_x, N_y, N_xy [N/m] at the nodes from w, u, v (nu = 0: N_x = E h (u_x + w_x^2/2), N_y alike,
+    N_xy = G h (u_y + v_x + w_x w_y), G = E/2): joints between neighbours, cells cell-centred, each node
+    the mean of the joints (cells) that touch it."""
+    Eh, dx = E * plate.thickness, plate.dx
+    nx, ny = plate.shape
+    ex = Eh * (np.diff(u, axis=0) / dx + 0.5 * (np.diff(w, axis=0) / dx) ** 2)
+    Nx = np.zeros((nx, ny))
+    Nx[:-1] += ex
+    Nx[1:] += ex
+    Nx[1:-1] /= 2
+    if ny == 1:
+        return Nx, np.zeros_like(Nx), np.zeros_like(Nx)
+    dy = plate.dy
+    ey = Eh * (np.diff(v, axis=1) / dy + 0.5 * (np.diff(w, axis=1) / dy) ** 2)
+    Ny = np.zeros((nx, ny))
+    Ny[:, :-1] += ey
+    Ny[:, 1:] += ey
+    Ny[:, 1:-1] /= 2
+
+    def cx(f):
+        return 0.5 * (f[1:, 1:] + f[1:, :-1] - f[:-1, 1:] - f[:-1, :-1]) / dx
+
+    def cy(f):
+        return 0.5 * (f[1:, 1:] + f[:-1, 1:] - f[1:, :-1] - f[:-1, :-1]) / dy
+
+    t = 0.5 * Eh * (cy(u) + cx(v) + cx(w) * cy(w))
+    Nxy = np.zeros((nx, ny))
+    cnt = np.zeros((nx, ny))
+    for di in (0, 1):
+        for dj in (0, 1):
+            Nxy[di:nx - 1 + di, dj:ny - 1 + dj] += t
+            cnt[di:nx - 1 + di, dj:ny - 1 + dj] += 1
+    return Nx, Ny, Nxy / cnt
+
+
+# ---------------------------------------------------------------------------- scenes
+def clamped_beam(n, **inplane):
+    return td.Plate(size=(L, B), shape=(n, 1), thickness=H, material=MAT, edges={"x0": "clamped", "x1": "clamped"},
+                    **inplane)
+
+
+def ss_plate(n):
+    return td.Plate(size=(A, A), shape=(n, n), thickness=HP, material=MAT,
+                    edges={e: SS for e in ("x0", "x1", "y0", "y1")})
+
+
+def pressure_of(Q):
+    return Q * D_PLATE * HP / A**4
+
+
+# ---------------------------------------------------------------------------- 1. the beam
+def test_clamped_held_beam_under_a_point_load_converges_to_the_continuum(sim_factory):
+    """w_max/h = 1.5: the centre deflection and the axial force against the continuum, on 21 and 41
+    points. Measured: w errors +1.45e-2, +3.75e-3 (ratio 3.9); N errors +7.4e-3, +1.8e-3 (4.1)."""
+    P = 3.5e4
+    w_ref, n_ref = beam_reference(P)
+    assert 1.3 < w_ref / H < 1.8
+    err_w, err_n = {}, {}
+    for n in (21, 41):
+        sim = sim_factory(clamped_beam(n), loads=[td.PointLoad(at=(L / 2, B / 2), force=P)], kinematics="von_karman")
+        st = sim.static_state()
+        assert st["relative_residual"] <= 1e-10 and st["newton_iterations"] <= 15
+        assert np.array_equal(sim.static_deflection(), st["w"])
+        nx_ = st["N_x"][:, 0]
+        # in-plane equilibrium with held ends: one axial force all along the beam
+        assert np.ptp(nx_) <= 1e-8 * abs(nx_.mean())
+        err_w[n] = st["w"][n // 2, 0] / w_ref - 1
+        err_n[n] = nx_.mean() * B / n_ref - 1
+        assert np.all(st["u"][[0, -1], 0] == 0) and np.allclose(st["u"][:, 0], -st["u"][::-1, 0], atol=1e-12 * H)
+        if n == 21:
+            # it is the time stepping's own equilibrium: started there at rest, the beam stays put
+            rest = sim_factory(clamped_beam(n), loads=[td.PointLoad(at=(L / 2, B / 2), force=P)],
+                               kinematics="von_karman", initial_deflection=st["w"], initial_u=st["u"])
+            r = rest.run(500 * rest.dt, probes={"mid": (L / 2, B / 2)}, samples=10)
+            assert np.max(np.abs(r.probes["mid"] - st["w"][n // 2, 0])) <= 1e-10 * st["w"][n // 2, 0]
+    print(f"beam: w errors {err_w[21]:+.2e}, {err_w[41]:+.2e}; N errors {err_n[21]:+.2e}, {err_n[41]:+.2e}")
+    for err in (err_w, err_n):
+        assert abs(err[41]) < 5e-3
+        assert 3.6 < err[21] / err[41] < 4.4          # second order in dx
+
+
+# ---------------------------------------------------------------------------- 2. the plate
+@pytest.mark.parametrize("Q", [500.0, 3000.0])
+def test_simply_supported_held_plate_under_pressure_converges_to_ritz(sim_factory, Q):
+    """Q = p a^4/(D h) = 500 (w_c/h = 0.98) and 3000 (1.94), 11 x 11 and 21 x 21 against Rayleigh-Ritz.
+    Measured at Q = 3000: errors -2.5e-3, -6.4e-4 (ratio 3.9); Richardson's (4 w_21 - w_11)/3 is
+    within 2e-5 of Ritz. The centre N_x: errors -7e-3, -1.8e-3."""
+    wc_ref, eps_ref = ritz_plate(Q)
+    err, err_n, wc = {}, {}, {}
+    for n in (11, 21):
+        sim = sim_factory(ss_plate(n), loads=[td.PressureLoad(pressure_of(Q))], kinematics="von_karman")
+        st = sim.static_state()
+        assert st["relative_residual"] <= 1e-10 and st["newton_iterations"] <= 15
+        c = n // 2
+        wc[n] = st["w"][c, c] / HP
+        err[n] = wc[n] / wc_ref - 1
+        err_n[n] = st["N_x"][c, c] / (E * HP * (HP / A) ** 2 * eps_ref) - 1
+        # the square's symmetry: w(x, y) = w(y, x), v(x, y) = u(y, x)
+        assert np.allclose(st["w"], st["w"].T, rtol=0, atol=1e-9 * HP)
+        assert np.allclose(st["v_inplane"], st["u"].T, rtol=0, atol=1e-9 * np.max(np.abs(st["u"])))
+    extrapolated = (4 * wc[21] - wc[11]) / 3
+    print(f"plate Q = {Q}: w_c/h = {wc_ref:.5f}; errors {err[11]:+.2e}, {err[21]:+.2e}; Richardson "
+          f"{extrapolated / wc_ref - 1:+.1e}; N_x centre errors {err_n[11]:+.2e}, {err_n[21]:+.2e}")
+    assert abs(err[21]) < 1e-3
+    assert 3.5 < err[11] / err[21] < 4.5
+    assert abs(extrapolated / wc_ref - 1) < 1e-4
+    assert abs(err_n[11]) < 2e-3 and abs(err_n[21]) < 2e-3
+
+
+# ---------------------------------------------------------------------------- 3. small loads, state, inputs
+def test_small_loads_give_the_linear_solution(sim_factory):
+    """At w/h = 0.01 and 0.02 the von Karman solution differs from the linear one by c (w/h)^2."""
+    beam = clamped_beam(21)
+    diffs, ratios = [], []
+    for P in (100.0, 200.0):
+        loads = [td.PointLoad(at=(L / 2, B / 2), force=P)]
+        lin = sim_factory(beam, loads=loads).static_deflection()
+        vk = sim_factory(beam, loads=loads, kinematics="von_karman").static_deflection()
+        ratios.append(np.max(lin) / H)
+        diffs.append(np.max(np.abs(vk - lin)) / np.max(np.abs(lin)))
+    print(f"small loads: w/h = {ratios[0]:.3f}, {ratios[1]:.3f}: relative differences {diffs[0]:.2e}, {diffs[1]:.2e}")
+    assert 0.005 < ratios[0] < 0.02
+    assert diffs[0] < ratios[0] ** 2
+    assert diffs[1] / diffs[0] == pytest.approx(4.0, rel=0.02)   # quadratic in the load
+
+
+def test_ends_free_in_plane_carry_no_membrane_force(sim_factory):
+    """A hinged beam whose ends are both free in-plane: the rigid axial motion is the free mode the
+    solve fixes (mean u = 0); the joints can stretch freely, N = 0, and w is the linear solution."""
+    beam = td.Plate(size=(L, B), shape=(21, 1), thickness=H, material=MAT, edges={"x0": SS, "x1": SS},
+                    inplane={"x0": "free", "x1": "free"})
+    loads = [td.PointLoad(at=(0.3, B / 2), force=2e4)]
+    lin = sim_factory(beam, loads=loads).static_deflection(rtol=1e-13)
+    st = sim_factory(beam, loads=loads, kinematics="von_karman").static_state()
+    assert np.max(lin) / H > 1.0
+    assert np.max(np.abs(st["w"] - lin)) <= 1e-9 * np.max(lin)
+    assert np.max(np.abs(st["N_x"])) <= 1e-9 * E * H
+    assert abs(st["u"].mean()) <= 1e-12 * H and np.max(np.abs(st["u"])) > 1e-5 * H
+
+
+def test_the_static_solve_leaves_the_simulation_as_it_was(sim_factory):
+    def make():
+        ramp = td.PointLoad(at=(L / 2, B / 2), force=lambda t: 3e4 * min(1, t / 1e-3))
+        return sim_factory(clamped_beam(21), loads=[ramp], kinematics="von_karman")
+
+    a, b = make(), make()
+    for s in (a, b):
+        s.run(300 * s.dt, samples=3)
+    before = a.snapshot()
+    e_before = a.energies()
+    st = a.static_state()
+    assert np.max(np.abs(st["w"] - before["w"])) > 0.2 * np.max(np.abs(st["w"]))   # far from the current state
+    after = a.snapshot()
+    assert before.keys() == after.keys()
+    for key in before:
+        assert np.array_equal(before[key], after[key]), key
+    assert a.energies() == e_before
+    ra, rb = (s.run(600 * s.dt, probes={"mid": (L / 2, B / 2)}, samples=6) for s in (a, b))
+    assert np.array_equal(ra.probes["mid"], rb.probes["mid"])
+    for key in ra.series:
+        assert np.array_equal(ra.series[key], rb.series[key]), key
+    assert np.array_equal(a.snapshot()["u"], b.snapshot()["u"])
+
+
+def test_bad_inputs_are_refused(sim_factory):
+    sim = sim_factory(clamped_beam(21), loads=[td.PointLoad(at=(L / 2, B / 2), force=3.5e4)], kinematics="von_karman")
+    for bad in (0.0, -1e-10, 1.0, 2.0, math.nan):
+        with pytest.raises(ValueError, match=r"rtol must be"):
+            sim.static_state(rtol=bad)
+    with pytest.raises(TypeError, match=r"rtol must be a real number"):
+        sim.static_deflection(rtol="tight")
+    for bad in (0, -3):
+        with pytest.raises(ValueError, match=r"max_iter must be an integer >= 1, got"):
+            sim.static_state(max_iter=bad)
+    with pytest.raises(TypeError, match=r"max_iter must be an integer"):
+        sim.static_state(max_iter=2.5)
+    with pytest.raises(RuntimeError, match=r"did not converge in max_iter = 2 iterations: relative residual"):
+        sim.static_state(max_iter=2)
+    free = td.Plate(size=(L, B), shape=(21, 1), thickness=H, material=MAT, edges={"x0": "free", "x1": "free"})
+    with pytest.raises(ValueError, match=r"needs a supported plate"):
+        sim_factory(free, loads=[td.PointLoad(at=(L / 2, B / 2), force=1.0)], kinematics="von_karman").static_state()
+
+
+# ---------------------------------------------------------------------------- outputs
+def test_membrane_forces_in_snapshot_vtu_and_csv(tmp_path, sim_factory):
+    import meshio
+
+    plate = ss_plate(11)
+    sim = sim_factory(plate, loads=[td.PressureLoad([(0.0, 0.0), (2e-3, pressure_of(2000.0))])],
+                      kinematics="von_karman")
+    st = sim.static_state()
+    for key, ref in zip(("N_x", "N_y", "N_xy"), membrane_resultants_numpy(plate, st["w"], st["u"], st["v_inplane"])):
+        assert st[key].shape == plate.shape
+        assert np.max(np.abs(st[key] - ref)) <= 1e-9 * np.max(np.abs(ref)), key
+    res = sim.run(300 * sim.dt, frames=2, out_dir=tmp_path / "run", samples=10)
+    snap = sim.snapshot()
+    refs = membrane_resultants_numpy(plate, snap["w"], snap["u"], snap["v_inplane"])
+    for key, ref in zip(("N_x", "N_y", "N_xy"), refs):
+        assert snap[key].shape == plate.shape
+        assert np.max(np.abs(ref)) > 0, key
+        assert np.max(np.abs(snap[key] - ref)) <= 1e-9 * np.max(np.abs(ref)), key
+    frames = sorted((tmp_path / "run").glob("plate_*.vtu"))
+    assert len(frames) == 3
+    mesh = meshio.read(frames[-1])
+    for key in ("N_x", "N_y", "N_xy", "u", "v_inplane"):
+        assert mesh.point_data[key].shape == (plate.nx * plate.ny,), key
+        assert np.array_equal(mesh.point_data[key], snap[key].ravel()), key
+    assert meshio.read(frames[0]).point_data["N_x"].shape == (plate.nx * plate.ny,)
+    res.to_csv(tmp_path / "history.csv")
+    header = (tmp_path / "history.csv").read_text().splitlines()[0].split(",")
+    assert "membrane_energy [J]" in header and "elastic_energy [J]" in header
+    data = np.loadtxt(tmp_path / "history.csv", delimiter=",", skiprows=1)
+    col = data[:, header.index("membrane_energy [J]")]
+    assert np.array_equal(col, res.series["membrane_energy"]) and col[-1] > 0
+    # the beam has N_x only (N_y = N_xy = 0)
+    beam = sim_factory(clamped_beam(21), loads=[td.PointLoad(at=(L / 2, B / 2), force=3.5e4)], kinematics="von_karman")
+    sb = beam.static_state()
+    nx_ref = membrane_resultants_numpy(beam.plate, sb["w"], sb["u"], sb["v_inplane"])[0]
+    assert np.max(np.abs(sb["N_x"] - nx_ref)) <= 1e-9 * np.max(np.abs(nx_ref))
+    assert not sb["N_y"].any() and not sb["N_xy"].any()
+
+
+def test_the_newton_model_is_the_kernels_energy(sim_factory):
+    """The statics' NumPy membrane gradient plus the program's bending operator and the loads give the
+    kernel's own nodal forces at a random state, and its tangent is the derivative of that gradient
+    (central differences): what makes Newton converge quadratically on the kernel's residual."""
+    from taichi_dem.statics import membrane_gradient_and_tangent
+
+    plate = ss_plate(11)
+    rng = np.random.default_rng(3)
+    shape = plate.shape
+    p = pressure_of(500.0)
+    sim = sim_factory(plate, loads=[td.PressureLoad(p)], kinematics="von_karman",
+                      initial_deflection=HP * rng.standard_normal(shape),
+                      initial_u=1e-4 * HP * rng.standard_normal(shape),
+                      initial_v=1e-4 * HP * rng.standard_normal(shape))
+    snap = sim.snapshot()                 # its diagnostics pass writes the nodal forces
+    c = sim._group.slots[sim._k]
+    force = [getattr(sim.program, f).to_numpy()[c].ravel() for f in ("force", "fux", "fuy")]
+    n = plate.nx * plate.ny
+    z = np.concatenate([snap[k].ravel() for k in ("w", "u", "v_inplane")])
+    g, K = membrane_gradient_and_tangent(plate, snap["w"], snap["u"], snap["v_inplane"])
+    free_w, free_u = ~sim.case.fixed.ravel(), ~plate.held_mask().ravel()
+    bending = np.zeros(n)
+    bending[free_w] = sim._stiffness_operator()(z[:n][free_w])
+    loads = p * np.outer(plate.tributary_x(), plate.tributary_y()).ravel()
+    expect = [(loads - bending - g[:n])[free_w], -g[n:2 * n][free_u], -g[2 * n:][free_u]]
+    for got, want, mask in zip(force, expect, (free_w, free_u, free_u)):
+        assert np.max(np.abs(got[mask] - want)) <= 1e-11 * np.max(np.abs(want))
+    d = np.concatenate([HP * rng.standard_normal(n), 1e-4 * HP * rng.standard_normal(2 * n)])
+    h = 1e-5      # the gradient is cubic: the central difference is off by h^2/6 of its third derivative
+    fd = (membrane_gradient_and_tangent(plate, *(z + h * d).reshape(3, *shape))[0]
+          - membrane_gradient_and_tangent(plate, *(z - h * d).reshape(3, *shape))[0]) / (2 * h)
+    assert np.max(np.abs(K @ d - fd)) <= 1e-8 * np.max(np.abs(fd))

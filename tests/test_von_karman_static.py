@@ -353,9 +353,10 @@ def test_membrane_forces_in_snapshot_vtu_and_csv(tmp_path, sim_factory):
 
 def test_the_newton_model_is_the_kernels_energy(sim_factory):
     """The statics' NumPy membrane gradient plus the program's bending operator and the loads give the
-    kernel's own nodal forces at a random state, and its tangent is the derivative of that gradient
-    (central differences): what makes Newton converge quadratically on the kernel's residual."""
-    from taichi_dem.statics import membrane_gradient_and_tangent
+    kernel's own nodal forces at a random state, the probed bending matrix is that operator, and the
+    membrane tangent is the derivative of its gradient (central differences): what makes Newton
+    converge quadratically on the kernel's residual."""
+    from taichi_dem.statics import bending_matrix, membrane_gradient_and_tangent
 
     plate = ss_plate(11)
     rng = np.random.default_rng(3)
@@ -373,7 +374,12 @@ def test_the_newton_model_is_the_kernels_energy(sim_factory):
     g, K = membrane_gradient_and_tangent(plate, snap["w"], snap["u"], snap["v_inplane"])
     free_w, free_u = ~sim.case.fixed.ravel(), ~plate.held_mask().ravel()
     bending = np.zeros(n)
-    bending[free_w] = sim._stiffness_operator()(z[:n][free_w])
+    apply = sim._stiffness_operator()
+    bending[free_w] = apply(z[:n][free_w])
+    # the bending matrix the Newton tangent probes from the same operator with 25 colours
+    Kb = bending_matrix(apply, ~sim.case.fixed)
+    assert np.max(np.abs(Kb @ z[:n][free_w] - bending[free_w])) <= 1e-12 * np.max(np.abs(bending))
+    assert abs(Kb - Kb.T).max() <= 1e-12 * abs(Kb).max()
     loads = p * np.outer(plate.tributary_x(), plate.tributary_y()).ravel()
     expect = [(loads - bending - g[:n])[free_w], -g[n:2 * n][free_u], -g[2 * n:][free_u]]
     for got, want, mask in zip(force, expect, (free_w, free_u, free_u)):

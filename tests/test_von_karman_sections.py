@@ -162,3 +162,12 @@ def test_table1_impact_at_800_m_s_is_stable_on_the_automatic_step():
         assert snap["yielded"].any() and not snap["intact_x"].all()
     finally:
         sim.close()
+
+
+def test_static_solve_refuses_path_dependent_materials(sim_factory):
+    mat = td.Material(young=E, density=RHO, fracture_strain=1e-7)
+    sim = sim_factory(_beam(mat), kinematics="von_karman")
+    with pytest.raises(ValueError, match=r"elastic equilibrium.*fracture_strain = 1e-07"):
+        sim.static_state()
+    with pytest.raises(ValueError, match=r"elastic equilibrium"):
+        sim.static_deflection()

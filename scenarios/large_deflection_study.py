@@ -154,22 +154,24 @@ def chart_limits(lim, path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("parts", nargs="*", default=["impact", "limits"], choices=["impact", "limits"])
+    ap.add_argument("parts", nargs="*", choices=["impact", "limits", []], default=[],
+                    help="impact, limits (default: both)")
     ap.add_argument("--quick", action="store_true", help="11 and 15 points a side, tolerance 25 m/s")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "large_deflection"))
     ap.add_argument("--reference", action="store_true")
     args = ap.parse_args(argv)
     import taichi_dem as td
 
+    parts = args.parts or ["impact", "limits"]
     td.init()
     folder = Path(args.out)
     folder.mkdir(parents=True, exist_ok=True)
     summary_path = folder / "large_deflection.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    if "impact" in args.parts:
+    if "impact" in parts:
         summary["impact"] = impact(grid=11 if args.quick else 21)
         chart_impact(summary["impact"], folder / "large_deflection.png")
-    if "limits" in args.parts:
+    if "limits" in parts:
         grids, tol = ((11, 15), 25.0) if args.quick else ((21, 41, 81), 2.0)
         summary["limits"] = limits(grids, tol, folder)
         chart_limits(summary["limits"], folder / "ballistic_kinematics.png")

@@ -82,12 +82,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         without them instead of 60 s (von Karman with sections 20 s instead of 210 s) and runs
         as fast, LLVM optimising the code. The elastic plates keep them: their vectorised inner
         loops run 2x slower without (scenarios/compile_options.py measures both). Switched per
-        kernel launch on the LLVM backends (CPU, CUDA); SPIR-V backends keep the defaults."""
+        kernel launch, on every backend: on Vulkan (Mesa's lavapipe) the von Karman impact compiles
+        in 17 s instead of 101 s and gives the same numbers (test_gpu_parity); real GPUs' drivers
+        optimise the SPIR-V themselves (not measured here)."""
         S = self.structure
         heavy = S.plastic or S.breakable or S.ball or S.von_karman
-        arch = str(ti.lang.impl.current_cfg().arch)
-        self._options = {"advanced_optimization": False} if heavy and ("x64" in arch or "arm64" in arch
-                                                                        or "cuda" in arch) else {}
+        self._options = {"advanced_optimization": False} if heavy else {}
         if not self._options:
             return
         for name in self.KERNELS:

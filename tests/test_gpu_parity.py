@@ -12,7 +12,8 @@ lavapipe (Mesa 22.3, Taichi 1.7.4), relative to each history's peak:
 
 - linear plate, 21 x 21, 300 steps at the same dt: deflections agree to ~1e-15;
 - ball impact (Table 1, 200 m/s, 1500 steps = 150 us, yield and fracture): all histories agree
-  to <= 2e-14, the same joints yield and break at the same samples.
+  to <= 2e-14, the same joints yield and break at the same samples;
+- von Karman impact (Table 1 at 400 m/s, layered sections, 600 steps): histories agree to ~1e-15.
 
 The tolerances below (1e-12 linear, 1e-9 ball) leave a margin of about 1000 x and 1e5 x: the
 nonlinear run amplifies round-off, and a GPU may fuse multiply-adds differently from lavapipe.
@@ -107,7 +108,18 @@ twist = {"tw_t": res.t, "tw_vz": res.ball_velocity[:, 2], "tw_w": snap["w"], "tw
          "tw_fracture": res.series["fracture_energy"], "tw_error": res.series["energy_error"]}
 info["twist_stepping"] = sim.stepping
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist)
+
+# (e) von Karman kinematics with the layered sections, surface-strain fracture and 3D contact
+sim = B.table1_simulation(400.0, kinematics="von_karman")
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+vk = {"vk_t": res.t, "vk_vz": res.ball_velocity[:, 2], "vk_vx": res.ball_velocity[:, 0], "vk_w": snap["w"],
+      "vk_u": snap["u"], "vk_theta_p_x": snap["theta_p_x"], "vk_plastic": res.series["plastic_work"],
+      "vk_broken": res.series["broken_joints"], "vk_membrane": res.series["membrane_energy"],
+      "vk_fracture": res.series["fracture_energy"], "vk_error": res.series["energy_error"]}
+info["vk_stepping"] = sim.stepping
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -237,3 +249,18 @@ def test_plastic_twisting_impact_matches_the_cpu(runs, arch):
     for key in ("tw_vz", "tw_w", "tw_theta_p_twist", "tw_plastic", "tw_fracture"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["tw_error"] - gpu["tw_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_von_karman_impact_matches_the_cpu(runs, arch):
+    """Von Karman kinematics with the layered section points, surface-strain fracture and the 3D
+    contact (Table 1 at 400 m/s) give the CPU's history on the GPU path."""
+    cpu_info, cpu = _backend(runs, "cpu")
+    info, gpu = _backend(runs, arch)
+    assert info["vk_stepping"] == "per_step" and cpu_info["vk_stepping"] == "fused"
+    assert np.array_equal(cpu["vk_t"], gpu["vk_t"])
+    assert cpu["vk_broken"][-1] > 0 and cpu["vk_plastic"][-1] > 0 and cpu["vk_membrane"].max() > 0
+    assert np.abs(cpu["vk_broken"] - gpu["vk_broken"]).max() <= 1
+    for key in ("vk_vz", "vk_w", "vk_u", "vk_theta_p_x", "vk_plastic", "vk_membrane", "vk_fracture"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["vk_error"] - gpu["vk_error"]).max() <= BALL_RTOL

@@ -3,11 +3,14 @@
     python scenarios/compile_options.py            # about 10 minutes on 2 cores (cold compiles)
     python scenarios/compile_options.py --quick    # the elastic plate and the small-mode impact only
 
-Each scene runs in a fresh process with the offline kernel cache off, twice: with Taichi's
-advanced_optimization on (Taichi's default) and off. It records the first run's wall time (the
+Each scene runs in a fresh process with the offline kernel cache off, three times: Taichi's
+defaults, cfg_optimization off (the store forwarding and dead-store passes), and
+advanced_optimization off (most of Taichi's own IR optimisations). It records the first run's wall time (the
 compile of every kernel the run needs, plus a few steps) and the best of three timed runs.
-taichi_dem.program switches the optimisations off for the scenes with plasticity, fracture, a ball
-or von Karman kinematics and keeps them for elastic plates; this is the measurement behind that.
+taichi_dem.program switches cfg_optimization off for the scenes with plasticity, fracture, a ball
+or von Karman kinematics and keeps Taichi's defaults for elastic plates; this is the measurement
+behind that (advanced_optimization off is faster still on these grids but makes LLVM take over ten
+minutes on a 7 x 7 grid, so it is not used).
 
 Writes ``compile_options.json`` to ``outputs/compile_options/``.
 """
@@ -28,7 +31,8 @@ import taichi_dem as td
 from taichi_dem import program
 program.Program._compile_options = lambda self: None        # Taichi's default for every kernel
 td.init(offline_cache=False)
-ti.lang.impl.current_cfg().advanced_optimization = {advanced!r}
+for _k, _v in {options!r}.items():
+    setattr(ti.lang.impl.current_cfg(), _k, _v)
 scene = {scene!r}
 if scene == "elastic_21":
     mat = td.Material(young=70e9, density=2700.0, poisson=0.3)
@@ -52,8 +56,12 @@ print("RESULT", json.dumps({{"first_run_s": first, "run_s": best, "steps": steps
 '''
 
 
-def measure(scene, advanced):
-    code = CHILD.format(root=str(ROOT), scene=scene, advanced=advanced)
+SETTINGS = {"default": {}, "cfg_optimization off": {"cfg_optimization": False},
+            "advanced_optimization off": {"advanced_optimization": False}}
+
+
+def measure(scene, options):
+    code = CHILD.format(root=str(ROOT), scene=scene, options=options)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")][-1]
     return json.loads(line[len("RESULT "):])
@@ -68,16 +76,16 @@ def main(argv=None):
     res = {}
     for scene in scenes:
         res[scene] = {}
-        for advanced in (True, False):
-            r = measure(scene, advanced)
+        for name, options in SETTINGS.items():
+            r = measure(scene, options)
             r["node_updates_per_s"] = r["steps"] * r["nodes"] / r["run_s"]
-            res[scene]["on" if advanced else "off"] = r
-            print(f"{scene:18s} advanced_optimization={'on ' if advanced else 'off'}: first run (compile) "
-                  f"{r['first_run_s']:6.1f} s, run {r['run_s'] * 1e3:8.1f} ms ({r['node_updates_per_s'] / 1e6:.0f} M node-updates/s)",
-                  flush=True)
-        on, off = res[scene]["on"], res[scene]["off"]
-        res[scene]["compile_ratio_on_over_off"] = on["first_run_s"] / off["first_run_s"]
-        res[scene]["run_ratio_off_over_on"] = off["run_s"] / on["run_s"]
+            res[scene][name] = r
+            print(f"{scene:18s} {name:26s}: first run (compile) {r['first_run_s']:6.1f} s, run "
+                  f"{r['run_s'] * 1e3:8.1f} ms ({r['node_updates_per_s'] / 1e6:.0f} M node-updates/s)", flush=True)
+        base = res[scene]["default"]
+        for name in SETTINGS:
+            res[scene][name]["compile_vs_default"] = res[scene][name]["first_run_s"] / base["first_run_s"]
+            res[scene][name]["run_time_vs_default"] = res[scene][name]["run_s"] / base["run_s"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "compile_options.json.part"

@@ -50,7 +50,8 @@ def impact(grid=21, t_end=320e-6):
         sim = td.Simulation(case.plate, ball=case.ball, dt=case.dt, kinematics=kin)
         c = 0.5 * case.plate.size[0]
         t0 = time.perf_counter()
-        res = sim.run(t_end, probes={"centre": (c, c)}, samples=640, snapshots_at=(160e-6,))
+        near = (c + 2 * case.plate.dx, c)     # two cells from the centre: stays attached
+        res = sim.run(t_end, probes={"centre": (c, c), "near": near}, samples=640, snapshots_at=(160e-6,))
         wall = time.perf_counter() - t0
         snap = res.snapshots[min(res.snapshots, key=lambda t: abs(t - 160e-6))]
         s = res.series
@@ -58,6 +59,7 @@ def impact(grid=21, t_end=320e-6):
         o = outcome(res, sim)
         out[kin] = {
             "t_us": (res.t * 1e6).tolist(), "centre_w_mm": (res.probes["centre"] * 1e3).tolist(),
+            "near_w_mm": (res.probes["near"] * 1e3).tolist(),
             "ball_z_mm": (res.ball_position[:, 2] * 1e3).tolist(),
             "bending_energy": (s["elastic_energy"] - membrane).tolist(), "membrane_energy": membrane.tolist(),
             "plastic_work": s["plastic_work"].tolist(), "fracture_energy": s["fracture_energy"].tolist(),
@@ -104,14 +106,14 @@ def chart_impact(res, path):
     for kin, style in zip(KINEMATICS, ("-", "--")):
         r = res[kin]
         t = np.array(r["t_us"])
-        ax[0].plot(t, r["centre_w_mm"], style, label=f"{kin}: centre w")
+        ax[0].plot(t, r["near_w_mm"], style, label=f"{kin}: w two cells from the centre")
         ax[0].plot(t, r["ball_z_mm"], style, lw=0.8, label=f"{kin}: ball centre z")
         ax[1].plot(t, r["plastic_work"], style, color="C0", label=f"{kin}: plastic work")
         ax[1].plot(t, r["fracture_energy"], style, color="C3", label=f"{kin}: fracture")
         ax[1].plot(t, r["bending_energy"], style, color="C2", label=f"{kin}: bending (stored)")
         if kin == "von_karman":
             ax[1].plot(t, r["membrane_energy"], style, color="C4", label=f"{kin}: membrane (stored)")
-    ax[0].set_ylim(-40, 25)
+    ax[0].set_ylim(-15, 15)
     ax[0].set_xlabel("t [us]")
     ax[0].set_ylabel("[mm]")
     ax[0].legend(fontsize=7)

@@ -76,18 +76,19 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                "contact_forces", "joint_angles")
 
     def _compile_options(self):
-        """Taichi's own IR optimisations (advanced_optimization) take most of the compile time of
-        the large kernels of plasticity, fracture, the ball and von Karman mode, and their store
-        forwarding is superlinear in the kernel's size: the Table 1 impact compiles in 10 s
-        without them instead of 60 s (von Karman with sections 20 s instead of 210 s) and runs
-        as fast, LLVM optimising the code. The elastic plates keep them: their vectorised inner
-        loops run 2x slower without (scenarios/compile_options.py measures both). Switched per
-        kernel launch, on every backend: on Vulkan (Mesa's lavapipe) the von Karman impact compiles
-        in 17 s instead of 101 s and gives the same numbers (test_gpu_parity); real GPUs' drivers
-        optimise the SPIR-V themselves (not measured here)."""
+        """Taichi's control-flow optimisation (cfg_optimization: store-to-load forwarding and
+        dead-store elimination on the kernel's whole CFG) takes most of the compile time of the
+        large kernels of plasticity, fracture, the ball and von Karman mode, superlinearly in the
+        kernel's size; LLVM does the same work afterwards. Without it the Table 1 impact compiles
+        cold in 19 s instead of 59 s, a 7 x 7 impact ensemble in 21 s instead of 64 s, the von
+        Karman impact in 86 s instead of 207 s, and the steps run as fast (scenarios/
+        compile_options.py measures it). Switching off all of Taichi's own optimisations
+        (advanced_optimization) compiles the 21 x 21 impact faster still but makes LLVM take
+        more than ten minutes on small grids (loops it then unrolls), so it is not used. The
+        elastic plates keep Taichi's defaults. Switched per kernel launch, every backend."""
         S = self.structure
         heavy = S.plastic or S.breakable or S.ball or S.von_karman
-        self._options = {"advanced_optimization": False} if heavy else {}
+        self._options = {"cfg_optimization": False} if heavy else {}
         if not self._options:
             return
         for name in self.KERNELS:

@@ -95,7 +95,7 @@ def test_unloading_is_elastic_and_reversed_yield_comes_after_2_m0():
 
 def test_work_in_equals_stored_energy_plus_plastic_work():
     """A cyclic path mixing tension and bending: int N deps + M dkappa (trapezoidal, fine steps)
-    equals the stored energy plus the plastic work, to the path's discretisation error."""
+    equals the stored energy plus the plastic work, to the path's discretisation error (9e-9 measured)."""
     s = np.linspace(0, 1, 40001)
     eps = 3 * E0 * np.sin(5 * s) * s
     kappa = 6 * K0 * np.sin(9 * s) * (1 - 0.5 * s)
@@ -105,7 +105,7 @@ def test_work_in_equals_stored_energy_plus_plastic_work():
     # the first entry already carries N, M of the first state (zero here)
     assert r["plastic_work"][-1] > 0.5 * work[-1] > 0
     closure = np.max(np.abs(work - r["energy"] - r["plastic_work"])) / np.max(work)
-    assert closure < 1e-4
+    assert closure < 1e-6      # measured 8.9e-9
 
 
 def test_bad_inputs_are_refused():

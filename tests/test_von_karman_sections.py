@@ -171,3 +171,26 @@ def test_static_solve_refuses_path_dependent_materials(sim_factory):
         sim.static_state()
     with pytest.raises(ValueError, match=r"elastic equilibrium"):
         sim.static_deflection()
+
+
+def test_centre_impact_keeps_the_square_symmetries_with_membrane_action():
+    """Table 1 at 200 m/s, von Karman, 41 us (joints yielded and broken): w is even under both
+    mirrors and the diagonal, u odd under x -> lx - x, and u, v swap under the diagonal."""
+    sim = table1_simulation(200.0, kinematics="von_karman")
+    try:
+        sim.run(41e-6, samples=10)
+        s = sim.snapshot()
+    finally:
+        sim.close()
+    w, u, v = s["w"], s["u"], s["v_inplane"]
+    scale, us = np.abs(w).max(), np.abs(u).max()
+    assert us > 1e-6 and (~s["intact_x"]).any() and s["yielded"].any()
+    for mirror in (lambda a: a[::-1, :], lambda a: a[:, ::-1]):
+        assert np.max(np.abs(w - mirror(w))) <= 1e-9 * scale
+        assert np.array_equal(s["intact_x"], mirror(s["intact_x"]))
+        assert np.array_equal(s["yielded"], mirror(s["yielded"]))
+    assert np.max(np.abs(u + u[::-1, :])) <= 1e-9 * us and np.max(np.abs(u - u[:, ::-1])) <= 1e-9 * us
+    assert np.max(np.abs(w - w.T)) <= 1e-9 * scale
+    assert np.max(np.abs(u - v.T)) <= 1e-9 * us
+    assert np.array_equal(s["intact_x"], s["intact_y"].T)
+    assert np.max(np.abs(s["theta_p_x"] - s["theta_p_y"].T)) <= 1e-9 * np.abs(s["theta_p_x"]).max()

@@ -280,7 +280,7 @@ def test_bad_inputs_are_refused_before_any_work():
     # plasticity, fracture and a ball are available with von Karman kinematics (test_von_karman_sections)
     plastic = td.Material(young=E, density=RHO, poisson=0.0, yield_stress=300e6, fracture_strain=0.05)
     pplate = td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=plastic, edges={"x0": SS, "x1": SS})
-    ball = td.RigidBall(radius=0.01, mass=0.01, center=(0.5, 0.025, 0.05), velocity=(0.0, 0.0, -10.0))
+    ball = td.RigidBall(radius=0.01, mass=0.01, center=(0.5, 0.025, 0.1), velocity=(0.0, 0.0, -10.0))
     assert td.Case(pplate, ball=ball, kinematics="von_karman").kinematics == "von_karman"
     nu = td.Material(young=E, density=RHO, poisson=0.3)
     nplate = td.Plate(size=(1.0, 1.0), shape=(5, 5), thickness=0.01, material=nu,

@@ -215,17 +215,28 @@ def test_bad_inputs_are_refused_before_any_work(tmp_path):
     assert not out.exists()
 
 
-def test_a_scheduler_that_does_not_answer_is_a_clear_error_in_bounded_time_with_nothing_written(tmp_path):
+def test_a_scheduler_that_does_not_answer_is_a_clear_error_in_bounded_time_with_nothing_written(tmp_path,
+                                                                                                 monkeypatch):
+    import distributed
+
     with socket.socket() as s:    # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "runs.csv"
-    t0 = time.monotonic()
+    timeouts = []
+    real_client = distributed.Client
+
+    class Client(real_client):   # the bound: the connect timeout reaches Dask's Client
+        def __init__(self, *args, **kwargs):
+            timeouts.append(kwargs.get("timeout"))
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(distributed, "Client", Client)
     with pytest.raises(ConnectionError, match=rf"scheduler = 'tcp://127.0.0.1:{port}': no Dask scheduler answered "
                                               r"within 2 s"):
         synthetic([{"speed": 1.0}], executor="dask", scheduler=f"tcp://127.0.0.1:{port}", out=out,
                   connect_timeout=2.0)
-    assert time.monotonic() - t0 < 15
+    assert timeouts == [2.0]
     assert not out.exists() and not any(tmp_path.iterdir())
 
 

@@ -41,7 +41,7 @@ import taichi as ti
 
 from ..section import LAYERS, section_energy, section_update
 from ..structure import DX, DY, EH, ELEMENT_MODE, EPS_D, GH, INV_DX, INV_DY, SIG0, THICK
-from .ledger import BROKEN, DIAGNOSE, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, START, YIELDED
+from .ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
 

@@ -122,7 +122,7 @@ class _Group:
         self.cases = list(cases)
         self.lease = P.lease(structure, len(self.cases))
         self.prog = self.lease.program
-        self.slots = self.lease.slots   # live: a case may move to slot 0 (Program.move_to_slot0)
+        self.slots = self.lease.slots
         self.started = False
         self._provisional = False   # parameters (with dt = 1) uploaded for a Lanczos estimate
         try:
@@ -150,7 +150,7 @@ class _Group:
         w0 = np.array([c.w0 for c in self.cases]).reshape(n, nx, ny)
         v0 = np.array([c.v0 for c in self.cases]).reshape(n, nx, ny)
         ball = np.zeros((n, 6))
-        loads = np.zeros((n, max(1, self.structure.n_loads), 2), dtype=np.int32)
+        loads = np.zeros((n, max(1, self.prog.load_slots), 2), dtype=np.int32)
         for k, c in enumerate(self.cases):
             if c.ball is not None:
                 ball[k, :3], ball[k, 3:] = c.ball.center, c.ball.velocity
@@ -234,7 +234,7 @@ class _Group:
         def apply(u):
             slot = self.slots[k]   # read at each call: the case may have moved to slot 0
             prog.activate([slot])
-            saved = prog.w.to_numpy()[slot] if keep_state else None
+            saved = prog.read("w", slot, shape) if keep_state else None
             buf[free] = u
             prog.apply_stiffness(buf, ones, out)
             if saved is not None:
@@ -261,7 +261,7 @@ class _Group:
         current one when None); a constant table is uploaded once (t0 = -1: row 0 at every step)."""
         from .structure import MAX_CHUNK
 
-        n_cols = self.structure.n_loads + int(self.structure.pressure)
+        n_cols = self.prog.n_cols   # the point-load slots, then the pressure
         if not n_cols:
             return
         todo = []
@@ -286,14 +286,14 @@ class _Group:
                 for l, ld in enumerate(st.case.loads):
                     table[q, :, l] = ld.force
                 if st.case.pressure is not None:
-                    table[q, :, -1] = st.case.pressure.pressure
+                    table[q, :, self.prog.load_slots] = st.case.pressure.pressure
             else:
                 t0[q] = st.step_count
                 t = (st.step_count + np.arange(n_steps + 1)) * st.dt
                 for l, ld in enumerate(st.case.loads):
                     table[q, : n_steps + 1, l] = ld.values(t)
                 if st.case.pressure is not None:
-                    table[q, : n_steps + 1, -1] = st.case.pressure.values(t)
+                    table[q, : n_steps + 1, self.prog.load_slots] = st.case.pressure.values(t)
                 st.loads_t0 = (st.step_count, st.step_count + n_steps)
         self.prog.set_loads(np.array([self.slots[k] for k, _ in todo], dtype=np.int32), table, t0)
 
@@ -460,16 +460,11 @@ class _Group:
                 targets[q] = tgt
                 rec_n[q] = within.size
                 rec_steps[q, : within.size] = within
-            if self.structure.stepping == "fused" and len(active) == 1:
-                prog.move_to_slot0(self.slots[active[0]])   # then its slot is a compile-time constant
             self._upload_loads(active, targets)
             self._activate(active)
             prog.prepare(targets, rec_steps, rec_n, p_nodes[active], n_probes[active])
             if self.structure.stepping == "fused":
-                if len(active) == 1 and self.slots[active[0]] == 0:
-                    prog.advance_fused_slot0()   # one case alone: its slot is a compile-time constant
-                else:
-                    prog.advance_fused()
+                prog.advance_fused()
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
             out = np.zeros((len(active), max(1, int(rec_n.max())), REC_WIDTH))   # only the samples asked
@@ -598,9 +593,9 @@ class _Group:
         st, prog, c = self.states[k], self.prog, self.slots[k]
         p = st.case.plate
         nx, ny = p.shape
-        w = prog.w.to_numpy()[c]
-        f = prog.force.to_numpy()[c]
-        v = prog.v.to_numpy()[c] + 0.5 * st.dt * f / st.case.masses()
+        w = prog.read("w", c, (nx, ny))
+        f = prog.read("force", c, (nx, ny))
+        v = prog.read("v", c, (nx, ny)) + 0.5 * st.dt * f / st.case.masses()
         tx = np.zeros((nx, ny))
         ty = np.zeros((nx, ny))
         tt = np.zeros((max(nx - 1, 1), max(ny - 1, 1)))
@@ -608,17 +603,17 @@ class _Group:
         snap = {"w": w, "v": v, "theta_x": tx}
         if st.case.kinematics == "von_karman":
             m = st.case.masses()
-            snap["u"] = prog.ux.to_numpy()[c]
-            snap["u_velocity"] = prog.vux.to_numpy()[c] + 0.5 * st.dt * prog.fux.to_numpy()[c] / m
+            snap["u"] = prog.read("ux", c, (nx, ny))
+            snap["u_velocity"] = prog.read("vux", c, (nx, ny)) + 0.5 * st.dt * prog.read("fux", c, (nx, ny)) / m
             if p.is_beam:
                 snap["v_inplane"] = np.zeros((nx, ny))
                 snap["v_inplane_velocity"] = np.zeros((nx, ny))
             else:
-                snap["v_inplane"] = prog.uy.to_numpy()[c]
-                snap["v_inplane_velocity"] = prog.vuy.to_numpy()[c] + 0.5 * st.dt * prog.fuy.to_numpy()[c] / m
+                snap["v_inplane"] = prog.read("uy", c, (nx, ny))
+                snap["v_inplane_velocity"] = prog.read("vuy", c, (nx, ny)) + 0.5 * st.dt * prog.read("fuy", c, (nx, ny)) / m
             # membrane force resultants per unit width [N/m] from the joint forces of the diagnostics pass
-            snap.update(membrane_resultants(p, prog.nax.to_numpy()[c], None if p.is_beam else prog.nay.to_numpy()[c],
-                                            None if p.is_beam else prog.tsh.to_numpy()[c]))
+            snap.update(membrane_resultants(p, prog.read("nax", c, (nx, ny)), None if p.is_beam else prog.read("nay", c, (nx, ny)),
+                                            None if p.is_beam else prog.read("tsh", c, (nx - 1, ny - 1))))
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt
@@ -630,27 +625,27 @@ class _Group:
             # the joint's section points has yielded
             snap.update(_section_plastic_state(p, prog, c, tx, ty))
         elif mat.plastic:
-            snap["theta_p_x"] = prog.thp_x.to_numpy()[c]
-            yielded = prog.thb_x.to_numpy()[c] > par[TH0X]
+            snap["theta_p_x"] = prog.read("thp_x", c, (nx, ny))
+            yielded = prog.read("thb_x", c, (nx, ny)) > par[TH0X]
             if not p.is_beam:
-                snap["theta_p_y"] = prog.thp_y.to_numpy()[c]
-                yielded |= prog.thb_y.to_numpy()[c] > par[TH0Y]
+                snap["theta_p_y"] = prog.read("thp_y", c, (nx, ny))
+                yielded |= prog.read("thb_y", c, (nx, ny)) > par[TH0Y]
             snap["yielded"] = yielded
             if st.case.plastic_twisting:
-                snap["theta_p_twist"] = prog.thp_t.to_numpy()[c] / par[DY]   # c_p/dy, as theta_twist
-                snap["yielded_twist"] = prog.thb_t.to_numpy()[c] > par[TH0T]
+                snap["theta_p_twist"] = prog.read("thp_t", c, (nx - 1, ny - 1)) / par[DY]   # c_p/dy, as theta_twist
+                snap["yielded_twist"] = prog.read("thb_t", c, (nx - 1, ny - 1)) > par[TH0T]
         if mat.breakable:
-            ix = prog.intact_x.to_numpy()[c].astype(bool)
+            ix = prog.read("intact_x", c, (nx, ny)).astype(bool)
             snap["intact_x"] = ix
             if not p.is_beam:
-                iy = prog.intact_y.to_numpy()[c].astype(bool)
-                it = prog.intact_t.to_numpy()[c].astype(bool)
+                iy = prog.read("intact_y", c, (nx, ny)).astype(bool)
+                it = prog.read("intact_t", c, (nx - 1, ny - 1)).astype(bool)
                 snap["intact_y"] = iy
                 snap["intact_twist"] = it
             else:
                 iy = it = None
             snap["detached"] = _detached(p, st.case.fixed, ix, iy, it)
-            snap["failed"] = prog.failed.to_numpy()[c].astype(bool)   # element mode (all False in joint mode)
+            snap["failed"] = prog.read("failed", c, (nx, ny)).astype(bool)   # element mode (all False in joint mode)
         if st.case.ball is not None:
             from .structure import BALL_M
 
@@ -691,12 +686,12 @@ def _section_plastic_state(p, prog, c, tx, ty):
     if not p.is_beam:
         parts.append(("y", ty, p.joint_weights_y()[None, :], np.asarray(p.tributary_x())[:, None], p.dy, 1))
     for d, theta, cw, width, length, axis in parts:
-        m = (prog.mx if d == "x" else prog.my).to_numpy()[c]
+        m = prog.read("mx" if d == "x" else "my", c, (nx, ny))
         k = D * width / length * np.ones((nx, ny))
         cw = np.broadcast_to(cw, (nx, ny))
         has = cw > 0
         out["theta_p_" + d] = np.where(has, theta - m / np.where(has, cw * k, 1.0), 0.0)
-        flags = prog.hf.to_numpy()[c][..., 2 * axis: 2 * axis + 2]
+        flags = prog.read("hf", c, (nx, ny))[..., 2 * axis: 2 * axis + 2]
         plastic = (flags & PLASTIC_BIT) != 0
         at_node = plastic[..., 0].copy()                  # end 0 of the link stored at the node
         if axis == 0:

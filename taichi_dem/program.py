@@ -1,17 +1,21 @@
-"""The compiled program of one :class:`~taichi_dem.structure.Structure`: state fields with a
-leading case axis, per-case parameters, and the kernels, compiled once per process.
+"""The compiled program of one :class:`~taichi_dem.structure.Physics`: state fields with a
+leading case axis and a box of nodes, per-case parameters, and the kernels, compiled once per
+process (and served from Taichi's kernel cache to the next).
 
-A Program holds ``capacity`` case slots. Simulations and Ensembles of the same structure lease
-slots of one Program (:func:`lease`) and upload their parameters and initial state into them;
-nothing is compiled or reloaded for them once the structure has run in the process. Every kernel
-works on the *active* slots (``act[0:n_act]``), set with :meth:`Program.prepare`.
+The grid, its edges, the number of point loads and every parameter are run-time data of a case's
+parameter row, so one Program runs every grid that fits its box (``box``: the node fields are
+capacity x NXB x NYB, a grid of nx x ny uses the corner [0:nx, 0:ny]) with any edges, and any
+number of cases up to its ``capacity``. Simulations and Ensembles of the same physics lease slots of
+one Program (:func:`lease`) and upload their parameters and initial state into them; nothing is
+compiled or reloaded for them once the physics has run in the process with a box that holds their
+grid. Every kernel works on the *active* slots (``act[0:n_act]``), set with :meth:`Program.activate`.
 
-Two ways of stepping, fixed by the structure (``stepping``):
+Two ways of stepping, fixed by the physics (``stepping``):
 
 - "fused" (CPU, small and medium grids): one launch runs each active case through all the steps
   of a chunk, serially, recording the samples inside the launch; the cases are spread over the
   CPU threads (one per 512-iteration block of the top-level loop).
-- "per_step" (large grids, GPUs): one launch per step, parallel over (case, row).
+- "per_step" (large grids, GPUs): one launch per step, parallel over (case, row of the box).
 
 State a scene does not use is never allocated and its code is never compiled (``ti.static``).
 """
@@ -29,7 +33,7 @@ from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR,
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
-from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, TH0T, TH0X, TH0Y
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -44,53 +48,44 @@ REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x RE
 class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallContact, EquivalentShear):
     """Fields and kernels of one structure, for ``capacity`` cases."""
 
-    def __init__(self, structure, capacity: int):
-        S = self.structure = structure
+    def __init__(self, physics, box, capacity: int):
+        S = self.physics = physics
         self.capacity = int(capacity)
-        self.nx, self.ny = S.shape
+        # the box of the node fields: every grid up to box[0] x box[1] nodes runs on this program
+        self.box = (int(box[0]), 1 if physics.beam else int(box[1]))
+        self.NXB, self.NYB = self.box
         self.beam = S.beam
-        self.e_x0, self.e_x1, self.e_y0, self.e_y1 = S.edges
-        self.cx0, self.cx1, self.cy0, self.cy1 = (S.edge_weight(k) for k in range(4))
         self.plastic, self.breakable = S.plastic, S.breakable
         self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
         self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.poisson = S.poisson
         self.with_ball = S.ball
-        self.n_loads = S.n_loads
+        self.load_slots = S.load_slots   # point loads per case at most (their number is run-time data)
         self.von_karman = S.von_karman
-        self.held = tuple(bool(h) for h in S.held)
         self.pressure = S.pressure
-        self.n_cols = S.n_loads + int(S.pressure)   # columns of the load table: point loads, pressure
+        self.n_cols = S.load_slots + int(S.pressure)   # columns of the load table: point loads, pressure
         self.fused = S.stepping == "fused"
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
         self._free = list(range(self.capacity))
-        self._holder = {}     # slot -> the (live) slot list of the Lease that holds it
         self._active = None
         self._allocate()
         self._compile_options()
 
     # ------------------------------------------------------------------ compile options
-    KERNELS = ("_swap_slots", "_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag",
-               "start", "advance_fused", "advance_fused_slot0", "advance_one", "diagnose", "apply_stiffness",
+    KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag",
+               "start", "advance_fused", "advance_one", "diagnose", "apply_stiffness",
                "contact_forces", "joint_angles")
 
     def _compile_options(self):
         """Taichi's control-flow optimisation (cfg_optimization: store-to-load forwarding and
         dead-store elimination on the kernel's whole CFG) takes most of the compile time of the
-        large kernels of plasticity, fracture, the ball and von Karman mode, superlinearly in the
-        kernel's size; LLVM does the same work afterwards. Without it the Table 1 impact compiles
-        cold in 19 s instead of 59 s, a 7 x 7 impact ensemble in 21 s instead of 64 s, the von
-        Karman impact in 86 s instead of 207 s, and the steps run as fast (scenarios/
-        compile_options.py measures it). Switching off all of Taichi's own optimisations
-        (advanced_optimization) compiles the 21 x 21 impact faster still but makes LLVM take
-        more than ten minutes on small grids (loops it then unrolls), so it is not used. The
-        elastic plates keep Taichi's defaults. Switched per kernel launch, every backend."""
-        S = self.structure
-        heavy = S.plastic or S.breakable or S.ball or S.von_karman
-        self._options = {"cfg_optimization": False} if heavy else {}
-        if not self._options:
-            return
+        stepping kernels, superlinearly in the kernel's size, and LLVM does the same work
+        afterwards: it is switched off for every kernel of the program (scenarios/compile_options.py
+        measures the compile time and the step rate both ways). Switching off all of Taichi's own
+        optimisations (advanced_optimization) compiles faster still but made LLVM take more than
+        ten minutes on small grids, so it is not used. Switched per kernel launch, every backend."""
+        self._options = {"cfg_optimization": False}
         for name in self.KERNELS:
             setattr(self, name, self._with_options(getattr(self, name)))
 
@@ -114,7 +109,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ fields
     def _allocate(self):
-        C, nx, ny = self.capacity, self.nx, self.ny
+        C, nx, ny = self.capacity, self.NXB, self.NYB
         fb = ti.FieldsBuilder()
         # the i32 fields live in a tree of their own: on Taichi's SPIR-V backends (Vulkan, Metal,
         # OpenGL) fields of mixed i32/f64 trees can alias each other (taichi#8803)
@@ -145,8 +140,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self.mx = node_field()       # x-bending joint moment, weight included [N m]
         if not self.beam:
             self.my = node_field()   # y-bending joint moment [N m]
-            self.mt = ti.field(real)  # twist cell generalised force T = dU/dc [N]
-            case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.mt)
+            self.mt = node_field()   # twist cell (i..i+1, j..j+1) generalised force T = dU/dc [N]
         if self.plastic_joints:
             self.thp_x = node_field()  # plastic angle of the x joint [rad]
             self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
@@ -154,16 +148,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.thp_y = node_field()
                 self.thb_y = node_field()
         if self.plastic_twist:
-            self.thp_t = ti.field(real)   # plastic cross difference c_p of the twist cell [m]
-            self.thb_t = ti.field(real)   # furthest backbone cross difference reached [m]
-            for f in (self.thp_t, self.thb_t):
-                case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(f)
+            self.thp_t = node_field()   # plastic cross difference c_p of the twist cell [m]
+            self.thb_t = node_field()   # furthest backbone cross difference reached [m]
         if self.breakable:
             self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
             if not self.beam:
                 self.intact_y = node_field(ti.i32)
-                self.intact_t = ti.field(ti.i32)
-                case_block(ti.i32).dense(ti.jk, (nx - 1, ny - 1)).place(self.intact_t)
+                self.intact_t = node_field(ti.i32)   # 1 while the twist cell carries its moment
             self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
         if self.with_ball:
             self.fc = node_field()                       # contact force on the node [N] (z)
@@ -183,9 +174,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.fuy = node_field()
                 self.nay = node_field()   # axial force of the y joint (i, j)-(i, j+1) [N]
                 self.qay = node_field()
-                self.tsh, self.pwx, self.pwy = ti.field(real), ti.field(real), ti.field(real)
                 # shear cell: T = G h dx dy gamma [N m], T w_x, T w_y
-                case_block(real).dense(ti.jk, (nx - 1, ny - 1)).place(self.tsh, self.pwx, self.pwy)
+                self.tsh, self.pwx, self.pwy = node_field(), node_field(), node_field()
         if self.sections:
             # per link (stored at its first node) and end: [N, M, eps, kappa] of the last update,
             # flags (stages.membrane BROKEN_BIT, PLASTIC_BIT), the fibres' plastic strains
@@ -212,9 +202,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         if self.n_cols:
             self.load_values = case_field(real, MAX_CHUNK + 1, self.n_cols)   # F_l (and p) at steps t0 + k
             self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
-        if self.n_loads:
-            self.load_i = case_field(ti.i32, self.n_loads)                     # node of each load
-            self.load_j = case_field(ti.i32, self.n_loads)
+        if self.load_slots:
+            self.load_i = case_field(ti.i32, self.load_slots)                  # node of each load
+            self.load_j = case_field(ti.i32, self.load_slots)
         self.par = case_field(real, N_PARAMS)            # the parameter table (structure.parameters)
         self.diag = case_field(ti.f64, N_DIAG)           # energies and counters (stages.ledger)
         self.rec = case_field(ti.f64, self.rec_len, REC_WIDTH)   # samples recorded in a launch
@@ -234,12 +224,6 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         fbi.place(self.n_act)
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
-        # the state of a case: what moves with it when it changes slot (not the per-launch scratch)
-        names = ("w", "v", "force", "mx", "my", "mt", "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",
-                 "intact_x", "intact_y", "intact_t", "failed", "fc", "ball_x", "ball_v", "ball_f", "load_values",
-                 "load_i", "load_j", "load_t0", "par", "diag", "step_n", "bad_step", "ux", "vux", "uy", "vuy",
-                 "hs", "hf", "ep", "fcu", "fcv", "tsh")
-        self._case_state = [getattr(self, n) for n in names if hasattr(self, n)]
         # template arguments of the joint law; a scene without the physics passes w, never read
         for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
             setattr(self, "_" + name, getattr(self, name, self.w))
@@ -250,38 +234,19 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 getattr(self, name).destroy()
                 setattr(self, name, None)
 
+    def read(self, name: str, c: int, shape) -> np.ndarray:
+        """Field ``name`` of the case in slot c, cut from the box to ``shape`` (the grid's (nx, ny)
+        for node fields, (nx - 1, ny - 1) for cell fields; a link field keeps its last axis)."""
+        a = getattr(self, name).to_numpy()[c]
+        return a[tuple(slice(0, int(n)) for n in shape)]
+
     # ------------------------------------------------------------------ slots
     def take(self, n: int) -> list:
         slots, self._free = self._free[:n], self._free[n:]
-        for s in slots:
-            self._holder[s] = slots
         return slots
 
     def give_back(self, slots) -> None:
-        for s in slots:
-            self._holder.pop(s, None)
         self._free = sorted(set(self._free) | set(slots))
-        self._active = None
-
-    def move_to_slot0(self, slot: int) -> None:
-        """Move the case in ``slot`` to slot 0, whose case (if any) takes ``slot``: the state is
-        swapped on the device and both holders' slot lists are updated in place. advance_fused_slot0
-        then runs it, 1.5x faster at 21 x 21 than the kernel with a runtime slot."""
-        if slot == 0:
-            return
-        mine = self._holder[slot]
-        other = self._holder.get(0)
-        self._swap_slots(0, slot)
-        i_mine = mine.index(slot)
-        i_other = other.index(0) if other is not None else None   # (other may be mine)
-        mine[i_mine] = 0
-        self._holder[0] = mine
-        if other is not None:
-            other[i_other] = slot
-            self._holder[slot] = other
-        else:
-            self._holder.pop(slot)
-            self._free = sorted((set(self._free) - {0}) | {slot})
         self._active = None
 
     @property
@@ -298,35 +263,6 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self._active = key
 
     # ------------------------------------------------------------------ set-up kernels
-    @ti.func
-    def _swap(self, f: ti.template(), a, b, I):
-        x = f[a, I]
-        f[a, I] = f[b, I]
-        f[b, I] = x
-
-    @ti.kernel
-    def _swap_slots(self, a: ti.i32, b: ti.i32):
-        """Exchange the state of the cases in slots a and b (two loops: the node and cell fields by
-        rows, the rest serially)."""
-        for i in range(self.nx):
-            for f in ti.static(self._case_state):
-                if ti.static(f.shape[1:] == (self.nx, self.ny)):
-                    for j in range(self.ny):
-                        self._swap(f, a, b, ti.Vector([i, j]))
-                elif ti.static(f.shape[1:] == (self.nx - 1, self.ny - 1)):
-                    if i < self.nx - 1:
-                        for j in range(self.ny - 1):
-                            self._swap(f, a, b, ti.Vector([i, j]))
-        for _ in range(1):
-            for f in ti.static(self._case_state):
-                if ti.static(len(f.shape) == 1):
-                    x = f[a]
-                    f[a] = f[b]
-                    f[b] = x
-                elif ti.static(f.shape[1:] != (self.nx, self.ny) and f.shape[1:] != (self.nx - 1, self.ny - 1)):
-                    for I in ti.grouped(ti.ndrange(*f.shape[1:])):
-                        self._swap(f, a, b, I)
-
     @ti.kernel
     def _set_active(self, slots: ti.types.ndarray(), n: ti.i32):
         for q in range(self.capacity):
@@ -338,31 +274,39 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     prm: ti.types.ndarray(), ball: ti.types.ndarray(), loads: ti.types.ndarray(),
                     uv0: ti.types.ndarray()):
         """Fresh state of the cases ``slots[q]``: w0, v0 [m, m/s] (nx, ny), parameters, ball centre
-        and velocity (6,), load nodes (n_loads, 2), in-plane displacements uv0[q, 0 or 1] (von Karman;
-        at rest)."""
-        for q, i, j in ti.ndrange(slots.shape[0], self.nx, self.ny):
+        and velocity (6,), load nodes (load_slots, 2), in-plane displacements uv0[q, 0 or 1] (von
+        Karman; at rest). The whole box of each slot is reset; outside the grid it stays at rest."""
+        for q, i, j in ti.ndrange(slots.shape[0], self.NXB, self.NYB):
             c = slots[q]
-            self.w[c, i, j] = w0[q, i, j]
-            self.v[c, i, j] = v0[q, i, j]
+            inside = i < w0.shape[1] and j < w0.shape[2]
+            w_ = 0.0
+            v_ = 0.0
+            u_ = ti.Vector([0.0, 0.0])
+            if inside:
+                w_ = w0[q, i, j]
+                v_ = v0[q, i, j]
+                if ti.static(self.von_karman):
+                    u_ = ti.Vector([uv0[q, 0, i, j], uv0[q, 1, i, j]])
+            self.w[c, i, j] = w_
+            self.v[c, i, j] = v_
             if ti.static(self.von_karman):
-                self.ux[c, i, j] = uv0[q, 0, i, j]
+                self.ux[c, i, j] = u_[0]
                 self.vux[c, i, j] = 0.0
                 self.fux[c, i, j] = 0.0
                 if ti.static(not self.beam):
-                    self.uy[c, i, j] = uv0[q, 1, i, j]
+                    self.uy[c, i, j] = u_[1]
                     self.vuy[c, i, j] = 0.0
                     self.fuy[c, i, j] = 0.0
             self.force[c, i, j] = 0.0
             self.mx[c, i, j] = 0.0
             if ti.static(not self.beam):
                 self.my[c, i, j] = 0.0
-                if i < self.nx - 1 and j < self.ny - 1:
-                    self.mt[c, i, j] = 0.0
-                    if ti.static(self.breakable):
-                        self.intact_t[c, i, j] = 1
-                    if ti.static(self.plastic_twist):
-                        self.thp_t[c, i, j] = 0.0
-                        self.thb_t[c, i, j] = prm[q, TH0T]
+                self.mt[c, i, j] = 0.0
+                if ti.static(self.breakable):
+                    self.intact_t[c, i, j] = 1
+                if ti.static(self.plastic_twist):
+                    self.thp_t[c, i, j] = 0.0
+                    self.thb_t[c, i, j] = prm[q, TH0T]
             if ti.static(self.plastic_joints):
                 self.thp_x[c, i, j] = 0.0
                 self.thb_x[c, i, j] = prm[q, TH0X]
@@ -381,8 +325,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     if ti.static(not self.beam):
                         self.fcv[c, i, j] = 0.0
             if ti.static(self.von_karman and not self.beam):
-                if i < self.nx - 1 and j < self.ny - 1:
-                    self.tsh[c, i, j] = 0.0
+                self.tsh[c, i, j] = 0.0
             if ti.static(self.sections):
                 for f in ti.static(self._section_fields):
                     for k in range(f.shape[3]):
@@ -397,7 +340,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.ball_x[c] = ti.Vector([ball[q, 0], ball[q, 1], ball[q, 2]])
                 self.ball_v[c] = ti.Vector([ball[q, 3], ball[q, 4], ball[q, 5]])
                 self.ball_f[c] = ti.Vector([0.0, 0.0, 0.0])
-            for l in ti.static(range(self.n_loads)):
+            for l in ti.static(range(self.load_slots)):
                 self.load_i[c, l] = loads[q, l, 0]
                 self.load_j[c, l] = loads[q, l, 1]
             self.bad_step[c] = NO_BAD_STEP
@@ -473,7 +416,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         return d
 
     @ti.func
-    def _record(self, c, prm):
+    def _record(self, c, prm: ti.template()):
         """The diagnostics, ball state and probes of case c into its next sample."""
         r = self.rec_i[c]
         for k in ti.static(range(N_DIAG)):
@@ -505,43 +448,46 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ one case, serially (fused)
     @ti.func
-    def _case_moments(self, c, prm, record: ti.template(), linear: ti.template(), inner: ti.template()):
+    def _case_moments(self, c, prm: ti.template(), record: ti.template(), linear: ti.template(), inner: ti.template()):
+        nx = self._nx(prm)
         if ti.static(self.breakable and not linear):
-            for i in range(self.nx):
+            for i in range(nx):
                 self._mark_failed_row(c, prm, i)
-        for i in range(self.nx):
+        for i in range(nx):
             self._bending_row(c, prm, i, record, linear, inner)
         if ti.static(record and self.breakable):
-            for i in range(self.nx):
-                self._count_broken_row(c, i)
+            for i in range(nx):
+                self._count_broken_row(c, prm, i)
         if ti.static(not self.beam):
-            for i in range(self.nx - 1):
+            for i in range(nx - 1):
                 self._twisting_row(c, prm, i, record, linear)
 
     @ti.func
-    def _case_sections(self, c, prm, record: ti.template(), mode: ti.template()):
-        """The links' section points and the bending joints they make (Structure.sections)."""
+    def _case_sections(self, c, prm: ti.template(), record: ti.template(), mode: ti.template()):
+        """The links' section points and the bending joints they make (Physics.sections)."""
+        nx = self._nx(prm)
         if ti.static(self.breakable):
-            for i in range(self.nx):
+            for i in range(nx):
                 self._mark_failed_sections_row(c, prm, i)
-        for i in range(self.nx):
+        for i in range(nx):
             self._section_row(c, prm, i, record, mode)
-        for i in range(self.nx):
+        for i in range(nx):
             self._section_joints_row(c, prm, i, record)
         if ti.static(record and self.breakable):
-            for i in range(self.nx):
-                self._count_broken_row(c, i)
+            for i in range(nx):
+                self._count_broken_row(c, prm, i)
         if ti.static(not self.beam):
-            for i in range(self.nx - 1):
+            for i in range(nx - 1):
                 self._twisting_row(c, prm, i, record, False)
 
     @ti.func
-    def _case_stages(self, c, prm, mode: ti.template()):
+    def _case_stages(self, c, prm: ti.template(), mode: ti.template()):
         """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops
-        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
+        # the time step of an elastic plate takes the edge-free inner loops (the other modes run
+        # once per sample or per estimate: the general loop alone, half the code to compile)
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
         if ti.static(rec):
             self._reset_diag(c)
         if ti.static(self.sections and not lin):
@@ -549,76 +495,88 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         else:
             self._case_moments(c, prm, rec, lin, inner)
         if ti.static(self.von_karman and not lin):
-            for i in range(self.nx):
+            for i in range(self._nx(prm)):
                 self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
             self._ball_contact(c, prm, mode)
         k = self._load_row(c)
         bad = 0
-        for i in range(self.nx):
+        for i in range(self._nx(prm)):
             bad |= self._shear_row(c, prm, i, mode, k)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
     @ti.func
     def _parallel_stages(self, mode: ti.template()):
-        """All stages of the active cases with part[c] == 1, parallel over (case, row)."""
+        """All stages of the active cases with part[c] == 1, parallel over (case, row). The loops
+        run over the box's rows; a row past a case's grid does nothing."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops
-        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
+        # the time step of an elastic plate takes the edge-free inner loops (the other modes run
+        # once per sample or per estimate: the general loop alone, half the code to compile)
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     self._reset_diag(c)
         if ti.static(self.breakable and not lin):
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
                     if ti.static(self.sections):
-                        self._mark_failed_sections_row(c, self._params(c), i)
+                        prm = self._params(c)
+                        self._mark_failed_sections_row(c, prm, i)
                     else:
-                        self._mark_failed_row(c, self._params(c), i)
+                        prm = self._params(c)
+                        self._mark_failed_row(c, prm, i)
         if ti.static(self.sections and not lin):
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._section_row(c, self._params(c), i, rec, mode)
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._section_joints_row(c, self._params(c), i, rec)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._section_row(c, prm, i, rec, mode)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._section_joints_row(c, prm, i, rec)
         else:
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._bending_row(c, self._params(c), i, rec, lin, inner)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._bending_row(c, prm, i, rec, lin, inner)
         if ti.static(rec and self.breakable):
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._count_broken_row(c, i)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._count_broken_row(c, prm, i)
         if ti.static(not self.beam):
-            for q, i in ti.ndrange(self.capacity, self.nx - 1):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._twisting_row(c, self._params(c), i, rec, lin)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 1, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._twisting_row(c, prm, i, rec, lin)
         if ti.static(self.von_karman and not lin):
-            for q, i in ti.ndrange(self.capacity, self.nx):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    self._membrane_row(c, self._params(c), i, rec)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 0, True)
+                if c >= 0:
+                    prm = self._params(c)
+                    self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
             for q in range(self.capacity):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
-                    self._ball_contact(c, self._params(c), mode)
-        for q, i in ti.ndrange(self.capacity, self.nx):
-            c = self._slot(q)
-            if c >= 0 and self.part[c] == 1:
+                    prm = self._params(c)
+                    self._ball_contact(c, prm, mode)
+        for q, i in ti.ndrange(self.capacity, self.NXB):
+            c = self._row_case(q, i, 0, True)
+            if c >= 0:
                 k = self._load_row(c)
-                bad = self._shear_row(c, self._params(c), i, mode, k)
+                prm = self._params(c)
+                bad = self._shear_row(c, prm, i, mode, k)
                 if bad != 0:
                     # a plain min-store, not ti.atomic_min: every writer of one launch stores the
                     # same value, and an i32 atomic next to the f64 atomic add above cuts this
@@ -627,15 +585,30 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     @ti.func
     def _parallel_moments(self, linear: ti.template()):
-        for q, i in ti.ndrange(self.capacity, self.nx):
-            c = self._slot(q)
+        for q, i in ti.ndrange(self.capacity, self.NXB):
+            c = self._row_case(q, i, 0, False)
             if c >= 0:
-                self._bending_row(c, self._params(c), i, False, linear, False)
+                prm = self._params(c)
+                self._bending_row(c, prm, i, False, linear, False)
         if ti.static(not self.beam):
-            for q, i in ti.ndrange(self.capacity, self.nx - 1):
-                c = self._slot(q)
+            for q, i in ti.ndrange(self.capacity, self.NXB):
+                c = self._row_case(q, i, 1, False)
                 if c >= 0:
-                    self._twisting_row(c, self._params(c), i, False, linear)
+                    prm = self._params(c)
+                    self._twisting_row(c, prm, i, False, linear)
+
+    @ti.func
+    def _row_case(self, q, i, less, parts: ti.template()):
+        """The slot of the q-th active case if row i < nx - less of its grid exists (and, with
+        parts, the case takes part in the pass), else -1."""
+        c = self._slot(q)
+        if c >= 0:
+            if i >= ti.cast(self.par[c, NX], ti.i32) - less:
+                c = -1
+            elif ti.static(parts):
+                if self.part[c] != 1:
+                    c = -1
+        return c
 
     @ti.func
     def _slot(self, q):
@@ -680,15 +653,6 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         for qq in range(self.n_act[None] * BLOCK):
             if qq % BLOCK == 0:
                 self._advance_case(self.act[qq // BLOCK])
-
-    @ti.kernel
-    def advance_fused_slot0(self):
-        """advance_fused for the case in slot 0 alone (a Simulation on its own). With the slot a
-        compile-time constant every field address is known up to (i, j), so LLVM can tell the
-        fields apart and vectorises the row loops: 1.6x the step rate of advance_fused at 21 x 21
-        (370 against 230 M node-updates/s on the 2-core VM)."""
-        for _ in range(1):
-            self._advance_case(0)
 
     @ti.func
     def _advance_case(self, c):
@@ -739,48 +703,51 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for q in range(self.capacity):
                 c = self._slot(q)
                 if c >= 0 and self._due(c) == 1:
-                    self._record(c, self._params(c))
+                    prm = self._params(c)
+                    self._record(c, prm)
 
     @ti.kernel
     def apply_stiffness(self, u: ti.types.ndarray(), s: ti.types.ndarray(), out: ti.types.ndarray()):
         """out = s K (s u) (s a diagonal scaling, e.g. M^-1/2 masked to the free nodes) for the
         first active case; w is overwritten with s u; no loads. Copies run by rows."""
         c0 = self.act[0]
-        for i in range(self.nx):
-            for j in range(self.ny):
+        for i in range(u.shape[0]):
+            for j in range(u.shape[1]):
                 self.w[c0, i, j] = s[i, j] * u[i, j]
         if ti.static(self.fused):
             for _ in range(1):
                 c = self.act[0]
-                self._case_stages(c, self._params(c), OPERATOR)
+                prm = self._params(c)
+                self._case_stages(c, prm, OPERATOR)
         else:
             self._all_take_part()
             self._parallel_stages(OPERATOR)
-        for i in range(self.nx):
-            for j in range(self.ny):
+        for i in range(u.shape[0]):
+            for j in range(u.shape[1]):
                 out[i, j] = -s[i, j] * self.force[c0, i, j]
 
     @ti.kernel
     def contact_forces(self, c: ti.i32, out: ti.types.ndarray()):
         """Contact force [N] (z) of the ball on each node of case c at its current state, by the
         contact law of the step (a failed element with failed_elements="vanish" carries none)."""
-        for i, j in ti.ndrange(self.nx, self.ny):
+        for i, j in ti.ndrange(out.shape[0], out.shape[1]):
             out[i, j] = 0.0
             if ti.static(self.with_ball):
-                hit, f, n, e = self._contact_at(c, self._params(c), self.ball_x[c], i, j)
+                prm = self._params(c)
+                hit, f, n, e = self._contact_at(c, prm, self.ball_x[c], i, j)
                 if hit == 1:
                     out[i, j] = -f * n[2]
 
     @ti.kernel
     def joint_angles(self, c: ti.i32, tx: ti.types.ndarray(), ty: ti.types.ndarray(), tt: ti.types.ndarray()):
         """Bending angles per node and twist angle c/dy per cell of case c, for output."""
-        for i, j in ti.ndrange(self.nx, self.ny):
+        for i, j in ti.ndrange(tx.shape[0], tx.shape[1]):
             prm = self._params(c)
             tx[i, j] = self._theta_x(c, prm, i, j)
             if ti.static(not self.beam):
                 ty[i, j] = self._theta_y(c, prm, i, j)
         if ti.static(not self.beam):
-            for i, j in ti.ndrange(self.nx - 1, self.ny - 1):
+            for i, j in ti.ndrange(tt.shape[0], tt.shape[1]):
                 tt[i, j] = self._twist(c, i, j) / self.par[c, DY]
 
 
@@ -788,7 +755,24 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 _POOL: dict = {}
 _RUNTIME = {"prog": None}
 BUILT = {"programs": 0}      # how many Programs this process has built (each one a compile or reload)
-SMALL_GRID_NODES = 200_000   # capacity of a first Program: up to 8 cases, within this many nodes
+BOX_NODES = 1 << 18          # a first program holds as many cases as fit this many nodes of its box
+MAX_DEFAULT_CAPACITY = 256   # ... but at most this many
+MIN_BOX = 32                 # the smallest box side of a plate (a beam's: MIN_BOX nodes by 1)
+
+
+def box_side(n: int) -> int:
+    """The box side that holds n nodes: MIN_BOX, then powers of two up to 256, then steps of 1.5
+    and 4/3 (384, 512, 768, 1024, 1536, ...), so a box wastes at most 2.25x the nodes of a grid
+    beyond 256 nodes a side."""
+    side = MIN_BOX
+    while side < n:
+        if side < 256:
+            side *= 2
+        elif side & (side - 1):   # 384, 768, ...: up to the next power of two
+            side = side * 4 // 3
+        else:
+            side = side * 3 // 2
+    return side
 
 
 def _pool():
@@ -804,7 +788,7 @@ class Lease:
 
     def __init__(self, program: Program, slots: list):
         self.program = program
-        self.slots = slots      # live: Program.move_to_slot0 updates it in place
+        self.slots = slots
         self._finalizer = weakref.finalize(self, program.give_back, slots)
 
     def release(self):
@@ -812,16 +796,28 @@ class Lease:
 
 
 def lease(structure, n: int) -> Lease:
-    """n slots of a Program of ``structure``; builds one (compile or cache reload) only when no
-    Program of the structure has n free slots."""
-    pool = _pool().setdefault(structure, [])
+    """n slots of a Program of ``structure.physics`` whose box holds its grid; builds one (compile
+    or cache reload) only when no Program of that physics has such a box with n free slots.
+
+    A new Program's box is at least the largest box of the physics built so far (a later, smaller
+    grid fits it) and its capacity as many cases as fit BOX_NODES nodes (at least n, at most
+    MAX_DEFAULT_CAPACITY unless n is larger), so grid studies, edge changes and ensembles of
+    another size reuse the program.
+    """
+    phys = structure.physics
+    nx, ny = structure.shape
+    pool = _pool().setdefault(phys, [])
     for prog in pool:
-        if prog.free >= n:
+        if prog.NXB >= nx and prog.NYB >= ny and prog.free >= n:
             return Lease(prog, prog.take(n))
-    default = max(1, min(8, 2 ** int(math.log2(max(1, SMALL_GRID_NODES // structure.nodes)))))
-    largest = max((p.capacity for p in pool), default=0)
-    capacity = max(2 ** math.ceil(math.log2(n)), default, min(2 * largest, default))
-    prog = Program(structure, capacity)
+    # one more than the side: a power-of-two row stride and field size make the stencil's loads
+    # and the joints' stores collide in the cache (4K aliasing; measured 1.2-1.6x slower steps)
+    bx = max([box_side(nx) + 1] + [p.NXB for p in pool])
+    by = 1 if phys.beam else max([box_side(ny) + 1] + [p.NYB for p in pool])
+    default = max(1, min(MAX_DEFAULT_CAPACITY, 1 << max(0, (BOX_NODES // (bx * by)).bit_length() - 1)))
+    largest = max((p.capacity for p in pool if p.NXB >= nx and p.NYB >= ny), default=0)
+    capacity = max(1 << (max(1, n) - 1).bit_length(), default, 2 * largest if largest else 0)
+    prog = Program(phys, (bx, by), capacity)
     BUILT["programs"] += 1
     pool.append(prog)
     return Lease(prog, prog.take(n))

@@ -242,7 +242,7 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
             for name, part in zip(("w", "ux", "uy"), range(len(masks))):
                 f = getattr(prog, name)
                 a = f.to_numpy()
-                a[c] = full[part * n:(part + 1) * n].reshape(plate.shape)
+                a[c, :plate.nx, :plate.ny] = full[part * n:(part + 1) * n].reshape(plate.shape)
                 f.from_numpy(a)
             return full
 
@@ -257,9 +257,9 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
             prog.diagnose(0)
             prog.read_diag(diag)
             c = group.slots[k]
-            parts = [prog.force.to_numpy()[c], prog.fux.to_numpy()[c]]
+            parts = [prog.read("force", c, plate.shape), prog.read("fux", c, plate.shape)]
             if not beam:
-                parts.append(prog.fuy.to_numpy()[c])
+                parts.append(prog.read("fuy", c, plate.shape))
             return np.concatenate([p.ravel() for p in parts])[sel], float(diag[0, ELASTIC] - f_free @ x[:nw])
 
         # the bending operator (linear, OPERATOR mode: no loads, no membrane), probed into a matrix
@@ -318,9 +318,9 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
         full = np.zeros(nd)
         full[sel] = x
         c = group.slots[k]
-        nax = prog.nax.to_numpy()[c]
-        nay = None if beam else prog.nay.to_numpy()[c]
-        tsh = None if beam else prog.tsh.to_numpy()[c]
+        nax = prog.read("nax", c, plate.shape)
+        nay = None if beam else prog.read("nay", c, plate.shape)
+        tsh = None if beam else prog.read("tsh", c, (plate.nx - 1, plate.ny - 1))
         out = {"w": full[:n].reshape(plate.shape).copy(), "u": full[n:2 * n].reshape(plate.shape).copy(),
                "v_inplane": np.zeros(plate.shape) if beam else full[2 * n:].reshape(plate.shape).copy()}
         out.update(membrane_resultants(plate, nax, nay, tsh))

@@ -1,14 +1,16 @@
-"""What decides the generated code (Structure) and what only sets numbers in it (parameters).
+"""What decides the generated code (Physics) and what only sets numbers in it (parameters).
 
 The modelling options that studies compare side by side (what fails, a joint or its element; the
 contact law; the node masses, tributary or element sphere; whether a failed element still meets
 the ball) are parameters too, so that one launch steps all of them. Plastic twisting joints are
 compiled (they need plastic state per twist cell, allocated only then).
 
-Plain Python/NumPy, no Taichi. A :class:`Structure` is frozen and hashable: it is the key of the
-compiled-program cache (taichi_dem.program), so every case with the same structure runs on one
-compiled program. The per-case parameter table (time step, stiffnesses, masses, yield moments,
-fracture angles, contact constants) is computed here, in one place, by :func:`parameters`.
+Plain Python/NumPy, no Taichi. A :class:`Physics` is frozen and hashable: it is the key of the
+compiled-program cache (taichi_dem.program), so every case of the same physics runs on one
+compiled program, whatever its grid, edges or number of cases. A :class:`Structure` adds the grid
+and edges: the cases of one structure step together in one group. The per-case parameter table
+(grid, edges, time step, stiffnesses, masses, yield moments, fracture angles, contact constants)
+is computed here, in one place, by :func:`parameters`.
 """
 from __future__ import annotations
 
@@ -25,28 +27,70 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- N_PARAMS) = range(33)
+ NX, NY, CLAMP, FIXED, HELD, N_LOADS, N_PARAMS) = (*range(35), 38, 42, 46, 47)
+# The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
+# CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
+# w = 0 there (clamped or simply supported), if it is held in-plane (von Karman); N_LOADS: the
+# number of point loads of the case (at most Physics.load_slots)
 # NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
 # twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D: thickness h [m], yield stress
 # sigma_0 [Pa] and fracture surface strain eps_d of the layered sections (von Karman, Structure.sections)
 
 
+def load_slots(n_loads: int) -> int:
+    """Point-load slots compiled for n_loads loads: 0 without loads, else a power of two >= 4, so
+    that scenes with one to four loads share one program."""
+    return 0 if n_loads == 0 else max(4, 1 << (int(n_loads) - 1).bit_length())
+
+
+@dataclass(frozen=True)
+class Physics:
+    """What decides the generated code: the key of the compiled-program cache (taichi_dem.program).
+
+    beam: one row of points (no y joints, no twist cells); plastic, breakable: which joint law is
+    compiled; poisson: the Poisson coupling of the bending joints (nu != 0); ball: a rigid ball;
+    load_slots: point-load slots (0: none; see :func:`load_slots`); stepping: "fused" (many steps
+    per launch, serial per case) or "per_step" (one parallel launch per step); precision: "f64" or
+    "f32"; kinematics: "small" (w only) or "von_karman" (in-plane u, v and membrane joints);
+    pressure: a uniform pressure (one more load-table column); plastic_twist: twisting joints
+    follow the moment law (Case twisting="plastic").
+
+    The grid size, the edges, the number of cases and every parameter are run-time data: one
+    program serves every grid that fits its box of fields (Program.box), every set of edges and
+    any number of cases up to its capacity.
+    """
+
+    beam: bool
+    plastic: bool
+    breakable: bool
+    poisson: bool
+    ball: bool
+    load_slots: int
+    stepping: str
+    precision: str = "f64"
+    kinematics: str = "small"
+    pressure: bool = False
+    plastic_twist: bool = False
+
+    @property
+    def von_karman(self) -> bool:
+        return self.kinematics == "von_karman"
+
+    @property
+    def sections(self) -> bool:
+        """von Karman kinematics with plasticity or fracture: the links between the points are
+        section-integrated (stages.membrane, taichi_dem.section), not the joints of small mode."""
+        return self.von_karman and (self.plastic or self.breakable)
+
+
 @dataclass(frozen=True)
 class Structure:
-    """The compile-time description of a scene.
+    """A group of cases that step together: their :class:`Physics` and their grid.
 
     shape: (nx, ny); edges: codes of x0, x1, y0, y1 (plate.FREE, SIMPLY_SUPPORTED, CLAMPED; a
-    beam's y edges are FREE); plastic, breakable: which joint law is compiled;
-    poisson: whether the Poisson coupling of the bending joints is compiled (nu != 0);
-    ball: whether a rigid ball is there; n_loads: number of point loads;
-    stepping: "fused" (many steps per launch, serial per case) or "per_step" (one parallel launch
-    per step); precision: "f64" or "f32" (Taichi's default_fp);
-    kinematics: "small" (w only) or "von_karman" (the in-plane displacements u, v and the membrane
-    joints are compiled); held: which edges (x0, x1, y0, y1) are held in-plane (von_karman; all
-    False in small mode); pressure: whether a uniform pressure (one more load-table column) is there;
-    plastic_twist: the twisting joints follow the moment law (Case twisting="plastic"; their
-    plastic state is allocated only then).
+    beam's y edges are FREE); held: which edges are held in-plane (von_karman; all False in small
+    mode); n_loads: number of point loads. Only ``physics`` is compiled; the rest is data.
     """
 
     shape: tuple
@@ -64,14 +108,19 @@ class Structure:
     plastic_twist: bool = False
 
     @property
+    def physics(self) -> Physics:
+        return Physics(beam=self.beam, plastic=self.plastic, breakable=self.breakable, poisson=self.poisson,
+                       ball=self.ball, load_slots=load_slots(self.n_loads), stepping=self.stepping,
+                       precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
+                       plastic_twist=self.plastic_twist)
+
+    @property
     def von_karman(self) -> bool:
         return self.kinematics == "von_karman"
 
     @property
     def sections(self) -> bool:
-        """von Karman kinematics with plasticity or fracture: the links between the points are
-        section-integrated (stages.membrane, taichi_dem.section), not the joints of small mode."""
-        return self.von_karman and (self.plastic or self.breakable)
+        return self.physics.sections
 
     @property
     def nx(self) -> int:
@@ -88,10 +137,6 @@ class Structure:
     @property
     def nodes(self) -> int:
         return self.shape[0] * self.shape[1]
-
-    def edge_weight(self, k: int) -> float:
-        """Weight of the bending joint on edge k (0: x0, 1: x1, 2: y0, 3: y1): 1/2 clamped, else 0."""
-        return 0.5 if self.edges[k] == CLAMPED else 0.0
 
 
 def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
@@ -139,6 +184,14 @@ def parameters(case, dt: float) -> np.ndarray:
     row[NODE_MASS] = case.sphere_mass if case.element_mass == "sphere" else 0.0   # 0: rho h a_i b_j
     row[LY] = float(p.size[1])
     row[DT] = float(dt)
+    row[NX], row[NY] = p.shape
+    edges = ("x0", "x1") if beam else ("x0", "x1", "y0", "y1")
+    for k, e in enumerate(edges):
+        code = p.edge_code(e)
+        row[CLAMP + k] = float(code == CLAMPED)
+        row[FIXED + k] = float(code != FREE)
+        row[HELD + k] = float(case.kinematics == "von_karman" and p.inplane[e] == "held")
+    row[N_LOADS] = len(case.loads)
     if case.kinematics == "von_karman":
         # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
         row[EH] = mat.young * h

@@ -105,6 +105,9 @@ def test_snapshot_of_a_case_equals_its_simulation(mixed):
 
 
 def test_a_second_simulation_of_a_structure_compiles_nothing():
+    """Grid size, edges and the number of cases are run-time data: a second Simulation of the same
+    physics, another grid, other edges and an ensemble of another size run on the program already
+    built; only more cases than its capacity build one more program, which the next ensemble reuses."""
     mat = td.Material(young=70e9, density=2700.0)
     plate = td.Plate(size=(0.5, 0.5), shape=(11, 11), thickness=0.004, material=mat, edges=SS)
     first = td.Simulation(plate, loads=[td.PointLoad(at=(0.25, 0.25), force=1.0)])
@@ -114,15 +117,24 @@ def test_a_second_simulation_of_a_structure_compiles_nothing():
     second = td.Simulation(thicker, loads=[td.PointLoad(at=(0.3, 0.2), force=-3.0)])
     second.run(10 * second.dt)
     assert second.program is first.program          # the same compiled kernels, other parameters
+    clamped = {e: "clamped" for e in SS}
+    other = td.Plate(size=(0.7, 0.5), shape=(15, 9), thickness=0.006, material=mat, edges=clamped)
+    third = td.Simulation(other, loads=[td.PointLoad(at=(0.3, 0.2), force=-3.0)])
+    third.run(10 * third.dt)
+    assert third.program is first.program           # another grid and other edges: data, not code
     assert P.BUILT["programs"] == built
-    ens = td.Ensemble([second.case] * 8)            # more cases than free slots: one new program
+    ens = td.Ensemble([second.case] * 8)
+    assert P.BUILT["programs"] == built
+    ens.close()
+    many = first.program.capacity + 1               # more cases than its slots: one new program
+    ens = td.Ensemble([second.case] * many)
     assert P.BUILT["programs"] == built + 1
     ens.close()
-    ens = td.Ensemble([second.case] * 8)            # ... which the next ensemble reuses
+    ens = td.Ensemble([second.case] * many)         # ... which the next ensemble reuses
     assert P.BUILT["programs"] == built + 1
     ens.close()
-    first.close()
-    second.close()
+    for sim in (first, second, third):
+        sim.close()
 
 
 def test_a_stopped_case_freezes_at_its_stop_time():
@@ -247,10 +259,10 @@ def test_frames_of_the_cases_asked_land_in_their_folders(tmp_path):
 
 
 def test_simulations_that_take_turns_equal_each_run_on_its_own():
-    """A Simulation that runs alone moves into slot 0 (its slot a compile-time constant), swapping
-    with whichever case was there: interleaved runs of three live Simulations (an impact in two
-    fracture modes, plastic state, broken joints, the ball; an elastic plate with a ramp load table)
-    equal each one's runs made with nothing else alive."""
+    """Live Simulations of one program keep their state in their own slots: interleaved runs of
+    three live Simulations (an impact in two fracture modes, plastic state, broken joints, the
+    ball; an elastic plate with a ramp load table) equal each one's runs made with nothing else
+    alive."""
     cases = [impact_case(250.0), impact_case(200.0, fracture_mode="element"),
              elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6)]
     probes = {"centre": (0.06, 0.06)}
@@ -264,7 +276,6 @@ def test_simulations_that_take_turns_equal_each_run_on_its_own():
     for f in legs:
         for k in (2, 0, 1):
             together[k].append(sims[k].run(t_of(k, f), probes=probes, samples=7))
-            assert sims[k]._group.slots == [0]   # the case that ran last is in slot 0
     snaps = [s.snapshot() for s in sims]
     for s in sims:
         s.close()

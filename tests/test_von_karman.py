@@ -393,7 +393,7 @@ def test_kernel_inplane_force_is_the_stability_operator(sim_factory):
     sim = sim_factory(plate, kinematics="von_karman", initial_u=u0, initial_v=v0)
     sim.snapshot()                       # the diagnostics pass writes the in-plane forces
     c = sim._group.slots[sim._k]
-    f = np.concatenate([sim.program.fux.to_numpy()[c].ravel(), sim.program.fuy.to_numpy()[c].ravel()])
+    f = np.concatenate([sim.program.read("fux", c, sim.plate.shape).ravel(), sim.program.read("fuy", c, sim.plate.shape).ravel()])
     K, M, free = inplane_stiffness(plate)
     held = plate.held_mask()
     uv = np.concatenate([np.where(held, 0, u0).ravel(), np.where(held, 0, v0).ravel()])

@@ -368,7 +368,7 @@ def test_the_newton_model_is_the_kernels_energy(sim_factory):
                       initial_v=1e-4 * HP * rng.standard_normal(shape))
     snap = sim.snapshot()                 # its diagnostics pass writes the nodal forces
     c = sim._group.slots[sim._k]
-    force = [getattr(sim.program, f).to_numpy()[c].ravel() for f in ("force", "fux", "fuy")]
+    force = [sim.program.read(f, c, sim.plate.shape).ravel() for f in ("force", "fux", "fuy")]
     n = plate.nx * plate.ny
     z = np.concatenate([snap[k].ravel() for k in ("w", "u", "v_inplane")])
     g, K = membrane_gradient_and_tangent(plate, snap["w"], snap["u"], snap["v_inplane"])

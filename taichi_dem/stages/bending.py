@@ -49,7 +49,7 @@ class BendingJoints:
         return m, dwp
 
     @ti.func
-    def _breaks_now(self, c, prm, theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
+    def _breaks_now(self, c, prm: ti.template(), theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
         """1 if the joint (axis 0: x, 1: y) at node (i, j) breaks at this step (see _bending_joint)."""
         b = 0
         if ti.static(self.breakable and not linear):
@@ -58,19 +58,19 @@ class BendingJoints:
                 if ti.static(axis == 0):
                     if i > 0:
                         b |= self.failed[c, i - 1, j]
-                    if i < self.nx - 1:
+                    if i < self._nx(prm) - 1:
                         b |= self.failed[c, i + 1, j]
                 else:
                     if j > 0:
                         b |= self.failed[c, i, j - 1]
-                    if j < self.ny - 1:
+                    if j < self._ny(prm) - 1:
                         b |= self.failed[c, i, j + 1]
             elif ti.abs(theta) >= theta_d:
                 b = 1
         return b
 
     @ti.func
-    def _bending_joints_at(self, c, prm, i, j, tx, ty, interior: ti.template(), record: ti.template(),
+    def _bending_joints_at(self, c, prm: ti.template(), i, j, tx, ty, interior: ti.template(), record: ti.template(),
                            linear: ti.template()):
         """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
 
@@ -86,7 +86,7 @@ class BendingJoints:
         a = prm[DX]
         b = prm[DY]
         if ti.static(not interior):
-            cx = self._cx(i)
+            cx = self._cx(prm, i)
             a = self._a(prm, i)
             b = self._b(prm, j)
         kx = prm[D_DX] * b   # D b_j / dx
@@ -102,7 +102,7 @@ class BendingJoints:
         if ti.static(not self.beam):
             cy = 1.0
             if ti.static(not interior):
-                cy = self._cy(j)
+                cy = self._cy(prm, j)
             ky = prm[D_DY] * a   # D a_i / dy
             my = 0.0
             if cy > 0.0:
@@ -141,7 +141,7 @@ class BendingJoints:
         return ti.Vector([e_el, w_p, n_y])
 
     @ti.func
-    def _bending_row(self, c, prm, i, record: ti.template(), linear: ti.template(), inner: ti.template()):
+    def _bending_row(self, c, prm: ti.template(), i, record: ti.template(), linear: ti.template(), inner: ti.template()):
         """The bending joints of row i (eqs. 1, 3, 8-14).
 
         inner (compile time; the time step of an elastic plate): the inner nodes of a row run
@@ -150,8 +150,8 @@ class BendingJoints:
         """
         acc = ti.Vector([0.0, 0.0, 0.0])   # elastic energy, plastic work, yielded joints of the row
         if ti.static(not self.beam and inner):
-            if 0 < i and i < self.nx - 1:
-                last = self.ny - 1
+            if 0 < i and i < self._nx(prm) - 1:
+                last = self._ny(prm) - 1
                 inv_dx = prm[INV_DX]
                 inv_dy = prm[INV_DY]
                 acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
@@ -164,11 +164,11 @@ class BendingJoints:
                 acc += self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
                                         self._theta_y(c, prm, i, last), False, record, linear)
             else:
-                for j in range(self.ny):
+                for j in range(self._ny(prm)):
                     acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
                                             False, record, linear)
         elif ti.static(not self.beam):
-            for j in range(self.ny):
+            for j in range(self._ny(prm)):
                 acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
                                         False, record, linear)
         else:
@@ -185,19 +185,19 @@ class BendingJoints:
             self.diag[c, PLASTIC_WORK] += acc[1]
 
     @ti.func
-    def _count_broken_row(self, c, i):
+    def _count_broken_row(self, c, prm: ti.template(), i):
         """Broken bending joints of row i into the BROKEN counter."""
         n = 0.0
-        for j in range(self.ny):
-            if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 0:
+        for j in range(self._ny(prm)):
+            if self._cx(prm, i) > 0.0 and self.intact_x[c, i, j] == 0:
                 n += 1.0
             if ti.static(not self.beam):
-                if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 0:
+                if self._cy(prm, j) > 0.0 and self.intact_y[c, i, j] == 0:
                     n += 1.0
         self.diag[c, BROKEN] += n
 
     @ti.func
-    def _mark_failed_row(self, c, prm, i):
+    def _mark_failed_row(self, c, prm: ti.template(), i):
         """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
         every joint that involves a failed element then breaks (_breaks_now). Nothing in joint mode.
         With failed_elements="vanish" the element also stops meeting the ball, and the energy its
@@ -206,15 +206,15 @@ class BendingJoints:
             self._mark_failed_elements_of_row(c, prm, i)
 
     @ti.func
-    def _mark_failed_elements_of_row(self, c, prm, i):
-        for j in range(self.ny):
+    def _mark_failed_elements_of_row(self, c, prm: ti.template(), i):
+        for j in range(self._ny(prm)):
             was = self.failed[c, i, j]
             f = was
-            if self._cx(i) > 0.0 and self.intact_x[c, i, j] == 1:
+            if self._cx(prm, i) > 0.0 and self.intact_x[c, i, j] == 1:
                 if ti.abs(self._theta_x(c, prm, i, j)) >= prm[THDX]:
                     f = 1
             if ti.static(not self.beam):
-                if self._cy(j) > 0.0 and self.intact_y[c, i, j] == 1:
+                if self._cy(prm, j) > 0.0 and self.intact_y[c, i, j] == 1:
                     if ti.abs(self._theta_y(c, prm, i, j)) >= prm[THDY]:
                         f = 1
             if ti.static(self.with_ball):

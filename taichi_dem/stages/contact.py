@@ -16,7 +16,7 @@ from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, DIAGNOSE, ST
 
 class BallContact:
     @ti.func
-    def _contact_law(self, prm, delta):
+    def _contact_law(self, prm: ti.template(), delta):
         """(F [N], stored energy [J]) of an overlap delta > 0 [m]: Hertz K delta^1.5 or linear k delta."""
         f = 0.0
         e = 0.0
@@ -50,7 +50,7 @@ class BallContact:
         return d
 
     @ti.func
-    def _ball_offset(self, prm, xb, i, j, disp):
+    def _ball_offset(self, prm: ti.template(), xb, i, j, disp):
         """Ball centre minus the centre of element (i, j) displaced by disp = (u, v, w) [m]."""
         yj = 0.5 * prm[LY]
         if ti.static(not self.beam):
@@ -58,7 +58,7 @@ class BallContact:
         return xb - ti.Vector([i * prm[DX], yj, 0.0]) - disp
 
     @ti.func
-    def _meets_ball(self, c, prm, i, j):
+    def _meets_ball(self, c, prm: ti.template(), i, j):
         """1 if the sphere of element (i, j) takes part in the contact: always, except a failed
         element with failed_elements="vanish"."""
         m = 1
@@ -69,7 +69,7 @@ class BallContact:
         return m
 
     @ti.func
-    def _contact_at(self, c, prm, xb, i, j):
+    def _contact_at(self, c, prm: ti.template(), xb, i, j):
         """Contact of the ball (centre xb) with element (i, j): (1 if touching else 0, F [N],
         unit normal from the element to the ball, stored energy [J])."""
         hit = 0
@@ -87,7 +87,7 @@ class BallContact:
         return hit, f, n, e
 
     @ti.func
-    def _ball_contact(self, c, prm, mode: ti.template()):
+    def _ball_contact(self, c, prm: ti.template(), mode: ti.template()):
         """Contact forces of case c: fc on the nodes, ball_f on the ball; then the ball's leapfrog."""
         fb = ti.Vector([0.0, 0.0, 0.0])
         xb = self.ball_x[c]
@@ -102,7 +102,7 @@ class BallContact:
             for b in range(2 * nwj + 1):
                 i = ic - win + a
                 j = jc - nwj + b
-                if 0 <= i and i < self.nx and 0 <= j and j < self.ny:
+                if 0 <= i and i < self._nx(prm) and 0 <= j and j < self._ny(prm):
                     hit, f, n, e = self._contact_at(c, prm, xb, i, j)
                     if hit == 1:
                         self.fc[c, i, j] = -f * n[2]
@@ -129,7 +129,7 @@ class BallContact:
             self.ball_x[c] += dt * self.ball_v[c]
 
     @ti.func
-    def _released_contact(self, c, prm, i, j):
+    def _released_contact(self, c, prm: ti.template(), i, j):
         """Energy [J] released when element (i, j) fails at this pass and (VANISH) stops meeting the
         ball: what its contact held at the previous step plus the work the leapfrog did on it
         since, by its own trapezoidal rule with the force gone now (as a breaking joint's, see

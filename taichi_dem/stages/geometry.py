@@ -1,83 +1,91 @@
-"""Grid geometry of one case: tributary lengths, joint weights, supported nodes, joint angles."""
+"""Grid geometry of one case: grid size, tributary lengths, joint weights, supported nodes, joint
+angles. The grid and its edges are run-time data of the case's parameter row (structure.NX, NY,
+CLAMP, FIXED, HELD), so one compiled program serves every grid and every set of edges."""
 import taichi as ti
 
-from ..plate import CLAMPED, FREE
-from ..structure import DX, DY
+from ..structure import CLAMP, DX, DY, FIXED, NX, NY
 
 
 class Geometry:
     @ti.func
-    def _a(self, prm, i):  # tributary length along x [m]
+    def _nx(self, prm: ti.template()):  # nodes along x
+        return ti.cast(prm[NX], ti.i32)
+
+    @ti.func
+    def _ny(self, prm: ti.template()):  # nodes along y (1: a beam)
+        n = 1
+        if ti.static(not self.beam):
+            n = ti.cast(prm[NY], ti.i32)
+        return n
+
+    @ti.func
+    def _a(self, prm: ti.template(), i):  # tributary length along x [m]
         a = prm[DX]
-        if i == 0 or i == self.nx - 1:
+        if i == 0 or i == self._nx(prm) - 1:
             a = 0.5 * prm[DX]
         return a
 
     @ti.func
-    def _b(self, prm, j):  # tributary width along y [m] (a beam's width ly = dy)
+    def _b(self, prm: ti.template(), j):  # tributary width along y [m] (a beam's width ly = dy)
         b = prm[DY]
         if ti.static(not self.beam):
-            if j == 0 or j == self.ny - 1:
+            if j == 0 or j == self._ny(prm) - 1:
                 b = 0.5 * prm[DY]
         return b
 
     @ti.func
-    def _cx(self, i):  # weight of the x joint at column i: 1 inside, 1/2 clamped end, 0 none
+    def _cx(self, prm: ti.template(), i):  # weight of the x joint at column i: 1 inside, 1/2 clamped end, 0 none
         c = 1.0
         if i == 0:
-            c = self.cx0
-        elif i == self.nx - 1:
-            c = self.cx1
+            c = 0.5 * prm[CLAMP + 0]
+        elif i == self._nx(prm) - 1:
+            c = 0.5 * prm[CLAMP + 1]
         return c
 
     @ti.func
-    def _cy(self, j):
+    def _cy(self, prm: ti.template(), j):
         c = 1.0
         if j == 0:
-            c = self.cy0
-        elif j == self.ny - 1:
-            c = self.cy1
+            c = 0.5 * prm[CLAMP + 2]
+        elif j == self._ny(prm) - 1:
+            c = 0.5 * prm[CLAMP + 3]
         return c
 
     @ti.func
-    def _fixed(self, i, j):
+    def _fixed(self, prm: ti.template(), i, j):
         """1 where the node lies on a clamped or simply supported edge (w = 0), else 0."""
-        f = 0
-        if ti.static(self.e_x0 != FREE):
-            f |= int(i == 0)
-        if ti.static(self.e_x1 != FREE):
-            f |= int(i == self.nx - 1)
-        if ti.static(self.e_y0 != FREE):
-            f |= int(j == 0)
-        if ti.static(self.e_y1 != FREE):
-            f |= int(j == self.ny - 1)
+        f = int(i == 0 and prm[FIXED + 0] > 0.5) | int(i == self._nx(prm) - 1 and prm[FIXED + 1] > 0.5)
+        if ti.static(not self.beam):
+            f |= int(j == 0 and prm[FIXED + 2] > 0.5) | int(j == self._ny(prm) - 1 and prm[FIXED + 3] > 0.5)
         return f
 
     @ti.func
-    def _theta_x(self, c, prm, i, j):
+    def _theta_x(self, c, prm: ti.template(), i, j):
         """Bending angle of the x joint at node (i, j) [rad] (0 where there is none)."""
         t = 0.0
-        if 0 < i and i < self.nx - 1:
+        nx = self._nx(prm)
+        if 0 < i and i < nx - 1:
             t = (self.w[c, i + 1, j] - 2.0 * self.w[c, i, j] + self.w[c, i - 1, j]) / prm[DX]
         elif i == 0:
-            if ti.static(self.e_x0 == CLAMPED):  # mirror ghost w[-1] = w[1]
+            if prm[CLAMP + 0] > 0.5:  # mirror ghost w[-1] = w[1]
                 t = 2.0 * self.w[c, 1, j] / prm[DX]
         else:
-            if ti.static(self.e_x1 == CLAMPED):
-                t = 2.0 * self.w[c, self.nx - 2, j] / prm[DX]
+            if prm[CLAMP + 1] > 0.5:
+                t = 2.0 * self.w[c, nx - 2, j] / prm[DX]
         return t
 
     @ti.func
-    def _theta_y(self, c, prm, i, j):
+    def _theta_y(self, c, prm: ti.template(), i, j):
         t = 0.0
-        if 0 < j and j < self.ny - 1:
+        ny = self._ny(prm)
+        if 0 < j and j < ny - 1:
             t = (self.w[c, i, j + 1] - 2.0 * self.w[c, i, j] + self.w[c, i, j - 1]) / prm[DY]
         elif j == 0:
-            if ti.static(self.e_y0 == CLAMPED):
+            if prm[CLAMP + 2] > 0.5:
                 t = 2.0 * self.w[c, i, 1] / prm[DY]
         else:
-            if ti.static(self.e_y1 == CLAMPED):
-                t = 2.0 * self.w[c, i, self.ny - 2] / prm[DY]
+            if prm[CLAMP + 3] > 0.5:
+                t = 2.0 * self.w[c, i, ny - 2] / prm[DY]
         return t
 
     @ti.func

@@ -40,7 +40,7 @@ breaks (so the links next to it carry nothing).
 import taichi as ti
 
 from ..section import LAYERS, section_energy, section_update
-from ..structure import DX, DY, EH, ELEMENT_MODE, EPS_D, GH, INV_DX, INV_DY, SIG0, THICK
+from ..structure import DX, DY, EH, ELEMENT_MODE, EPS_D, GH, HELD, INV_DX, INV_DY, SIG0, THICK
 from .ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
@@ -48,15 +48,15 @@ BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
 
 class MembraneJoints:
     @ti.func
-    def _membrane_row(self, c, prm, i, record: ti.template()):
+    def _membrane_row(self, c, prm: ti.template(), i, record: ti.template()):
         """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints
         (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record."""
         e = 0.0
         inv_dx = prm[INV_DX]
         inv_dy = prm[INV_DY]
-        for j in range(self.ny):
+        for j in range(self._ny(prm)):
             if ti.static(not self.sections):   # (sections: the links are in _section_row)
-                if i < self.nx - 1:
+                if i < self._nx(prm) - 1:
                     s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx
                     eps = (self.ux[c, i + 1, j] - self.ux[c, i, j]) * inv_dx + 0.5 * s * s
                     n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
@@ -66,7 +66,7 @@ class MembraneJoints:
                         e += 0.5 * n * eps * prm[DX]
             if ti.static(not self.beam):
                 if ti.static(not self.sections):
-                    if j < self.ny - 1:
+                    if j < self._ny(prm) - 1:
                         s = (self.w[c, i, j + 1] - self.w[c, i, j]) * inv_dy
                         eps = (self.uy[c, i, j + 1] - self.uy[c, i, j]) * inv_dy + 0.5 * s * s
                         n = prm[EH] * self._a(prm, i) * eps
@@ -74,8 +74,8 @@ class MembraneJoints:
                         self.qay[c, i, j] = n * s
                         if ti.static(record):
                             e += 0.5 * n * eps * prm[DY]
-                if j < self.ny - 1:
-                    if i < self.nx - 1:
+                if j < self._ny(prm) - 1:
+                    if i < self._nx(prm) - 1:
                         w00 = self.w[c, i, j]
                         w10 = self.w[c, i + 1, j]
                         w01 = self.w[c, i, j + 1]
@@ -106,7 +106,7 @@ class MembraneJoints:
             self.diag[c, MEMBRANE] += e
 
     @ti.func
-    def _membrane_forces(self, c, prm, i, j):
+    def _membrane_forces(self, c, prm: ti.template(), i, j):
         """-dU_membrane/d(w, u, v) at node (i, j) from the joint forces of this step [N]."""
         fw = 0.0
         fu = 0.0
@@ -114,14 +114,14 @@ class MembraneJoints:
         if i > 0:
             fu -= self.nax[c, i - 1, j]
             fw -= self.qax[c, i - 1, j]
-        if i < self.nx - 1:
+        if i < self._nx(prm) - 1:
             fu += self.nax[c, i, j]
             fw += self.qax[c, i, j]
         if ti.static(not self.beam):
             if j > 0:
                 fv -= self.nay[c, i, j - 1]
                 fw -= self.qay[c, i, j - 1]
-            if j < self.ny - 1:
+            if j < self._ny(prm) - 1:
                 fv += self.nay[c, i, j]
                 fw += self.qay[c, i, j]
             hx = 0.5 * prm[INV_DX]
@@ -130,7 +130,7 @@ class MembraneJoints:
             for di, dj in ti.static(ti.ndrange(2, 2)):
                 ci = i - 1 + di
                 cj = j - 1 + dj
-                if 0 <= ci and ci < self.nx - 1 and 0 <= cj and cj < self.ny - 1:
+                if 0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj and cj < self._ny(prm) - 1:
                     sx = 1.0 - 2.0 * di     # +1: the node is the cell's i+1 corner
                     sy = 1.0 - 2.0 * dj
                     t = self.tsh[c, ci, cj]
@@ -140,34 +140,28 @@ class MembraneJoints:
         return fw, fu, fv
 
     @ti.func
-    def _held(self, i, j):
+    def _held(self, prm: ti.template(), i, j):
         """1 where the node lies on an edge held in-plane (u = v = 0)."""
-        f = 0
-        if ti.static(self.held[0]):
-            f |= int(i == 0)
-        if ti.static(self.held[1]):
-            f |= int(i == self.nx - 1)
-        if ti.static(self.held[2]):
-            f |= int(j == 0)
-        if ti.static(self.held[3]):
-            f |= int(j == self.ny - 1)
+        f = int(i == 0 and prm[HELD + 0] > 0.5) | int(i == self._nx(prm) - 1 and prm[HELD + 1] > 0.5)
+        if ti.static(not self.beam):
+            f |= int(j == 0 and prm[HELD + 2] > 0.5) | int(j == self._ny(prm) - 1 and prm[HELD + 3] > 0.5)
         return f
 
     # ------------------------------------------------------------------ layered sections (Structure.sections)
     @ti.func
-    def _link_x(self, c, prm, i, j):
+    def _link_x(self, c, prm: ti.template(), i, j):
         """(eps, slope) of the x link (i, j)-(i+1, j)."""
         s = (self.w[c, i + 1, j] - self.w[c, i, j]) * prm[INV_DX]
         return (self.ux[c, i + 1, j] - self.ux[c, i, j]) * prm[INV_DX] + 0.5 * s * s, s
 
     @ti.func
-    def _link_y(self, c, prm, i, j):
+    def _link_y(self, c, prm: ti.template(), i, j):
         """(eps, slope) of the y link (i, j)-(i, j+1)."""
         s = (self.w[c, i, j + 1] - self.w[c, i, j]) * prm[INV_DY]
         return (self.uy[c, i, j + 1] - self.uy[c, i, j]) * prm[INV_DY] + 0.5 * s * s, s
 
     @ti.func
-    def _reaches_eps_d(self, prm, eps, kappa):
+    def _reaches_eps_d(self, prm: ti.template(), eps, kappa):
         """1 if the surface strain |eps| + h/2 |kappa| of a section point has reached eps_d."""
         b = 0
         if ti.static(self.breakable):
@@ -175,7 +169,7 @@ class MembraneJoints:
         return b
 
     @ti.func
-    def _section_point(self, c, prm, i, j, q, eps, kappa, b, d, brk, mode: ti.template()):
+    def _section_point(self, c, prm: ti.template(), i, j, q, eps, kappa, b, d, brk, mode: ti.template()):
         """Section point q = 2 * direction + end (direction 0: x link, 1: y link; end 0 at the
         link's first node, 1 at its second) of the link stored at (i, j), at strain eps and
         curvature kappa, width b, link length d [m]. brk = 1: it breaks now whatever its strain
@@ -227,7 +221,7 @@ class MembraneJoints:
         return out
 
     @ti.func
-    def _hinge_failed_x(self, c, prm, i, j):
+    def _hinge_failed_x(self, c, prm: ti.template(), i, j):
         """Element mode: 1 if the x bending joint at (i, j) involves a failed element."""
         b = 0
         if ti.static(self.breakable):
@@ -235,35 +229,35 @@ class MembraneJoints:
                 b = self.failed[c, i, j]
                 if i > 0:
                     b |= self.failed[c, i - 1, j]
-                if i < self.nx - 1:
+                if i < self._nx(prm) - 1:
                     b |= self.failed[c, i + 1, j]
         return b
 
     @ti.func
-    def _hinge_failed_y(self, c, prm, i, j):
+    def _hinge_failed_y(self, c, prm: ti.template(), i, j):
         b = 0
         if ti.static(self.breakable):
             if prm[ELEMENT_MODE] > 0.5:
                 b = self.failed[c, i, j]
                 if j > 0:
                     b |= self.failed[c, i, j - 1]
-                if j < self.ny - 1:
+                if j < self._ny(prm) - 1:
                     b |= self.failed[c, i, j + 1]
         return b
 
     @ti.func
-    def _section_row(self, c, prm, i, record: ti.template(), mode: ti.template()):
+    def _section_row(self, c, prm: ti.template(), i, record: ti.template(), mode: ti.template()):
         """The links of row i with their section points: x links (i, j)-(i+1, j), y links
         (i, j)-(i, j+1). Their axial forces into nax/qax, nay/qay; the section points' moments stay
         in hs for _section_joints_row. Plastic work into the ledger, energies when record."""
         acc = ti.Vector([0.0, 0.0, 0.0])   # plastic work, stored energy, membrane part
         nd = ti.static(1 if self.beam else 2)
-        for j in range(self.ny):
+        for j in range(self._ny(prm)):
             ex, sx = 0.0, 0.0
             ey, sy = 0.0, 0.0
             kx0, kx1, ky0, ky1 = 0.0, 0.0, 0.0, 0.0
             bx0, bx1, by0, by1 = 0, 0, 0, 0
-            has_x = i < self.nx - 1
+            has_x = i < self._nx(prm) - 1
             has_y = False
             if has_x:
                 ex, sx = self._link_x(c, prm, i, j)
@@ -272,7 +266,7 @@ class MembraneJoints:
                 bx0 = self._hinge_failed_x(c, prm, i, j)
                 bx1 = self._hinge_failed_x(c, prm, i + 1, j)
             if ti.static(not self.beam):
-                has_y = j < self.ny - 1
+                has_y = j < self._ny(prm) - 1
                 if has_y:
                     ey, sy = self._link_y(c, prm, i, j)
                     ky0 = self._theta_y(c, prm, i, j) * prm[INV_DY]
@@ -310,21 +304,21 @@ class MembraneJoints:
             self.diag[c, MEMBRANE] += acc[2]
 
     @ti.func
-    def _section_joints_row(self, c, prm, i, record: ti.template()):
+    def _section_joints_row(self, c, prm: ti.template(), i, record: ti.template()):
         """The bending joints of row i from the section points at their node: M = half the sum of
         their moments (mx, my; none where the node has no joint), intact while all its points are;
         yielded joints counted when record."""
         n_y = 0.0
-        for j in range(self.ny):
+        for j in range(self._ny(prm)):
             m = 0.0
             f = 0
             if i > 0:
                 m += self.hs[c, i - 1, j, 5]
                 f |= self.hf[c, i - 1, j, 1]
-            if i < self.nx - 1:
+            if i < self._nx(prm) - 1:
                 m += self.hs[c, i, j, 1]
                 f |= self.hf[c, i, j, 0]
-            has = self._cx(i) > 0.0
+            has = self._cx(prm, i) > 0.0
             self.mx[c, i, j] = ti.select(has, 0.5 * m, 0.0)
             if ti.static(self.breakable):
                 if (f & BROKEN_BIT) != 0:
@@ -338,10 +332,10 @@ class MembraneJoints:
                 if j > 0:
                     m += self.hs[c, i, j - 1, 13]
                     f |= self.hf[c, i, j - 1, 3]
-                if j < self.ny - 1:
+                if j < self._ny(prm) - 1:
                     m += self.hs[c, i, j, 9]
                     f |= self.hf[c, i, j, 2]
-                has = self._cy(j) > 0.0
+                has = self._cy(prm, j) > 0.0
                 self.my[c, i, j] = ti.select(has, 0.5 * m, 0.0)
                 if ti.static(self.breakable):
                     if (f & BROKEN_BIT) != 0:
@@ -353,11 +347,11 @@ class MembraneJoints:
             self.diag[c, YIELDED] += n_y
 
     @ti.func
-    def _mark_failed_sections_row(self, c, prm, i):
+    def _mark_failed_sections_row(self, c, prm: ti.template(), i):
         """Element mode: an element fails when one of the intact section points at its node
         reaches eps_d (then every point of the joints that involve it breaks, _hinge_failed_x/y)."""
         if prm[ELEMENT_MODE] > 0.5:
-            for j in range(self.ny):
+            for j in range(self._ny(prm)):
                 was = self.failed[c, i, j]
                 f = was
                 kx = self._theta_x(c, prm, i, j) * prm[INV_DX]
@@ -365,7 +359,7 @@ class MembraneJoints:
                     if (self.hf[c, i - 1, j, 1] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i - 1, j)
                         f |= self._reaches_eps_d(prm, eps, kx)
-                if i < self.nx - 1:
+                if i < self._nx(prm) - 1:
                     if (self.hf[c, i, j, 0] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i, j)
                         f |= self._reaches_eps_d(prm, eps, kx)
@@ -375,7 +369,7 @@ class MembraneJoints:
                         if (self.hf[c, i, j - 1, 3] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j - 1)
                             f |= self._reaches_eps_d(prm, eps, ky)
-                    if j < self.ny - 1:
+                    if j < self._ny(prm) - 1:
                         if (self.hf[c, i, j, 2] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j)
                             f |= self._reaches_eps_d(prm, eps, ky)

@@ -2,8 +2,7 @@
 contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
 import taichi as ti
 
-from ..plate import CLAMPED
-from ..structure import DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
+from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, N_LOADS, NODE_MASS, RHO_H
 from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, START, STEP
 
 
@@ -17,34 +16,31 @@ def _kinetic(m, vh, dv):
 
 class EquivalentShear:
     @ti.func
-    def _y_bending_and_twist_sums(self, c, i, j):
+    def _y_bending_and_twist_sums(self, c, prm: ti.template(), i, j):
         """y-bending moment difference and twist-cell sum acting on node (i, j) (any node of a plate)."""
-        dym = 1.0
-        dyp = 1.0
-        if ti.static(self.e_y0 == CLAMPED):
-            if j == 1:
-                dym = 2.0   # d(theta at the clamped edge joint)/dw = 2/dy
-        if ti.static(self.e_y1 == CLAMPED):
-            if j == self.ny - 2:
-                dyp = 2.0
+        nx = self._nx(prm)
+        ny = self._ny(prm)
+        # d(theta at a clamped edge joint)/dw = 2/dy next to a clamped edge
+        dym = 1.0 + prm[CLAMP + 2] * float(j == 1)
+        dyp = 1.0 + prm[CLAMP + 3] * float(j == ny - 2)
         s = -2.0 * self.my[c, i, j]
         if j > 0:
             s += dym * self.my[c, i, j - 1]
-        if j < self.ny - 1:
+        if j < ny - 1:
             s += dyp * self.my[c, i, j + 1]
         t = 0.0
         if i > 0 and j > 0:
             t += self.mt[c, i - 1, j - 1]
-        if i < self.nx - 1 and j < self.ny - 1:
+        if i < nx - 1 and j < ny - 1:
             t += self.mt[c, i, j]
-        if i > 0 and j < self.ny - 1:
+        if i > 0 and j < ny - 1:
             t -= self.mt[c, i - 1, j]
-        if i < self.nx - 1 and j > 0:
+        if i < nx - 1 and j > 0:
             t -= self.mt[c, i, j - 1]
         return s, t
 
     @ti.func
-    def _node_update(self, c, prm, i, j, s_y, t, interior: ti.template(), mode: ti.template(), k):
+    def _node_update(self, c, prm: ti.template(), i, j, s_y, t, interior: ti.template(), mode: ti.template(), k):
         """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
         and contact, then the leapfrog update. Returns (1 if the new deflection is not finite else
         0, kinetic energy, modified kinetic energy) (the energies in DIAGNOSE mode; the row adds
@@ -57,19 +53,14 @@ class EquivalentShear:
         a = prm[DX]
         b = prm[DY]
         if ti.static(not interior):
-            fixed = self._fixed(i, j)
+            fixed = self._fixed(prm, i, j)
             a = self._a(prm, i)
             b = self._b(prm, j)
         f = 0.0
         if fixed == 0:
-            dxm = 1.0
-            dxp = 1.0
-            if ti.static(self.e_x0 == CLAMPED):
-                if i == 1:
-                    dxm = 2.0   # d(theta at the clamped edge joint)/dw = 2/dx
-            if ti.static(self.e_x1 == CLAMPED):
-                if i == self.nx - 2:
-                    dxp = 2.0
+            # d(theta at a clamped edge joint)/dw = 2/dx next to a clamped edge
+            dxm = 1.0 + prm[CLAMP + 0] * float(i == 1)
+            dxp = 1.0 + prm[CLAMP + 1] * float(i == self._nx(prm) - 2)
             s = -2.0 * self.mx[c, i, j]
             if ti.static(interior):
                 s += dxm * self.mx[c, i - 1, j]
@@ -77,7 +68,7 @@ class EquivalentShear:
             else:
                 if i > 0:
                     s += dxm * self.mx[c, i - 1, j]
-                if i < self.nx - 1:
+                if i < self._nx(prm) - 1:
                     s += dxp * self.mx[c, i + 1, j]
             f = -s * prm[INV_DX]
             if ti.static(not self.beam):
@@ -87,8 +78,8 @@ class EquivalentShear:
             if ti.static(self.with_ball):
                 f += self.fc[c, i, j]
                 self.fc[c, i, j] = 0.0
-            if ti.static(not interior):
-                for l in ti.static(range(self.n_loads)):
+            if ti.static(not interior and self.load_slots > 0):
+                for l in range(ti.cast(prm[N_LOADS], ti.i32)):
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         f += self.load_values[c, k, l]
         fu = 0.0
@@ -103,11 +94,11 @@ class EquivalentShear:
                     fv += self.fcv[c, i, j]
                     self.fcv[c, i, j] = 0.0
             if ti.static(not interior):
-                if self._held(i, j) == 1:
+                if self._held(prm, i, j) == 1:
                     fu = 0.0
                     fv = 0.0
         if ti.static(self.pressure and mode != OPERATOR):
-            f += self.load_values[c, k, self.n_loads] * a * b    # p a_i b_j
+            f += self.load_values[c, k, self.load_slots] * a * b    # p a_i b_j
         if fixed == 1:
             f = 0.0
         # the node's mass: its tributary area's rho h a_i b_j, or (element_mass="sphere") the
@@ -128,15 +119,15 @@ class EquivalentShear:
             wn = self.w[c, i, j] + dt * vn
             self.v[c, i, j] = vn
             self.w[c, i, j] = wn
-            if ti.static(not interior):
-                for l in ti.static(range(self.n_loads)):
+            if ti.static(not interior and self.load_slots > 0):
+                for l in range(ti.cast(prm[N_LOADS], ti.i32)):
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, l] + self.load_values[c, k + 1, l]) \
                             * dt * vn
             if ti.static(self.pressure):
                 if fixed == 0:
-                    self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, self.n_loads]
-                                                     + self.load_values[c, k + 1, self.n_loads]) * a * b * dt * vn
+                    self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, self.load_slots]
+                                                     + self.load_values[c, k + 1, self.load_slots]) * a * b * dt * vn
             bad = int(not (ti.abs(wn) <= 1e100))
         if ti.static(mode == DIAGNOSE):
             e = _kinetic(m, self.v[c, i, j], dt * f / m)
@@ -178,46 +169,45 @@ class EquivalentShear:
         return ti.Vector([ke, ke_mod])
 
     @ti.func
-    def _plain_row(self, c, i):
+    def _plain_row(self, c, prm: ti.template(), i):
         """1 for a row whose inner nodes take the edge-free path: not an edge row, no point load."""
-        plain = int(0 < i and i < self.nx - 1)
-        for l in ti.static(range(self.n_loads)):
-            if i == self.load_i[c, l]:
-                plain = 0
+        plain = int(0 < i and i < self._nx(prm) - 1)
+        if ti.static(self.load_slots > 0):
+            for l in range(ti.cast(prm[N_LOADS], ti.i32)):
+                if i == self.load_i[c, l]:
+                    plain = 0
         return plain
 
     @ti.func
-    def _shear_row(self, c, prm, i, mode: ti.template(), k):
+    def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
-        In the time step and the diagnostics the inner nodes of a plain row run through a loop
-        without edge tests, which LLVM vectorises; the other modes compile the general loop only.
+        In the time step the inner nodes of a plain row run through a loop without edge tests,
+        which LLVM vectorises; the other modes compile the general loop only.
         """
         acc = ti.Vector([0.0, 0.0, 0.0])   # non-finite deflections, kinetic energies of the row
-        if ti.static(not self.beam and (mode == STEP or mode == DIAGNOSE)):
-            if self._plain_row(c, i) == 1:
-                last = self.ny - 1
-                s_y, t = self._y_bending_and_twist_sums(c, i, 0)
+        if ti.static(not self.beam and mode == STEP):
+            if self._plain_row(c, prm, i) == 1:
+                last = self._ny(prm) - 1
+                s_y, t = self._y_bending_and_twist_sums(c, prm, i, 0)
                 acc += self._node_update(c, prm, i, 0, s_y, t, False, mode, k)
-                dym = 1.0
-                dyp = 1.0
+                cl0 = prm[CLAMP + 2]
+                cl1 = prm[CLAMP + 3]
                 for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
-                    if ti.static(self.e_y0 == CLAMPED):
-                        dym = 1.0 + float(j == 1)   # 2 next to a clamped edge, as above
-                    if ti.static(self.e_y1 == CLAMPED):
-                        dyp = 1.0 + float(j == last - 1)
+                    dym = 1.0 + cl0 * float(j == 1)   # 2 next to a clamped edge, as above
+                    dyp = 1.0 + cl1 * float(j == last - 1)
                     s_y = -2.0 * self.my[c, i, j] + dym * self.my[c, i, j - 1] + dyp * self.my[c, i, j + 1]
                     t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
                     acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k)
-                s_y, t = self._y_bending_and_twist_sums(c, i, last)
+                s_y, t = self._y_bending_and_twist_sums(c, prm, i, last)
                 acc += self._node_update(c, prm, i, last, s_y, t, False, mode, k)
             else:
-                for j in range(self.ny):
-                    s_y, t = self._y_bending_and_twist_sums(c, i, j)
+                for j in range(self._ny(prm)):
+                    s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
                     acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k)
         elif ti.static(not self.beam):
-            for j in range(self.ny):
-                s_y, t = self._y_bending_and_twist_sums(c, i, j)
+            for j in range(self._ny(prm)):
+                s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
                 acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k)
         else:
             acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k)

@@ -18,7 +18,7 @@ from .ledger import ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
 
 class TwistingJoints:
     @ti.func
-    def _cell_cracked(self, c, prm, i, j):
+    def _cell_cracked(self, c, prm: ti.template(), i, j):
         """A twist cell breaks when a crack reaches one of its corners (see README): a broken
         joint there (joint mode) or a failed element (element mode)."""
         cracked = 0
@@ -31,7 +31,7 @@ class TwistingJoints:
         return cracked
 
     @ti.func
-    def _twisting_joint_at(self, c, prm, i, j, cr, record: ti.template(), linear: ti.template()):
+    def _twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record: ti.template(), linear: ti.template()):
         """Twist cell (i..i+1, j..j+1) with cross difference cr [m]: its generalised force into mt.
         Returns its elastic energy [J] when record (the row adds it to the ledger once)."""
         t = prm[KT] * cr   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
@@ -50,7 +50,7 @@ class TwistingJoints:
         return e
 
     @ti.func
-    def _plastic_twisting_joint_at(self, c, prm, i, j, cr, record: ti.template(), linear: ti.template()):
+    def _plastic_twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record: ti.template(), linear: ti.template()):
         """The same cell with the moment law (twisting="plastic"): T = kt (c - c_p), or the return
         map; a cracked cell releases 1/2 T_n (c - c_p) (what it held plus the work done since, as
         a bending joint). Returns (elastic energy 1/2 T^2/kt if record, plastic work, 1 if the cell
@@ -87,11 +87,11 @@ class TwistingJoints:
         return ti.Vector([e, dwp, n_y])
 
     @ti.func
-    def _twisting_row(self, c, prm, i, record: ti.template(), linear: ti.template()):
+    def _twisting_row(self, c, prm: ti.template(), i, record: ti.template(), linear: ti.template()):
         """The twist cells of row i (i < nx - 1)."""
         if ti.static(self.plastic_twist):
             acc = self._plastic_twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
-            for j in range(1, self.ny - 1):
+            for j in range(1, self._ny(prm) - 1):
                 acc += self._plastic_twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
             if ti.static(record):
                 self.diag[c, ELASTIC] += acc[0]
@@ -101,7 +101,7 @@ class TwistingJoints:
         else:
             # the row's first cell outside the loop over the others lets LLVM vectorise that loop
             e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
-            for j in range(1, self.ny - 1):
+            for j in range(1, self._ny(prm) - 1):
                 e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
             if ti.static(record):
                 self.diag[c, ELASTIC] += e

@@ -68,29 +68,48 @@ def test_fully_plastic_combinations_lie_on_the_interaction_curve(angle):
 
 
 def test_unloading_is_elastic_and_reversed_yield_comes_after_2_m0():
+    """Bending to 5 kappa_0 and back to -5 kappa_0. The property: the layered section unloads with
+    the elastic slope EI until its outermost fibre (z = Z_MAX h, at +sigma_0) reaches -sigma_0,
+    i.e. until the moment has changed by 2 sigma_0 EI / (E Z_MAX h) = M0 / Z_MAX (2 M0 for a
+    continuous section; 1 / (2 Z_MAX) = 1.065 times that at 16 layers); then it yields back. The
+    isotropic small-mode joint instead stays elastic until the moment reaches -M_bb: a change of
+    2 M_bb = 2 x 1.5 M0 (1 - (1/5)^2 / 3) = 2.96 M0 (eq. 12 at 5 kappa_0)."""
     up = np.linspace(0, 5 * K0, 501)[1:]
     down = np.linspace(5 * K0, -5 * K0, 2001)[1:]
+    step = EI * (down[0] - down[1])          # the elastic moment change per step of the path (0.005 M0)
     kappa = np.concatenate([up, down])
     r = path(np.zeros_like(kappa), kappa)
     m_top = r["M"][up.size - 1]
     m_down = r["M"][up.size:]
     dm = m_top - m_down
     dk = 5 * K0 - down
-    # elastic slope while the moment has changed by less than 2 M0 (every fibre reverses elastically)
-    early = dm < 1.99 * M0
-    assert early.sum() > 100
-    assert np.allclose(dm[early], EI * dk[early], rtol=1e-10)
-    # and yielding again soon after: the first fibre reverses at 2 sigma_0 over its strain range
+    # every point of the reversal, classified: elastic = on the elastic line to rtol
+    elastic = np.isclose(dm, EI * dk, rtol=1e-10, atol=0)
+    n = int(elastic.sum())
+    assert n > 100 and elastic[:n].all() and not elastic[n:].any()   # elastic first, then never again
     first = 2 * S0 / (E * Z_MAX * H) * EI    # the moment change at which the outer fibre yields back
+    assert first == pytest.approx(M0 / Z_MAX, rel=1e-12)
+    largest = dm[elastic].max()
+    print(f"largest elastic moment change {largest / M0:.4f} M0 (outer fibre: {first / M0:.4f} M0)")
+    assert first - step <= largest <= first      # reversed yield at the outer fibre's, to one step
+    assert 2 * M0 <= largest <= 2 * M0 / (2 * Z_MAX)     # 2 M0, up to the layers' resolution (< 7 %)
+    # and yielding again soon after: past the outer fibre's reversal the section is softer
     late = dk > 1.05 * first / EI
     assert np.all(dm[late] < 0.999 * EI * dk[late])
     assert m_down[-1] == pytest.approx(-MP * (1 - (1 / 5) ** 2 / 3), rel=0.01)   # eq. 12 reversed
     # the isotropic reading of small mode stays elastic down to -M_bb(theta_B): a wider loop
     k = EI / 0.01                        # a joint of length 0.01 m: theta = kappa * 0.01
     iso = moment_angle_path(kappa * 0.01, k=k, m0=M0)
-    iso_dm = iso["moment"][up.size - 1] - iso["moment"][up.size:]
-    iso_elastic = np.isclose(iso_dm, k * dk * 0.01, rtol=1e-9)
-    assert iso_dm[iso_elastic].max() > 2.9 * M0 > 2.2 * M0 > dm[early].max()
+    m_bb = iso["moment"][up.size - 1]
+    assert m_bb == pytest.approx(eq12(5 * K0), rel=1e-9)          # eq. 12 on the way up
+    iso_dm = m_bb - iso["moment"][up.size:]
+    iso_elastic = np.isclose(iso_dm, k * dk * 0.01, rtol=1e-9, atol=0)
+    n_iso = int(iso_elastic.sum())
+    assert iso_elastic[:n_iso].all() and not iso_elastic[n_iso:].any()
+    iso_largest = iso_dm[iso_elastic].max()
+    print(f"isotropic joint: largest elastic moment change {iso_largest / M0:.4f} M0 (2 M_bb = {2 * m_bb / M0:.4f} M0)")
+    assert 2 * m_bb - step <= iso_largest <= 2 * m_bb * (1 + 1e-9)
+    assert 2 * m_bb == pytest.approx(2 * 1.5 * M0 * (1 - (1 / 5) ** 2 / 3), rel=1e-9)   # 2.96 M0
 
 
 def test_work_in_equals_stored_energy_plus_plastic_work():

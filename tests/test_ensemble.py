@@ -45,11 +45,12 @@ def assert_same_result(a, b, rtol=1e-12):
 
 @pytest.fixture(scope="module")
 def mixed():
-    """Impacts at four speeds (joint and element fracture, Hertz and linear contact: modelling
-    options are parameters of one structure) and two elastic plates under point loads (one a ramp
-    table): two structures in one Ensemble, and the same cases alone."""
+    """Impacts at three speeds (joint and element fracture, Hertz and linear contact: modelling
+    options are parameters of one structure; cases 3 and 6 each differ from case 2 in one option
+    alone) and two elastic plates under point loads (one a ramp table): two structures in one
+    Ensemble, and the same cases alone."""
     cases = [impact_case(150.0), elastic_case(1.0), impact_case(250.0),
-             impact_case(200.0, fracture_mode="element"), impact_case(300.0),
+             impact_case(250.0, fracture_mode="element"), impact_case(300.0),
              elastic_case([(0.0, 0.0), (0.002, 2.0)], dt=2e-6), impact_case(250.0, contact_law="linear")]
     probes = {"centre": (0.06, 0.06)}
     ens = td.Ensemble(cases)
@@ -74,10 +75,77 @@ def test_mixed_ensemble_equals_the_cases_run_alone(mixed):
     assert together[2].series["broken_joints"][-1] > 0
     assert together[4].series["broken_joints"][-1] >= together[2].series["broken_joints"][-1]
     assert together[0].series["plastic_work"][-1] > 0
-    # the options differ: element fracture and linear contact give other histories than the default
-    assert not np.allclose(together[3].ball_velocity, alone[0].ball_velocity)
-    assert not np.allclose(together[6].series["contact_force"], together[2].series["contact_force"])
     assert np.abs(together[1].series["energy_error"]).max() < 1e-12
+
+
+CASE_OPTIONS = ("plate", "loads", "dt", "safety", "allow_unstable", "fracture_mode", "kinematics", "element_mass",
+                "failed_elements", "twisting", "initial_deflection", "initial_velocity")
+
+
+def options_that_differ(a, b):
+    """The names of the options (and the ball's fields, "ball.<field>") in which cases a and b differ."""
+    import dataclasses
+
+    out = {n for n in CASE_OPTIONS if not np.array_equal(np.asarray(getattr(a, n), dtype=object),
+                                                         np.asarray(getattr(b, n), dtype=object))}
+    return out | {"ball." + f.name for f in dataclasses.fields(a.ball)
+                  if getattr(a.ball, f.name) != getattr(b.ball, f.name)}
+
+
+def _same_until(a, b, n, rtol=1e-12):
+    """The first n samples of results a and b agree (every series, the ball) to rtol of a's peak."""
+    for name in a.series:
+        x, y = a.series[name][:n], b.series[name][:n]
+        assert np.abs(x - y).max() <= rtol * max(np.abs(x).max(), 1e-300), name
+    for x, y in ((a.ball_position[:n], b.ball_position[:n]), (a.ball_velocity[:n], b.ball_velocity[:n])):
+        assert np.abs(x - y).max() <= rtol * np.abs(x).max()
+
+
+def test_the_fracture_mode_of_a_case_matters_only_once_something_breaks(mixed):
+    """Cases 2 and 3: the same impact at 250 m/s, joint against element fracture. Until the first
+    joint breaks (in either) they are the same problem and give the same histories; from then on
+    their own criteria break other joints and the ball sees another plate."""
+    cases, ens, together, alone = mixed
+    joint, element = together[2], together[3]
+    assert (cases[2].fracture_mode, cases[3].fracture_mode) == ("joint", "element")
+    assert options_that_differ(cases[2], cases[3]) == {"fracture_mode"}
+    broken = (joint.series["broken_joints"] > 0) | (element.series["broken_joints"] > 0)
+    first = int(np.argmax(broken))
+    assert broken.any() and first > 2 and joint.series["plastic_work"][first - 1] > 0   # yield came first
+    _same_until(joint, element, first)
+    assert not np.array_equal(joint.series["broken_joints"], element.series["broken_joints"])
+    v_j, v_e = joint.ball_velocity[-1, 2], element.ball_velocity[-1, 2]
+    assert abs(v_j - v_e) > 1e-6 * abs(v_j)      # far above the 1e-12 the same case repeats to
+
+
+def test_the_contact_law_of_a_case_is_its_own(mixed):
+    """Cases 2 and 6: the same impact at 250 m/s, Hertz against linear contact. Both touch at the
+    same sample (the ball's gap over its speed: a law does not act before contact), and there,
+    with one element sphere touched (the ball, centred over the centre node, reaches the next
+    spheres only 1.6 mm lower), each force F and contact energy U follow the case's own law (its
+    own indentation delta eliminated between them): Hertz F = K delta^1.5, U = 0.4 F delta with
+    K = 4/3 E* sqrt(R*), E* = E / (1 - nu^2), R* = R r / (R + r): F^(5/3) = K^(2/3) U / 0.4;
+    linear F = k delta, U = F delta / 2: F^2 = 2 k U. (Either law's relation is off by a factor
+    2 or more for the other law's F and U.)"""
+    cases, ens, together, alone = mixed
+    hertz, linear = together[2], together[6]
+    assert (cases[2].ball.contact_law, cases[6].ball.contact_law) == ("hertz", "linear")
+    # the linear law's stiffness is part of that option (Hertz has none)
+    assert options_that_differ(cases[2], cases[6]) == {"ball.contact_law", "ball.contact_stiffness"}
+    first = int(np.argmax(hertz.series["contact_force"] > 0))
+    assert first > 0 and int(np.argmax(linear.series["contact_force"] > 0)) == first
+    ball, plate = cases[2].ball, cases[2].plate
+    gap = ball.center[2] - ball.radius - 0.5 * plate.dx
+    assert hertz.t[first - 1] < gap / -ball.velocity[2] <= hertz.t[first]
+    _same_until(hertz, linear, first)            # no contact yet: the same state
+    r_e = 0.5 * plate.dx
+    K = 4.0 / 3.0 * plate.material.young / (1 - plate.material.poisson**2) * np.sqrt(ball.radius * r_e
+                                                                                   / (ball.radius + r_e))
+    k = cases[6].ball.contact_stiffness
+    f_h, u_h = hertz.series["contact_force"][first], hertz.series["contact_energy"][first]
+    f_l, u_l = linear.series["contact_force"][first], linear.series["contact_energy"][first]
+    assert f_h ** (5 / 3) == pytest.approx(K ** (2 / 3) * u_h / 0.4, rel=1e-9)
+    assert f_l**2 == pytest.approx(2 * k * u_l, rel=1e-9)
 
 
 def test_each_case_keeps_its_own_time_step(mixed):

@@ -71,14 +71,37 @@ def test_first_fracture_is_at_the_centre_within_20_us(table1):
 
 def test_the_ball_is_stopped_and_pushed_back_up(table1):
     """README, 315 us: not perforated. The ball loses 97 % of its speed in the first 110 us
-    (it then drifts down at a few m/s, off contact) and is moving back up at the end."""
+    (it then drifts down at a few m/s, off contact) and is moving back up at the end.
+
+    The contact force is the only force on the ball (no gravity in the model), so: it is zero until
+    the ball has closed its gap to the centre element's sphere (gap / V0), the ball's momentum
+    changes by the force's impulse, and while it drifts off contact it flies in a straight line at
+    a constant speed, until the plate comes back and pushes it up (contact again)."""
     res, _, plate, ball = table1
     t, z, vz = res.t, res.ball_position[:, 2], res.ball_velocity[:, 2]
+    f = res.series["contact_force"]
     assert z.min() > 0.0                                   # its centre never reaches the mid-surface
     slow = (t >= 110e-6) & (vz <= 0)
     assert slow.sum() > 100 and np.max(np.abs(vz[slow])) < 0.03 * V0
     assert vz[-1] > 0 and z[-1] > z[np.argmax(vz > 0)]     # moving up, and has risen since it turned
-    assert res.series["contact_force"][t >= 110e-6].min() == 0.0
+    # first contact when the gap is closed, not before; a force (and a slower ball) right after
+    gap = ball.center[2] - ball.radius - 0.5 * plate.dx
+    t_contact = gap / V0
+    assert gap > 0 and np.all(f[t < t_contact] == 0.0) and np.all(vz[t < t_contact] == -V0)
+    first = int(np.argmax(f > 0))
+    assert t[first - 1] < t_contact <= t[first] and vz[first] > -V0
+    # momentum: m (vz - V0) is the impulse of the contact force (trapezoids on the 1 us samples)
+    impulse = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))])
+    assert np.max(np.abs(ball.mass * (vz - vz[0]) - impulse)) < 0.01 * ball.mass * V0
+    # the drift from 110 us: off contact until the plate comes back (a contact again, which turns
+    # the ball up), and in free flight there
+    k0 = int(np.searchsorted(t, 110e-6 - 1e-12))
+    back = k0 + int(np.argmax(f[k0:] > 0))
+    assert f[back] > 0 and back - k0 > 10 and np.all(f[k0:back] == 0.0)
+    assert vz[back - 1] < 0 < vz[-1]
+    drift_v = vz[k0:back]
+    assert np.all(np.abs(drift_v - drift_v[0]) <= 1e-12 * V0)
+    assert np.allclose(z[k0:back], z[k0] + drift_v[0] * (t[k0:back] - t[k0]), rtol=0, atol=1e-12 * z[k0])
 
 
 def test_the_plastic_zone_is_longer_along_the_axes_than_the_diagonals_at_160_us(table1):

@@ -1,15 +1,94 @@
 """Shared test set-up: one Taichi initialisation (CPU, float64) with the offline kernel cache in a
-writable folder, so the suite compiles each kernel once."""
+writable folder, so the suite compiles each kernel once; and what tells whether a GPU backend is
+really installed here (``gpu_backend_installed``), independently of taichi_dem's own detection."""
 import functools
 import importlib.util
+import json
 import os
 import pathlib
+import subprocess
 import sys
 
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 os.environ.setdefault("TAICHI_DEM_CACHE", str(ROOT / ".taichi_cache"))
+
+
+# ---------------------------------------------------------------------- is a GPU backend installed?
+# A requested backend that td.init cannot start falls back to the CPU, and the GPU tests then skip.
+# That must not hide a detection bug: where the backend is installed, falling back is a failure.
+# These checks look at the system itself (driver files and libraries, in a child process that may
+# crash safely), not at taichi_dem or Taichi.
+VULKAN_ICD_DIRS = ("/usr/share/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/etc/vulkan/icd.d")
+
+_LOAD = ("import ctypes, sys\n"
+         "for name in sys.argv[1:]:\n"
+         "    ctypes.CDLL(name)\n")
+
+_CUDA = ("import ctypes\n"
+         "c = ctypes.CDLL('libcuda.so.1')\n"
+         "n = ctypes.c_int(0)\n"
+         "assert c.cuInit(0) == 0, 'cuInit failed'\n"
+         "assert c.cuDeviceGetCount(ctypes.byref(n)) == 0, 'cuDeviceGetCount failed'\n"
+         "print(n.value)\n")
+
+
+def _child(code, *args):
+    try:
+        return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _vulkan_icd_files():
+    listed = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if listed:
+        return [pathlib.Path(p) for p in listed.split(os.pathsep) if p]
+    dirs = list(VULKAN_ICD_DIRS)
+    dirs += [os.path.join(d, "vulkan", "icd.d") for d in os.environ.get("XDG_DATA_DIRS", "").split(os.pathsep) if d]
+    return sorted({f for d in dirs for f in pathlib.Path(d).glob("*.json")})
+
+
+@functools.lru_cache(maxsize=None)
+def vulkan_installed():
+    """Evidence that a Vulkan driver is installed (an ICD file, e.g. Mesa lavapipe's
+    /usr/share/vulkan/icd.d/lvp_icd.x86_64.json, whose driver library and libvulkan.so.1 both
+    load), or None."""
+    for icd in _vulkan_icd_files():
+        try:
+            lib = json.loads(icd.read_text())["ICD"]["library_path"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if "/" in lib and not os.path.isabs(lib):
+            lib = str(icd.parent / lib)              # relative to the ICD file
+        proc = _child(_LOAD, "libvulkan.so.1", lib)
+        if proc is not None and proc.returncode == 0:
+            return f"the Vulkan ICD {icd} (driver {lib}) and libvulkan.so.1 load"
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def cuda_installed():
+    """Evidence that CUDA is usable (libcuda.so.1 loads, cuInit succeeds, a device is there), or None."""
+    proc = _child(_CUDA)
+    if proc is None or proc.returncode != 0:
+        return None
+    try:
+        n = int(proc.stdout.split()[-1])
+    except (ValueError, IndexError):
+        return None
+    return f"libcuda.so.1 initialises and sees {n} device(s)" if n > 0 else None
+
+
+@pytest.fixture(scope="session")
+def gpu_backend_installed():
+    """gpu_backend_installed(arch): evidence (a sentence) that backend arch ("vulkan", "cuda") is
+    installed here, or None where it is not (then a test of it may skip)."""
+    def check(arch):
+        return {"vulkan": vulkan_installed, "cuda": cuda_installed}[arch]()
+
+    return check
 
 
 @pytest.fixture(scope="session", autouse=True)

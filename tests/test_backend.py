@@ -102,10 +102,13 @@ def test_init_keeps_taichis_banner_off_standard_output():
     assert proc.stdout == ""
 
 
-def test_cuda_without_cuda_warns_and_runs_on_the_cpu():
+def test_cuda_without_cuda_warns_and_runs_on_the_cpu(gpu_backend_installed):
+    """Where CUDA is installed (libcuda initialises and sees a device) it runs there, silently;
+    elsewhere it warns and runs on the CPU. Which of the two is decided by the system, not by td.init."""
+    cuda = gpu_backend_installed("cuda")
     out, _ = init_and_step("cuda")
-    if out["used"] == "cuda":
-        assert out["warnings"] == []
+    if cuda:
+        assert out["used"] == "cuda" and out["warnings"] == [], f"{cuda}, yet td.init gave {out}"
         return
     assert out["used"] == "cpu"
     assert len(out["warnings"]) == 1
@@ -113,38 +116,67 @@ def test_cuda_without_cuda_warns_and_runs_on_the_cpu():
     assert "arch='cuda'" in msg and "CUDA is not available" in msg and "running on the CPU" in msg
 
 
-def test_gpu_without_any_gpu_driver_warns_and_runs_on_the_cpu():
-    # no Vulkan driver (an empty ICD list), no display for OpenGL: "gpu" must not crash
+def test_gpu_without_any_gpu_driver_warns_and_runs_on_the_cpu(gpu_backend_installed):
+    # no Vulkan driver (an empty ICD list), no display for OpenGL: "gpu" must not crash; what is
+    # left is CUDA, where it is installed
+    cuda = gpu_backend_installed("cuda")
     out, _ = init_and_step("gpu", env_extra={"VK_ICD_FILENAMES": str(ROOT / "no-such-icd.json"),
+                                             "VK_DRIVER_FILES": str(ROOT / "no-such-icd.json"),
                                              "DISPLAY": "", "WAYLAND_DISPLAY": ""})
-    if out["used"] != "cpu":     # a CUDA machine
-        assert out["used"] == "cuda"
+    if cuda:
+        assert out["used"] == "cuda" and out["warnings"] == [], f"{cuda}, yet td.init gave {out}"
         return
+    assert out["used"] == "cpu"
     assert len(out["warnings"]) == 1 and "no GPU backend" in out["warnings"][0]
 
 
+# Taichi's own start of OpenGL, in a child process (it may die there), with nothing of taichi_dem
+RAW_OPENGL = """
+import taichi as ti
+ti.init(arch=ti.opengl, default_fp=ti.f64, offline_cache=False)
+print("RAW " + str(ti.lang.impl.current_cfg().arch))
+"""
+
+
 def test_opengl_is_probed_safely():
-    # Taichi 1.7's own OpenGL probe kills the process (SIGSEGV) without a display
-    out, _ = init_and_step("opengl", env_extra={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
-    assert out["used"] in ("opengl", "cpu")
-    if out["used"] == "cpu":
+    """Taichi 1.7's own OpenGL probe kills the process (SIGSEGV) without a display where EGL has
+    no headless device (Mesa here). td.init asks in a child process, so it lives and gives the
+    one answer Taichi's own start gives when run alone: OpenGL where that starts OpenGL, else the
+    CPU with one warning."""
+    no_display = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    raw = run_py(RAW_OPENGL, env_extra=dict(no_display, ENABLE_TAICHI_HEADER_PRINT="0"))
+    starts = raw.returncode == 0 and "RAW Arch.opengl" in raw.stdout
+    print(f"Taichi's own OpenGL start without a display: exit status {raw.returncode}, "
+          f"{'OpenGL' if starts else 'no OpenGL'}")
+    out, _ = init_and_step("opengl", env_extra=no_display)    # returns only if the process lived
+    assert out["used"] == ("opengl" if starts else "cpu"), (out, raw.returncode, raw.stderr[-2000:])
+    if starts:
+        assert out["warnings"] == []
+    else:
         assert len(out["warnings"]) == 1 and "OpenGL does not start" in out["warnings"][0]
 
 
-def test_vulkan_runs_there_or_warns():
+def test_vulkan_runs_there_or_warns(gpu_backend_installed):
+    """Where a Vulkan driver is installed (an ICD file whose driver and libvulkan load: lavapipe
+    on a machine without a GPU) it runs there, silently; elsewhere it warns and runs on the CPU."""
+    vulkan = gpu_backend_installed("vulkan")
     out, _ = init_and_step("vulkan")
-    if out["used"] == "vulkan":
-        assert out["warnings"] == []
+    if vulkan:
+        assert out["used"] == "vulkan" and out["warnings"] == [], f"{vulkan}, yet td.init gave {out}"
     else:
-        assert out["used"] == "cpu" and "Vulkan is not available" in out["warnings"][0]
+        assert out["used"] == "cpu" and len(out["warnings"]) == 1
+        assert "Vulkan is not available" in out["warnings"][0]
 
 
-def test_a_backend_without_float64_falls_back_to_the_cpu():
+def test_a_backend_without_float64_falls_back_to_the_cpu(gpu_backend_installed):
+    vulkan = gpu_backend_installed("vulkan")
+    if not vulkan:
+        pytest.skip("no Vulkan driver installed here (no ICD file in /usr/share/vulkan/icd.d whose driver and "
+                    "libvulkan.so.1 load): apt-get install mesa-vulkan-drivers libvulkan1")
     out, _ = init_and_step("vulkan", patch="backend._float64_ok = lambda ti: 'simulated: no shaderFloat64'")
-    if out["used"] == "cpu" and "Vulkan is not available" in out["warnings"][0]:
-        pytest.skip("Vulkan is not available here (apt-get install mesa-vulkan-drivers libvulkan1)")
     assert out["used"] == "cpu"
-    assert len(out["warnings"]) == 1 and "no usable float64" in out["warnings"][0]
+    # Vulkan started (then failed the simulated float64 test): not "Vulkan is not available"
+    assert len(out["warnings"]) == 1 and "no usable float64" in out["warnings"][0], f"{vulkan}, yet {out}"
     assert "simulated: no shaderFloat64" in out["warnings"][0]
 
 

@@ -3,7 +3,9 @@
 Each backend runs in its own process (Taichi initialises once per process): the CPU, Vulkan (on
 a machine without a GPU this is Mesa's software driver lavapipe, `apt-get install
 mesa-vulkan-drivers libvulkan1`, which runs the very SPIR-V a GPU would get) and CUDA. A backend
-that is not available here (td.init falls back to the CPU) is skipped with the reason.
+that is not installed here is skipped with the reason; one that is installed (a Vulkan ICD file
+whose driver and libvulkan load; libcuda that initialises and sees a device: conftest's
+gpu_backend_installed) must run: td.init falling back to the CPU there is a failure.
 
 On the GPU backends a step is one launch of parallel loops (stepping="per_step"), on the CPU a
 serial fused loop; both are the same arithmetic, except that sums by atomic addition (the
@@ -133,18 +135,20 @@ def _env():
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """Run the driver on every backend at once (one process each); {arch: (info, arrays or None)}."""
+def runs(tmp_path_factory, gpu_backend_installed):
+    """Run the driver on every backend at once (one process each); {arch: (info, arrays or None)}.
+    The CPU reference runs alongside where a GPU backend is installed, else only if a GPU run
+    still produced arrays (then the detection missed it); otherwise every test skips."""
     folder = tmp_path_factory.mktemp("gpu_parity")
-    procs = {}
-    for arch in ("cpu", "vulkan", "cuda"):
+    installed = {arch: gpu_backend_installed(arch) for arch in ("vulkan", "cuda")}
+
+    def start(arch):
         out = folder / arch
-        procs[arch] = (out, subprocess.Popen([sys.executable, "-c", DRIVER, arch, str(out), repr(LINEAR_DT),
-                                              str(LINEAR_STEPS), str(BALL_STEPS), str(ENSEMBLE_STEPS)],
-                                             cwd=ROOT, env=_env(),
-                                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-    results = {}
-    for arch, (out, proc) in procs.items():
+        return out, subprocess.Popen([sys.executable, "-c", DRIVER, arch, str(out), repr(LINEAR_DT),
+                                      str(LINEAR_STEPS), str(BALL_STEPS), str(ENSEMBLE_STEPS)],
+                                     cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def collect(out, proc):
         try:
             _, err = proc.communicate(timeout=600)
         except subprocess.TimeoutExpired:
@@ -152,11 +156,19 @@ def runs(tmp_path_factory):
             _, err = proc.communicate()
         info_path = out.with_suffix(".json")
         if proc.returncode != 0 or not info_path.exists():
-            results[arch] = ({"error": f"exit status {proc.returncode}", "stderr": err[-4000:]}, None)
-            continue
+            return {"error": f"exit status {proc.returncode}", "stderr": err[-4000:]}, None
         info = json.loads(info_path.read_text())
         arrays = dict(np.load(out.with_suffix(".npz"))) if out.with_suffix(".npz").exists() else None
-        results[arch] = (info, arrays)
+        return info, arrays
+
+    archs = ["vulkan", "cuda"] + (["cpu"] if any(installed.values()) else [])
+    procs = {arch: start(arch) for arch in archs}
+    results = {arch: collect(*procs[arch]) for arch in archs}
+    if "cpu" not in results:
+        ran = [a for a in ("vulkan", "cuda") if results[a][1] is not None or "error" in results[a][0]]
+        results["cpu"] = collect(*start("cpu")) if ran else ({"not_run": "no GPU backend ran"}, None)
+    for arch, evidence in installed.items():
+        results[arch][0]["installed"] = evidence
     return results
 
 
@@ -165,8 +177,12 @@ def _backend(runs, arch):
     if "error" in info:
         pytest.fail(f"the {arch} run failed ({info['error']}):\n{info['stderr']}")
     if arrays is None:
-        pytest.skip(f"{arch} is not available here, td.init fell back to the CPU: "
-                    + "; ".join(info["warnings"] or ["(no warning)"]))
+        fell_back = "; ".join(info.get("warnings") or ["(no warning)"])
+        if arch != "cpu" and info.get("installed"):
+            pytest.fail(f"{arch} is installed here ({info['installed']}), yet td.init fell back to the CPU: "
+                        + fell_back)
+        pytest.skip(f"{arch} is not installed here (conftest.gpu_backend_installed found no driver); td.init "
+                    f"fell back to the CPU: " + fell_back)
     assert info["used"] == arch
     return info, arrays
 
@@ -184,8 +200,8 @@ def _first(series, t):
 
 @pytest.mark.parametrize("arch", ["vulkan", "cuda"])
 def test_linear_plate_matches_the_cpu_to_round_off(runs, arch):
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
     cpu_info, cpu = _backend(runs, "cpu")
-    info, gpu = _backend(runs, arch)
     assert info["linear_stepping"] == "per_step" and cpu_info["linear_stepping"] == "fused"
     assert np.array_equal(cpu["lin_t"], gpu["lin_t"])
     assert np.abs(cpu["lin_w"]).max() > 0      # the load did something
@@ -197,8 +213,8 @@ def test_linear_plate_matches_the_cpu_to_round_off(runs, arch):
 
 @pytest.mark.parametrize("arch", ["vulkan", "cuda"])
 def test_ball_impact_matches_the_cpu(runs, arch):
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
     cpu_info, cpu = _backend(runs, "cpu")
-    info, gpu = _backend(runs, arch)
     assert np.array_equal(cpu["ball_t"], gpu["ball_t"])
     # the same events
     s = "ball_series_"
@@ -225,8 +241,8 @@ def test_ensemble_of_impacts_matches_the_cpu(runs, arch):
     """The ensemble path (three impacts with different options in one structure, per-step launches
     over (case, row) on the GPU, serial cases spread over threads on the CPU) gives each case the
     CPU's history."""
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
     cpu_info, cpu = _backend(runs, "cpu")
-    info, gpu = _backend(runs, arch)
     assert info["ensemble_structures"] == cpu_info["ensemble_structures"] == 1
     for k in range(cpu_info["ensemble_cases"]):
         assert np.array_equal(cpu[f"ens{k}_t"], gpu[f"ens{k}_t"])
@@ -240,8 +256,8 @@ def test_ensemble_of_impacts_matches_the_cpu(runs, arch):
 def test_plastic_twisting_impact_matches_the_cpu(runs, arch):
     """The three readings of the paper together (sphere masses, failed elements vanishing, plastic
     twisting joints: their own structure) give the CPU's history on the GPU path."""
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
     cpu_info, cpu = _backend(runs, "cpu")
-    info, gpu = _backend(runs, arch)
     assert info["twist_stepping"] == "per_step" and cpu_info["twist_stepping"] == "fused"
     assert np.array_equal(cpu["tw_t"], gpu["tw_t"])
     assert cpu["tw_broken"][-1] > 0 and np.abs(cpu["tw_theta_p_twist"]).max() > 0
@@ -255,8 +271,8 @@ def test_plastic_twisting_impact_matches_the_cpu(runs, arch):
 def test_von_karman_impact_matches_the_cpu(runs, arch):
     """Von Karman kinematics with the layered section points, surface-strain fracture and the 3D
     contact (Table 1 at 400 m/s) give the CPU's history on the GPU path."""
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
     cpu_info, cpu = _backend(runs, "cpu")
-    info, gpu = _backend(runs, arch)
     assert info["vk_stepping"] == "per_step" and cpu_info["vk_stepping"] == "fused"
     assert np.array_equal(cpu["vk_t"], gpu["vk_t"])
     assert cpu["vk_broken"][-1] > 0 and cpu["vk_plastic"][-1] > 0 and cpu["vk_membrane"].max() > 0

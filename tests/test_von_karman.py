@@ -349,9 +349,10 @@ json.dump(info, open(out + ".json", "w"))
 '''
 
 
-def test_vulkan_agrees_in_von_karman_mode(tmp_path):
+def test_vulkan_agrees_in_von_karman_mode(tmp_path, gpu_backend_installed):
     """The per-step SPIR-V path (Vulkan; lavapipe on a machine without a GPU) gives the CPU's
-    fused answers; skipped where Vulkan is not available (td.init falls back to the CPU)."""
+    fused answers; skipped where no Vulkan driver is installed (conftest.gpu_backend_installed),
+    a failure where one is and td.init falls back to the CPU all the same."""
     import json
     import os
     import pathlib
@@ -363,15 +364,25 @@ def test_vulkan_agrees_in_von_karman_mode(tmp_path):
     env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env.setdefault("TAICHI_DEM_CACHE", str(root / ".taichi_cache"))
     env.pop("TI_ARCH", None)
-    procs = {a: subprocess.Popen([sys.executable, "-c", VK_DRIVER, a, str(tmp_path / a)], cwd=root, env=env,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for a in ("cpu", "vulkan")}
-    for a, p in procs.items():
+    def start(a):
+        return subprocess.Popen([sys.executable, "-c", VK_DRIVER, a, str(tmp_path / a)], cwd=root, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def finish(a, p):
         _, err = p.communicate(timeout=600)
         assert p.returncode == 0, err[-3000:]
-    info = {a: json.loads((tmp_path / f"{a}.json").read_text()) for a in procs}
+        return json.loads((tmp_path / f"{a}.json").read_text())
+
+    vulkan = gpu_backend_installed("vulkan")
+    # the CPU reference alongside where Vulkan is installed; else only if Vulkan ran all the same
+    procs = {a: start(a) for a in (("cpu", "vulkan") if vulkan else ("vulkan",))}
+    info = {a: finish(a, p) for a, p in procs.items()}
     if info["vulkan"]["used"] != "vulkan":
-        pytest.skip("Vulkan is not available here (td.init fell back to the CPU)")
+        assert not vulkan, f"{vulkan}, yet td.init fell back to the CPU: {info['vulkan']}"
+        pytest.skip("no Vulkan driver installed here (no ICD file whose driver and libvulkan.so.1 load); "
+                    "td.init fell back to the CPU")
+    if "cpu" not in info:
+        info["cpu"] = finish("cpu", start("cpu"))
     assert info["cpu"]["stepping"] == "fused" and info["vulkan"]["stepping"] == "per_step"
     cpu, gpu = (np.load(tmp_path / f"{a}.npz") for a in ("cpu", "vulkan"))
     for key in ("w", "u", "v", "c", "membrane", "kinetic"):

@@ -19,6 +19,7 @@ the same examples on every run, their kernels then come from the offline cache).
 
 The runs use the default stepping (fused on the CPU for these small plates).
 """
+import json
 import os
 import pathlib
 import subprocess
@@ -36,7 +37,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 EDGE = st.sampled_from(["clamped", "simply_supported", "free"])
-FEW = settings(max_examples=10, deadline=None, derandomize=True, print_blob=True,
+# database=None: no example database (.hypothesis/) replays what an earlier run stored
+FEW = settings(max_examples=10, deadline=None, derandomize=True, database=None, print_blob=True,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
@@ -202,31 +204,49 @@ def test_safety_0_3_closes_the_ledger_of_the_single_node_plastic_plate(sim_facto
     assert s["plastic_work"][-1] == pytest.approx(ref["plastic_work"][-1], rel=0.03)
 
 
-FUSED_7x7 = """
-    import time
+FUSED_SMALL = """
+    import json, time
     import taichi_dem as td
     td.init("cpu")
     mat = td.Material(young=70e9, density=2700.0)
-    plate = td.Plate(size=(1.0, 1.0), shape=(7, 7), thickness=0.01, material=mat,
-                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
-    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=1.0)], stepping="fused")
-    t = time.perf_counter()
-    sim.run(10 * sim.dt)
-    print("compiled and ran in", time.perf_counter() - t)
+    out = {}
+    for n in (12, 7):       # a control size first, then a size Taichi 1.7.4 once took minutes on
+        plate = td.Plate(size=(1.0, 1.0), shape=(n, n), thickness=0.01, material=mat,
+                         edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+        t = time.perf_counter()
+        sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=1.0)], stepping="fused")
+        sim.run(10 * sim.dt)
+        out[n] = {"seconds": time.perf_counter() - t, "stepping": sim.stepping, "steps": sim.step_count,
+                  "w_max": float(sim.snapshot()["w"].max())}
+    print("RESULT " + json.dumps(out))
 """
 
 
 def test_fused_kernel_compiles_quickly_for_small_plates(tmp_path):
-    env = dict(os.environ, TAICHI_DEM_CACHE=str(tmp_path / "cache"))   # a real compile, not a cache hit
+    """Taichi 1.7.4's LLVM once took minutes on the fused kernel of 6..8-point plates (the serial
+    step loop around constant-bound nested loops), seconds on other sizes. Every kernel has the
+    grid size as a compile-time constant, so a 12 x 12 and a 7 x 7 plate compile the same kernels:
+    in one process, from an empty kernel cache (a real compile, not a cache hit), the 7 x 7 one
+    builds, compiles and runs its 10 fused steps within a few times the 12 x 12 one's time (about
+    the same, measured). A ratio, not a time: these machines are shared and their speed varies."""
+    cache = tmp_path / "cache"
+    env = dict(os.environ, TAICHI_DEM_CACHE=str(cache))   # a real compile, not a cache hit
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(FUSED_7x7)], cwd=ROOT, env=env,
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(FUSED_SMALL)], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        # Taichi 1.7.4's LLVM once took minutes on the fused kernel of 6..8-point plates (the serial
-        # step loop around constant-bound nested loops); it now takes ~2 s. The limit only catches a hang.
-        out, err = proc.communicate(timeout=180)
+        out, err = proc.communicate(timeout=360)     # only catches a hang
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
         raise
     assert proc.returncode == 0, err[-3000:]
+    line = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
+    assert line, out + err[-3000:]
+    runs = {int(n): r for n, r in json.loads(line[-1][len("RESULT "):]).items()}
+    print(runs)
+    for n, r in runs.items():
+        assert r["stepping"] == "fused" and r["steps"] == 10, (n, r)
+        assert 0 < r["w_max"] < float("inf"), (n, r)        # the load moved the plate
+    assert any(cache.glob("*.tic")), "nothing compiled into the fresh kernel cache"
+    assert runs[7]["seconds"] < 3 * runs[12]["seconds"], runs

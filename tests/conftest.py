@@ -1,6 +1,23 @@
 """Shared test set-up: one Taichi initialisation (CPU, float64) with the offline kernel cache in a
 writable folder, so the suite compiles each kernel once; and what tells whether a GPU backend is
-really installed here (``gpu_backend_installed``), independently of taichi_dem's own detection."""
+really installed here (``gpu_backend_installed``), independently of taichi_dem's own detection.
+
+What persists between test runs, and why no test compares against a value an earlier run stored:
+
+- $TAICHI_DEM_CACHE (.taichi_cache) holds Taichi's offline kernel cache: compiled code, keyed by
+  the kernel's source and the compile options, never a result. A hit gives the same machine code
+  a fresh compile would, so every number a test checks is still computed in its own run. (Tests
+  that time a compile point the cache at a fresh folder.)
+- The same folder holds taichi_dem_spectral_radius.json, the dimensionless spectral radius of each
+  structure (taichi_dem.stability), a *computed value* from which the critical step follows.
+  Read back from an earlier run (e.g. before the operator changed) it would let a critical-step
+  test pass against a stale estimate, so it is deleted below when the session starts: every
+  estimate used in a session (subprocesses included, they read the file) is made in that session.
+- hypothesis' example database (.hypothesis/) would replay inputs of earlier runs; the property
+  tests run with database=None (and derandomize=True: the same examples on every run).
+- .pytest_cache only orders reruns (--lf); no test reads it. Files the tests write go to tmp_path
+  and are read back within the same test.
+"""
 import functools
 import importlib.util
 import json
@@ -13,6 +30,12 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 os.environ.setdefault("TAICHI_DEM_CACHE", str(ROOT / ".taichi_cache"))
+
+
+def pytest_sessionstart(session):
+    from taichi_dem import stability
+
+    stability.forget_spectral_radii(disk=True)   # no estimate of an earlier run (see the docstring)
 
 
 # ---------------------------------------------------------------------- is a GPU backend installed?

@@ -1,36 +1,125 @@
-"""The progress bar of long runs on stderr (tqdm): steps done, simulated time, steps/s, time left."""
+"""Progress of long runs on stderr, in a terminal and in a log alike.
+
+- In a terminal: "compiling / first launch ..." until the first launch returns (a cold first launch
+  compiles the kernels, tens of seconds for the heavy scenes), then a tqdm bar (steps done,
+  simulated time, steps/s, time left) whose clock starts there, so its estimate is the stepping's
+  own and not the compilation's.
+- Piped, redirected or in CI (stderr not a terminal): a start line at once, a line every
+  ``line_interval`` seconds (steps done, simulated time, time left) and a closing line when the
+  run took longer than that. Nothing when the "taichi_dem" logger is set to errors only
+  (``taichi-dem -q``).
+
+``enabled``: None (default: a bar in a terminal, lines otherwise), True (the same), False (nothing).
+"""
 from __future__ import annotations
 
+import logging
 import sys
+import time
+
+#: seconds between two progress lines when stderr is not a terminal
+LINE_INTERVAL = 5.0
+_STATUS = "taichi_dem: compiling / first launch ..."
+
+
+def _quiet() -> bool:
+    """True when the taichi_dem logger lets only errors through (taichi-dem -q)."""
+    return not logging.getLogger("taichi_dem").isEnabledFor(logging.WARNING)
+
+
+def _fmt_s(seconds: float) -> str:
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m} min {s:02d} s"
 
 
 class Progress:
-    """Shown only when ``enabled`` is True, or when None and stderr is a terminal."""
+    """Progress of ``total_steps`` steps of ``dt`` from ``t_start``; see the module docstring."""
 
-    def __init__(self, total_steps: int, t_start: float, dt: float, enabled=None, min_interval: float = 0.5):
-        if enabled is None:
-            enabled = sys.stderr.isatty()
-        self.enabled = bool(enabled) and total_steps > 0
-        self.total = total_steps
+    def __init__(self, total_steps: int, t_start: float, dt: float, enabled=None, min_interval: float = 0.5,
+                 line_interval: float = LINE_INTERVAL, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.total = int(total_steps)
         self.t_start = t_start
         self.dt = dt
         self.done = 0
         self.bar = None
-        if self.enabled:
-            from tqdm.auto import tqdm
+        self.min_interval = min_interval
+        self.line_interval = float(line_interval)
+        self.mode = None
+        if enabled is not False and self.total > 0 and not _quiet():
+            tty = bool(getattr(self.stream, "isatty", lambda: False)())
+            self.mode = "bar" if tty else "lines"
+        self.enabled = self.mode is not None
+        self._t0 = time.perf_counter()
+        self._first = None          # seconds until the first launch returned
+        self._last_line = self._t0
+        self._lines = 0
+        self._status = False
+        if self.mode == "bar":
+            self.stream.write(_STATUS)
+            self.stream.flush()
+            self._status = True
+        elif self.mode == "lines":
+            self._say(f"taichi_dem: running {self.total} step{'' if self.total == 1 else 's'} of dt = {self.dt:.4g} s from t = {self.t_start:.4g} s "
+                      f"(the first launch compiles the kernels unless they are cached)")
 
-            self.bar = tqdm(total=total_steps, unit="step", file=sys.stderr, mininterval=min_interval,
-                            dynamic_ncols=True, leave=True)
+    # ------------------------------------------------------------------ output
+    def _say(self, text: str) -> None:
+        self.stream.write(text + "\n")
+        self.stream.flush()
 
+    def _clear_status(self) -> None:
+        if self._status:
+            self.stream.write("\r" + " " * len(_STATUS) + "\r")
+            self.stream.flush()
+            self._status = False
+
+    def _t(self, done: int) -> float:
+        return self.t_start + done * self.dt
+
+    # ------------------------------------------------------------------ updates
     def update(self, done: int):
-        if self.bar is None:
+        if self.mode is None or done <= self.done:
             return
-        if done > self.done:
-            self.bar.set_postfix_str(f"t = {self.t_start + done * self.dt:.4g} s", refresh=False)
+        now = time.perf_counter()
+        if self._first is None:
+            self._first = now - self._t0
+            self._t_first, self._done_first = now, done
+            if self.mode == "bar":
+                self._clear_status()
+                from tqdm.auto import tqdm
+
+                # the bar starts here: its rate and estimate are the stepping's, not the compilation's
+                self.bar = tqdm(total=self.total, initial=done, unit="step", file=self.stream,
+                                mininterval=self.min_interval, dynamic_ncols=True, leave=True)
+                self.bar.set_postfix_str(f"t = {self._t(done):.4g} s")
+        elif self.mode == "bar":
+            self.bar.set_postfix_str(f"t = {self._t(done):.4g} s", refresh=False)
             self.bar.update(done - self.done)
-            self.done = done
+        self.done = done
+        if self.mode == "lines" and now - self._last_line >= self.line_interval and done < self.total:
+            self._last_line = now
+            self._lines += 1
+            self._say(f"taichi_dem: {done}/{self.total} steps ({100.0 * done / self.total:.0f} %), "
+                      f"t = {self._t(done):.4g} s, {_fmt_s(now - self._t0)} elapsed{self._left(now, done)}")
+
+    def _left(self, now: float, done: int) -> str:
+        steps = done - self._done_first
+        if steps <= 0 or now <= self._t_first:
+            return f" (first launch {_fmt_s(self._first)})"
+        rate = steps / (now - self._t_first)
+        return f", about {_fmt_s((self.total - done) / rate)} left"
 
     def close(self):
         if self.bar is not None:
             self.bar.close()
             self.bar = None
+        self._clear_status()
+        if self.mode == "lines" and self._first is not None:
+            wall = time.perf_counter() - self._t0
+            if wall >= self.line_interval:
+                self._say(f"taichi_dem: {self.done}/{self.total} steps in {_fmt_s(wall)} "
+                          f"(first launch, with any compiling, {_fmt_s(self._first)})")
+        self.mode = None

@@ -32,8 +32,9 @@ def worker_env():
 
 
 def csv_rows(path):
+    """The sweep file's rows keyed by column name (the header's units, "speed [m/s]", left off)."""
     with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
+        return [{sweep.column_name(k): v for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
 def synthetic(rows, **kw):

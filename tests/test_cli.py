@@ -143,7 +143,7 @@ def test_a_t_end_shorter_than_one_step_runs_one_step(tmp_path, capsys):
     assert cli.main(["run", "ball_impact", "--out", str(tmp_path), "--t-end", "1e-9", "--frames", "0",
                      "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "1 steps" in out
+    assert "1 step to t = 0.1 us" in out      # and a warning naming the step (tests/test_scene_reports.py)
     data = np.loadtxt(tmp_path / "ball_impact.csv", delimiter=",", skiprows=1)
     assert data.shape[0] == 2 and data[-1, 0] == pytest.approx(1e-7, rel=1e-12)
 

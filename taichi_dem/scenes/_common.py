@@ -47,7 +47,51 @@ def parser(name: str, description: str, default_out: str, default_frames: int | 
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--keep", action="store_true",
                    help="refuse to replace an earlier run's files in --out (default: replace them)")
+    p.add_argument("--reference", action="store_true",
+                   help=f"also copy the scene's pictures to {REFERENCE_DIR}/ (the committed reference pictures "
+                        f"the README shows; without it nothing there is touched)")
     return p
+
+
+#: where the committed reference pictures live (relative to the working folder, like the outputs)
+REFERENCE_DIR = "outputs/reference"
+
+
+def copy_to_reference(paths, folder=REFERENCE_DIR) -> list:
+    """Copy the pictures ``paths`` into the reference folder (atomically each); only scripts given an
+    explicit --reference call this. Returns the paths written."""
+    import shutil
+
+    from ..export import atomic_path
+
+    dest = Path(folder)
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for src in paths:
+        src = Path(src)
+        target = dest / src.name
+        with atomic_path(target) as tmp:
+            shutil.copyfile(src, tmp)
+        log.warning("replaced the reference picture %s", target)
+        written.append(target)
+    return written
+
+
+def steps_for(name: str, t_end: float, dt: float, start: float = 0.0) -> int:
+    """The steps a run from ``start`` to ``t_end`` takes (Simulation.run rounds t_end up to whole
+    steps of ``dt``). A t_end less than one step past ``start`` is run as one step, and says so
+    (a warning naming the step it rounded up to); other roundings are logged at info level."""
+    import math
+
+    span = t_end - start
+    steps = max(1, int(math.ceil(span / dt - 1e-9)))
+    if span < dt * (1.0 - 1e-9):
+        log.warning("%s = %.6g s is less than one time step (dt = %.6g s): rounded up to 1 step, so the run "
+                    "ends at t = %.6g s", name, t_end, dt, start + dt)
+    elif abs(steps * dt - span) > 1e-9 * dt:
+        log.info("%s = %.6g s is not a whole number of steps of %.6g s: rounded up to %d steps (t = %.6g s)",
+                 name, t_end, dt, steps, start + steps * dt)
+    return steps
 
 
 def out_dir(path, keep: bool = False) -> Path:
@@ -87,7 +131,7 @@ def max_rel_error(num, ref) -> float:
 
 
 def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, keep, progress, label, reference,
-                     static, xlabel, ylabel, title) -> dict:
+                     static, xlabel, ylabel, title, copy_reference: bool = False) -> dict:
     """Run ``simulate(n, ...)`` -> (t*, w*, exact w*, result, sim) for each resolution; write one CSV
     per run, VTU frames under ``n{n}/`` and one comparison chart; return the summary."""
     import numpy as np
@@ -97,8 +141,9 @@ def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, kee
     td.init(arch)
     folder = out_dir(out, keep)
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7, 4.6))
     summary = {"scene": name, "runs": []}
+    handles, exact = [], None
     for k, n in enumerate(resolutions):
         if not frames and not keep:
             from ..export import clear_out_dir
@@ -112,15 +157,19 @@ def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, kee
                                 "steps": res.info["steps"], "dt": sim.dt, "wall_time_s": res.info["wall_time_s"],
                                 "energy_error": float(np.abs(res.series["energy_error"]).max())})
         if k == 0:
-            ax.plot(tstar, wref, "k-", lw=2.5, alpha=0.35, label=reference)
-        ax.plot(tstar, wstar, lw=1.2, label=f"DEM, {label(n)} (max error {100 * err:.2f} %)")
+            exact = (tstar, wref)
+        handles += ax.plot(tstar, wstar, lw=1.2, label=f"DEM, {label(n)} (max error {100 * err:.2f} %)")
         sim.close()
-    ax.axhline(static[0], color="gray", ls=":", lw=1, label=static[1])
+    # the exact solution on top of the DEM curves (thin, dashed), so it is never hidden under them
+    handles = ax.plot(*exact, "k--", lw=1.0, zorder=5, label=reference) + handles
+    handles.append(ax.axhline(static[0], color="gray", ls=":", lw=1, label=static[1]))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend(fontsize=8, loc="lower right")
-    save_figure(fig, folder, f"{name}.png")
+    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
+    png = save_figure(fig, folder, f"{name}.png")
+    if copy_reference:
+        copy_to_reference([png])
     peaks = [r["peak_w_star"] for r in summary["runs"]]
     summary["paper_remark_reproduced"] = bool(all(np.diff(peaks) > 0))
     return summary
@@ -141,6 +190,6 @@ def resolution_report(summary: dict, what: str, label) -> str:
 def resolution_main(module, argv):
     args = parser(module.NAME, module.DESCRIPTION, module.DEFAULT_OUT, 20).parse_args(argv)
     summary = module.run(args.out, args.frames, args.arch, keep=args.keep,
-                         progress=False if args.no_progress else None)
+                         progress=False if args.no_progress else None, reference=args.reference)
     print(module.report(summary))
     return summary

@@ -77,8 +77,17 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
                          twisting=case.twisting, kinematics=case.kinematics, stepping=stepping)
 
 
+def met_plate(res) -> bool:
+    """Did the ball touch the plate during the run? A recorded contact force, or a changed velocity
+    (the ball moves freely otherwise: no gravity), so a contact between two samples counts too."""
+    vz = res.ball_velocity[:, 2]
+    return bool((res.series["contact_force"] > 0).any() or np.any(vz != vz[0]))
+
+
 def outcome(res, sim) -> dict:
-    """Perforation (ball below the plate, moving away, no contact), stopped (moving back up) or embedded."""
+    """Perforation (ball below the plate, moving away, no contact), stopped (moving back up),
+    embedded (still moving down into the plate) or "no contact" (the ball has not reached the
+    plate within the run)."""
     z, vz = res.ball_position[:, 2], res.ball_velocity[:, 2]
     r = sim.ball.radius
     force = res.series["contact_force"]
@@ -86,7 +95,9 @@ def outcome(res, sim) -> dict:
     w_min = float(snap["w"].min())
     below = z[-1] < -r - sim.plate.thickness
     free = abs(force[-1]) == 0.0
-    if below and vz[-1] < 0 and free:
+    if not met_plate(res):
+        kind = "no contact"     # still on its way: nothing to say about the plate yet
+    elif below and vz[-1] < 0 and free:
         kind = "perforation"
     elif vz[-1] >= 0:
         kind = "stopped"        # the plate stopped the ball; it is moving back up (or at rest)
@@ -142,19 +153,79 @@ def _maps(snapshots, plate, folder, plt):
     return C.save_figure(fig, folder, "plastic_zone_and_fracture.png")
 
 
-def _histories(res, folder, plt):
+def closure_text(energy_error_max: float) -> str:
+    """The ledger's closure as the console and the chart's title both print it ("0.0058 %")."""
+    return f"{100.0 * energy_error_max:.2g} %"
+
+
+# probes around the centre, nearest first: the chart plots the nearest one still attached to the
+# plate at the end (the centre element breaks free at 200 m/s and falls away); (cells in x, in y)
+NEAR_CENTRE = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (3, 0), (4, 0))
+
+
+def _probe_name(di: int, dj: int) -> str:
+    if (di, dj) == (0, 0):
+        return "centre"
+    return f"centre+{di}dx" + (f"+{dj}dy" if dj else "")
+
+
+def probes_near_centre(plate) -> dict:
+    """{name: (x, y)} of the nodes NEAR_CENTRE (the cells beyond the grid left out)."""
+    ci, cj = (plate.nx - 1) // 2, (plate.ny - 1) // 2
+    out = {}
+    for di, dj in NEAR_CENTRE:
+        if ci + di < plate.nx and cj + dj < plate.ny:
+            out[_probe_name(di, dj)] = (float(plate.x[ci + di]), float(plate.y[cj + dj]))
+    return out
+
+
+def plate_probe(res, sim, probes) -> dict:
+    """The probe the chart shows as "the plate": the one nearest the centre whose node is still
+    attached (not detached) at the end of the run. Returns name, (x, y) [m], and the detached
+    probes nearer the centre (left out of the chart: they fly away with the broken-out piece)."""
+    snap = sim.snapshot()
+    detached = snap.get("detached")
+    skipped = []
+    for name, pt in probes.items():
+        i, j = sim.plate.nearest_node(pt)
+        if detached is not None and detached[i, j]:
+            skipped.append(name)
+            continue
+        return {"name": name, "at": pt, "detached_nearer": skipped}
+    return {"name": None, "at": None, "detached_nearer": skipped}   # everything near the centre broke free
+
+
+def _histories(res, sim, probes, energy_error_max, folder, plt):
+    from matplotlib.lines import Line2D
+
     t_us = res.t * 1e6
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    a1.plot(t_us, res.ball_position[:, 2] * 1e3, "b-", label="ball centre height z")
-    a1.plot(t_us, res.probes["centre"] * 1e3, "g-", label="plate centre deflection w")
+    # the legends go in their own row under the plots, so that they never cover a curve
+    fig = plt.figure(figsize=(12, 5.6))
+    grid = fig.add_gridspec(2, 2, height_ratios=[4.0, 1.25], hspace=0.32, wspace=0.42)
+    a1, a2 = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    k1, k2 = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
+    k1.axis("off")
+    k2.axis("off")
+    h1 = a1.plot(t_us, res.ball_position[:, 2] * 1e3, "b-", label="ball centre height z [mm]")
+    pick = plate_probe(res, sim, probes)
+    if pick["name"] is not None:
+        x, y = (1e3 * v for v in pick["at"])
+        where = "the plate centre" if pick["name"] == "centre" else \
+            f"({x:.0f}, {y:.0f}) mm, the attached node nearest the centre"
+        h1 += a1.plot(t_us, res.probes[pick["name"]] * 1e3, "g-", label=f"plate deflection w [mm] at {where}")
+    a1.axhline(0.0, color="gray", lw=0.6)
     a1.set_xlabel("t [us]")
-    a1.set_ylabel("[mm]")
+    a1.set_ylabel("z, w [mm]")
     a1b = a1.twinx()
-    a1b.plot(t_us, res.ball_velocity[:, 2], "r--", label="ball velocity v_z")
+    h1 += a1b.plot(t_us, res.ball_velocity[:, 2], "r--", label="ball velocity v_z [m/s] (right axis)")
     a1b.set_ylabel("v_z [m/s]", color="r")
-    a1.legend(loc="lower left", fontsize=8)
-    a1b.legend(loc="upper right", fontsize=8)
-    a1.set_title("Ball and plate centre")
+    if pick["detached_nearer"]:
+        at = ", ".join("({:.0f}, {:.0f})".format(*(1e3 * v for v in probes[n])) for n in pick["detached_nearer"])
+        low = min(float(res.probes[n].min()) for n in pick["detached_nearer"]) * 1e3
+        h1.append(Line2D([], [], ls="none", label=f"not shown: the detached element(s) at {at} mm, which fly off\n"
+                                                  f"(down to {low:.0f} mm; their w columns are in ball_impact.csv)"))
+    k1.legend(handles=h1, loc="upper left", fontsize=8, frameon=False)
+    a1.set_title("Ball and plate")
     s = res.series
     parts = [("plate_kinetic_energy", "plate kinetic"), ("ball_kinetic_energy", "ball kinetic"),
              ("elastic_energy", "elastic"), ("contact_energy", "contact"), ("plastic_work", "plastic work"),
@@ -163,14 +234,16 @@ def _histories(res, folder, plt):
     a2.plot(t_us, s["external_work"] + s["kinetic_energy"][0], "k--", lw=1, label="input (ball's initial energy)")
     a2.set_xlabel("t [us]")
     a2.set_ylabel("energy [J]")
-    a2.set_title(f"Energy ledger (balance closes to {100 * np.max(np.abs(s['energy_error'])):.2f} %)")
-    a2.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    a2.set_title(f"Energy ledger (balance closes to {closure_text(energy_error_max)})")
+    h2, l2 = a2.get_legend_handles_labels()
+    k2.legend(h2, l2, loc="upper left", fontsize=8, ncol=3, frameon=False)
     return C.save_figure(fig, folder, "ball_and_energy.png")
 
 
 def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 400e-6, speed: float = 200.0,
-        fracture_mode: str = "joint", contact_law: str = "hertz", keep: bool = False, progress=None) -> dict:
+        fracture_mode: str = "joint", contact_law: str = "hertz", keep: bool = False, progress=None,
+        reference: bool = False) -> dict:
+    """Run the scene into ``out``; ``reference=True`` also copies its pictures to outputs/reference/."""
     import taichi_dem as td
     from .._checks import require_real
 
@@ -178,29 +251,35 @@ def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 40
     td.init(arch)
     folder = C.out_dir(out, keep)
     sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
-    c = 0.5 * TABLE1["size"]
-    res = sim.run(t_end, probes={"centre": (c, c)}, frames=frames, out_dir=folder if frames else None,
-                  progress=progress, samples=max(1, min(800, int(round(t_end / sim.dt)))), overwrite=True,
+    steps = C.steps_for("t_end", t_end, sim.dt)
+    probes = probes_near_centre(sim.plate)
+    res = sim.run(t_end, probes=probes, frames=frames, out_dir=folder if frames else None,
+                  progress=progress, samples=max(1, min(800, steps)), overwrite=True,
                   snapshots_at=[t * 1e-6 for t in PAPER_TIMES_US if t * 1e-6 <= t_end])
     res.to_csv(C.output_path(folder, "ball_impact.csv"))
-    plt = C.pyplot()
-    _histories(res, folder, plt)
-    if res.snapshots:
-        _maps(res.snapshots, sim.plate, folder, plt)
     s = res.series
+    err = float(np.max(np.abs(s["energy_error"])))
+    plt = C.pyplot()
+    pictures = [_histories(res, sim, probes, err, folder, plt)]
+    if res.snapshots:
+        pictures.append(_maps(res.snapshots, sim.plate, folder, plt))
+    if reference:
+        C.copy_to_reference(pictures)
     summary = {"scene": NAME, "speed": speed, "fracture_mode": fracture_mode, "contact_law": contact_law,
                "dt": sim.dt, "critical_dt": sim.critical_dt, "steps": res.info["steps"],
-               "wall_time_s": res.info["wall_time_s"], "energy_error_max": float(np.max(np.abs(s["energy_error"]))),
+               "t_end_asked": t_end, "t_end": float(res.t[-1]),
+               "wall_time_s": res.info["wall_time_s"], "energy_error_max": err,
                "final": {k: float(s[k][-1]) for k in ("kinetic_energy", "elastic_energy", "plastic_work",
                                                       "fracture_energy", "contact_energy", "external_work")},
                "initial_energy": float(s["kinetic_energy"][0]),
                **_event_times(res), **outcome(res, sim), "at_paper_times": {}}
+    ci, cj = (sim.plate.nx - 1) // 2, (sim.plate.ny - 1) // 2
     for t, snap in sorted(res.snapshots.items()):
         summary["at_paper_times"][round(t * 1e6)] = {
             "yielded_nodes": int(snap["yielded"].sum()),
             "broken_joints": int((~snap["intact_x"]).sum() + (~snap["intact_y"]).sum()),
             "detached_nodes": int(snap["detached"].sum()),
-            "centre_failed": bool(not snap["intact_x"][10, 10] or not snap["intact_y"][10, 10]),
+            "centre_failed": bool(not snap["intact_x"][ci, cj] or not snap["intact_y"][ci, cj]),
             "axis_to_diagonal": axis_to_diagonal_ratio(snap),
             "ball_z_mm": float(snap["ball_center"][2] * 1e3),
         }
@@ -226,18 +305,30 @@ def axis_to_diagonal_ratio(snap) -> float:
     return a / d if d > 0 else (np.inf if a > 0 else 0.0)
 
 
+def _us(t) -> str:
+    """An event time [us] for the report, "-" when the event did not happen."""
+    return "-" if t is None else f"{t:.1f} us"
+
+
 def report(s: dict) -> str:
     e = s["final"]
+    steps = f"{s['steps']} step" + ("" if s["steps"] == 1 else "s")
     L = [f"{NAME}: Table 1, ball {s['speed']:.0f} m/s, fracture_mode={s['fracture_mode']}, contact={s['contact_law']}",
-         f"  dt = {s['dt']:.3g} s (critical {s['critical_dt']:.3g} s), {s['steps']} steps in {s['wall_time_s']:.2f} s",
-         f"  events: first contact {s['first_contact_us']} us, first yield {s['first_yield_us']} us, "
-         f"first fracture {s['first_fracture_us']} us",
-         f"  outcome: {s['outcome']} (ball z = {1e3 * s['final_ball_z']:.1f} mm, v_z = {s['final_ball_vz']:.1f} m/s, "
-         f"residual speed {s['residual_speed']:.1f} m/s)",
-         f"  energy ledger at the end [J]: input {s['initial_energy']:.2f} = kinetic {e['kinetic_energy']:.2f} + "
-         f"elastic {e['elastic_energy']:.2f} + contact {e['contact_energy']:.2f} + plastic {e['plastic_work']:.2f} "
-         f"+ fracture {e['fracture_energy']:.2f};  balance closes to {100 * s['energy_error_max']:.3f} % (max over time)",
-         "  against the paper's Fig. 10:"]
+         f"  dt = {s['dt']:.3g} s (critical {s['critical_dt']:.3g} s), {steps} to t = {1e6 * s['t_end']:.4g} us "
+         f"in {s['wall_time_s']:.2f} s",
+         f"  events: first contact {_us(s['first_contact_us'])}, first yield {_us(s['first_yield_us'])}, "
+         f"first fracture {_us(s['first_fracture_us'])}"]
+    if s["outcome"] == "no contact":
+        L.append(f"  outcome: no contact (the ball has not reached the plate by t = {1e6 * s['t_end']:.4g} us; "
+                 f"ball z = {1e3 * s['final_ball_z']:.1f} mm, v_z = {s['final_ball_vz']:.1f} m/s)")
+    else:
+        L.append(f"  outcome: {s['outcome']} (ball z = {1e3 * s['final_ball_z']:.1f} mm, v_z = "
+                 f"{s['final_ball_vz']:.1f} m/s, residual speed {s['residual_speed']:.1f} m/s)")
+    L += [f"  energy ledger at the end [J]: input {s['initial_energy']:.2f} = kinetic {e['kinetic_energy']:.2f} + "
+          f"elastic {e['elastic_energy']:.2f} + contact {e['contact_energy']:.2f} + plastic {e['plastic_work']:.2f} "
+          f"+ fracture {e['fracture_energy']:.2f};  balance closes to {closure_text(s['energy_error_max'])} "
+          f"(max over time)"]
+    rows = []
     for t, ev in PAPER_EVENTS.items():
         a = s["at_paper_times"].get(round(t))
         if a is None:
@@ -253,7 +344,13 @@ def report(s: dict) -> str:
         else:
             ours = f"ball at z = {a['ball_z_mm']:.1f} mm; " + ("through the plate" if s["outcome"] == "perforation"
                                                                 else f"NOT through: {s['outcome']}")
-        L.append(f"    {t:5.0f} us  paper: {ev:55s} here: {ours}")
+        rows.append(f"    {t:5.0f} us  paper: {ev:55s} here: {ours}")
+    if rows:
+        L += ["  against the paper's Fig. 10:", *rows]
+    else:
+        times = ", ".join(f"{t:.0f}" for t in PAPER_TIMES_US)
+        L.append(f"  against the paper's Fig. 10: nothing to compare: its times ({times} us) all lie after this "
+                 f"run's end (t = {1e6 * s['t_end']:.4g} us); the default --t-end 400e-6 covers them")
     return "\n".join(L)
 
 
@@ -261,12 +358,14 @@ def main(argv=None):
     p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, 100)
     p.add_argument("--speed", type=float, default=200.0, help="ball speed [m/s] (default 200, Table 1)")
     p.add_argument("--t-end", type=float, default=400e-6, help="simulated time [s] (default 400e-6)")
-    p.add_argument("--fracture-mode", choices=("joint", "element"), default="joint")
-    p.add_argument("--contact-law", choices=("hertz", "linear"), default="hertz")
+    p.add_argument("--fracture-mode", choices=("joint", "element"), default="joint",
+                   help="what breaks: one joint at a time (default) or the whole element")
+    p.add_argument("--contact-law", choices=("hertz", "linear"), default="hertz",
+                   help="ball-element contact law (default hertz)")
     args = p.parse_args(argv)
     C.require_positive(p, "--speed", args.speed, "m/s (towards the plate)")
     C.require_positive(p, "--t-end", args.t_end, "s")
     summary = run(args.out, args.frames, args.arch, args.t_end, args.speed, args.fracture_mode, args.contact_law,
-                  keep=args.keep, progress=False if args.no_progress else None)
+                  keep=args.keep, progress=False if args.no_progress else None, reference=args.reference)
     print(report(summary))
     return summary

@@ -24,7 +24,7 @@ def impact_outcomes(runs, t_max: float = 800e-6, segment: float = 25e-6) -> list
     the outcome is judged every ``segment`` seconds."""
     import taichi_dem as td
 
-    from .ball_impact import table1_case
+    from .ball_impact import met_plate, table1_case
 
     cases = [table1_case(v, fracture_mode=mode, contact_law=law) for v, mode, law in runs]
     ens = td.Ensemble(cases)
@@ -37,6 +37,8 @@ def impact_outcomes(runs, t_max: float = 800e-6, segment: float = 25e-6) -> list
         state = {"case": case, "ball_position": res.ball_position[-1], "ball_velocity": res.ball_velocity[-1],
                  "contact_force": res.series["contact_force"][-1]}
         outcome = td.stop.ball_outcome(state)
+        if not met_plate(res):
+            outcome = "no contact"      # the ball has not reached the plate by t_max
         vz = float(res.ball_velocity[-1, 2])
         rows.append({"speed": float(v), "fracture_mode": mode, "contact_law": law,
                      "outcome": outcome if outcome != "embedded" else "undecided",
@@ -75,7 +77,8 @@ def recht_ipson_fit(v_i, v_r) -> dict:
 
 
 def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, options=OPTIONS, keep: bool = False,
-        progress=None) -> dict:
+        progress=None, reference: bool = False) -> dict:
+    """Run the sweep into ``out``; ``reference=True`` also copies its picture to outputs/reference/."""
     import taichi_dem as td
 
     td.init(arch)
@@ -85,7 +88,9 @@ def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, opti
     for mode, law in options:
         pts = [r for r in rows if r["fracture_mode"] == mode and r["contact_law"] == law]
         fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
-    chart(rows, fits, options, speeds, folder)
+    png = chart(rows, fits, options, speeds, folder)
+    if reference:
+        C.copy_to_reference([png])
     summary = {"scene": NAME, "runs": rows, "fits": fits}
     from ..export import write_json
 
@@ -114,7 +119,7 @@ def chart(rows, fits, options, speeds, folder):
     ax.set_ylabel("residual speed v_r [m/s]")
     ax.set_title("Table 1 plate: ballistic limit per modelling option (Recht-Ipson fits)")
     ax.legend(fontsize=7, loc="upper left")
-    C.save_figure(fig, folder, "ballistic_limit.png")
+    return C.save_figure(fig, folder, "ballistic_limit.png")
 
 
 def report(s: dict) -> str:
@@ -146,6 +151,6 @@ def main(argv=None):
             p.error(f"--options {o!r}: use fracture_mode/contact_law with joint|element and hertz|linear")
         opts.append((mode, law))
     summary = run(args.out, 0, args.arch, tuple(args.speeds), tuple(opts), keep=args.keep,
-                  progress=False if args.no_progress else None)
+                  progress=False if args.no_progress else None, reference=args.reference)
     print(report(summary))
     return summary

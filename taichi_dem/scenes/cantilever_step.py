@@ -1,5 +1,5 @@
 """Paper Fig. 7: clamped-free beam, unit step load at the free tip, against the exact modal
-solution (Euler-Bernoulli, FORMULATION.md section 5).
+solution (Euler-Bernoulli, taichi_dem.exact.cantilever_tip_step).
 
 Dimensionless results: w* = w E I / (P L^3), t* = t sqrt(E I / (rho A L^4)). Any consistent
 units give the same curves; we use an aluminium strip L = 1 m, 10 mm x 10 mm.
@@ -49,8 +49,10 @@ def _label(n):
 
 
 def run(out=DEFAULT_OUT, frames: int = 20, arch: str = "cpu", resolutions=(11, 21, 81), keep: bool = False,
-        progress=None) -> dict:
+        progress=None, reference: bool = False) -> dict:
+    """Run the scene into ``out``; ``reference=True`` also copies its picture to outputs/reference/."""
     return C.resolution_study(NAME, simulate, resolutions, out=out, frames=frames, arch=arch, keep=keep,
+                              copy_reference=reference,
                               progress=progress, label=_label, reference="exact (modal, Euler-Bernoulli)",
                               static=(1.0 / 3.0, "static P L^3/(3EI)"), xlabel="t* = t sqrt(EI / (rho A L^4))",
                               ylabel="tip deflection w* = w EI / (P L^3)",

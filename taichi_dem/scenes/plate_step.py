@@ -1,5 +1,5 @@
 """Paper Figs. 8-9: simply supported square plate, unit step point load at the centre, against
-the Navier double series (FORMULATION.md section 5).
+the Navier double series (taichi_dem.exact.navier_plate_step).
 
 Dimensionless results: w* = w D / (P a^2), t* = t sqrt(D / (rho h a^4)). We use an aluminium
 plate a = 1 m, h = 10 mm; two first-mode periods (t* = 2/pi).
@@ -50,8 +50,10 @@ def _label(n):
 
 
 def run(out=DEFAULT_OUT, frames: int = 20, arch: str = "cpu", resolutions=(11, 21, 81), keep: bool = False,
-        progress=None) -> dict:
+        progress=None, reference: bool = False) -> dict:
+    """Run the scene into ``out``; ``reference=True`` also copies its picture to outputs/reference/."""
     return C.resolution_study(NAME, simulate, resolutions, out=out, frames=frames, arch=arch, keep=keep,
+                              copy_reference=reference,
                               progress=progress, label=_label, reference="exact (Navier series)",
                               static=(0.01160, "static 0.01160 P a^2 / D"), xlabel="t* = t sqrt(D / (rho h a^4))",
                               ylabel="load-point deflection w* = w D / (P a^2)",

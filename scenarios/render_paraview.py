@@ -3,7 +3,11 @@
     python scenarios/ball_impact.py                     # writes outputs/ball_impact/{plate,ball}.pvd
     xvfb-run -a pvbatch scenarios/render_paraview.py [--pvd outputs/ball_impact/plate.pvd]
                     [--time 160e-6 | --time last] [--color-by plastic|yielded|w|v] [--edges]
-                    [--z-scale 1] [--size 1000 700] [--out outputs/reference/paraview_ball_impact.png]
+                    [--z-scale 1] [--size 1000 700] [--out PNG] [--reference]
+
+The picture goes next to the plate series (outputs/ball_impact/paraview_ball_impact.png by default),
+or to --out; only --reference also replaces the committed reference picture
+outputs/reference/paraview_ball_impact.png (the one the README shows).
 
 Relative paths are taken from the current folder (run it from the repository root). The plate is
 coloured by the largest plastic bending angle of each node, max(|theta_p_x|, |theta_p_y|) [rad], on a
@@ -25,6 +29,9 @@ from paraview.simple import (Calculator, ColorBy, GetColorTransferFunction, GetS
                              Transform, UpdatePipeline, CreateView, MaskPoints)  # noqa: F401 - ResetSession for reuse
 
 
+REFERENCE = os.path.join("outputs", "reference", "paraview_ball_impact.png")
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="render_paraview.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--pvd", default="outputs/ball_impact/plate.pvd",
@@ -41,9 +48,17 @@ def parse_args(argv):
     p.add_argument("--z-scale", type=float, default=1.0, help="exaggerate z (w and the ball) by this factor")
     p.add_argument("--size", type=int, nargs=2, default=(1000, 700), metavar=("W", "H"),
                    help="image size in pixels (default 1000 700)")
-    p.add_argument("--out", default="outputs/reference/paraview_ball_impact.png", help="PNG to write")
+    p.add_argument("--out", default=None,
+                   help="PNG to write (default: paraview_ball_impact.png next to --pvd, e.g. "
+                        "outputs/ball_impact/paraview_ball_impact.png)")
+    p.add_argument("--reference", action="store_true",
+                   help=f"also replace the committed reference picture {REFERENCE} (without it nothing under "
+                        f"outputs/reference/ is touched)")
     # pvbatch leaves its own options out of sys.argv; accept what remains after the script name
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.out is None:
+        args.out = os.path.join(os.path.dirname(args.pvd) or ".", "paraview_ball_impact.png")
+    return args
 
 
 def _threshold_range(th, lower, upper):
@@ -195,13 +210,15 @@ def main(argv=None):
     cam.SetPosition(cx - 0.8 * span, cy - 1.55 * span, 0.8 * span)
     cam.SetViewUp(0.0, 0.0, 1.0)
     Render(view)
-    out_dir = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(out_dir, exist_ok=True)
-    # write then rename, like the package's own outputs (a killed render leaves no broken PNG)
-    tmp = os.path.join(out_dir, f".{os.path.basename(args.out)}.{os.getpid()}.tmp.png")
-    SaveScreenshot(tmp, view, ImageResolution=list(args.size), CompressionLevel="9")
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out} (t = {t:.6g} s, {args.size[0]} x {args.size[1]})")
+    for target in [args.out] + ([REFERENCE] if args.reference and os.path.abspath(args.out) !=
+                                os.path.abspath(REFERENCE) else []):
+        out_dir = os.path.dirname(os.path.abspath(target))
+        os.makedirs(out_dir, exist_ok=True)
+        # write then rename, like the package's own outputs (a killed render leaves no broken PNG)
+        tmp = os.path.join(out_dir, f".{os.path.basename(target)}.{os.getpid()}.tmp.png")
+        SaveScreenshot(tmp, view, ImageResolution=list(args.size), CompressionLevel="9")
+        os.replace(tmp, target)
+        print(f"wrote {target} (t = {t:.6g} s, {args.size[0]} x {args.size[1]})")
 
 
 if __name__ == "__main__":

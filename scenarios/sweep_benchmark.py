@@ -1,4 +1,4 @@
-"""What the sweep layer costs on top of the ensembles under it, in one run (item 6's three ratios):
+"""What the sweep layer costs on top of the ensembles under it, in one run (three ratios):
 
   1. the 44-impact ballistic sweep (11 speeds x 4 modelling options, Table 1, 21 x 21) through
      sweep.run against the same cases as one Ensemble.run (floor: sweep <= 1.2 x ensemble);

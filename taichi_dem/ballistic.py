@@ -351,7 +351,8 @@ def chart(entries: Mapping[str, Mapping], folder, name: str = "ballistic_limit.p
     ax.set_xlabel("impact speed v_i [m/s]")
     ax.set_ylabel("residual speed v_r [m/s]")
     ax.set_title("Residual speed and Recht-Ipson fits")
-    ax.legend(fontsize=7, loc="upper left")
+    # legends under the plots: over the data they would hide the steep part of the curves
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
     if has_p:
         ax = axes[0, 1]
         for key, e in entries.items():
@@ -370,7 +371,7 @@ def chart(entries: Mapping[str, Mapping], folder, name: str = "ballistic_limit.p
         ax.set_xlabel("impact speed v_i [m/s]")
         ax.set_ylabel("probability of perforation")
         ax.set_title("V50: probit fit, 95 % likelihood-ratio band; runs as ticks")
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
     fig.tight_layout()
     return save_figure(fig, folder, name)
 
@@ -636,7 +637,10 @@ def parser():
                    help="randomised inputs, e.g. offset=cell,yield=0.05,fracture=0.1 (impact point within a cell "
                         "of the centre; coefficients of variation of yield stress and fracture strain)")
     p.add_argument("--seed", type=int, default=0, help="seed of the randomised runs (default 0)")
-    p.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
+    p.add_argument("--executor", choices=sweep.EXECUTORS, default="local",
+                   help="where the batches run: local (default: one after another in this process) or dask "
+                        "(one task per batch on a Dask cluster, pip install \"taichi-dem[cluster]\"; with "
+                        "--scheduler ADDRESS, else a LocalCluster with one worker per core)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address (tcp://host:8786); without it --executor dask starts a LocalCluster")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")

@@ -1,6 +1,6 @@
 """The ``taichi-dem`` command (also ``python -m taichi_dem``).
 
-    taichi-dem list                          the scenes and what they show
+    taichi-dem list                          the scenes, the studies and the study scripts, and what they show
     taichi-dem run SCENE [scene options]     run a scene; options go to the scene (see --help)
     taichi-dem sweep STUDY [study options]   run a parameter study (ballistic-limit); resumable
     taichi-dem --version
@@ -54,7 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="more messages (progress of the run, files written); -vv for debugging")
     p.add_argument("-q", "--quiet", action="count", default=0, help="only errors (the final report is still printed)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    sub.add_parser("list", help="list the scenes", description="List the scenes with what they show.")
+    sub.add_parser("list", help="list the scenes, studies and study scripts",
+                   description="List the scenes (taichi-dem run), the parameter studies (taichi-dem sweep) and "
+                               "the study scripts of the repository's scenarios/ folder, with what they show.")
     run = sub.add_parser("run", help="run a scene (options after SCENE go to the scene)", add_help=False,
                          description="Run a scene; everything after SCENE goes to the scene "
                                      f"(`{PROG} run SCENE --help` lists its options).")
@@ -111,17 +113,68 @@ def _scene_names():
     return SCENES
 
 
+def _first_sentence(text: str) -> str:
+    first = " ".join(text.split("\n\n")[0].split())
+    head, dot, _ = first.partition(". ")
+    return (head + "." if dot else first).rstrip(":")
+
+
+def scenario_scripts(folder=None):
+    """(scripts, folder): the study scripts of the repository's scenarios/ folder as {name: the first
+    sentence of its docstring}, the thin wrappers of the scenes left out. ``folder`` defaults to
+    ./scenarios, else the one next to the package (an editable install); ({}, None) when neither
+    exists (an installed package without the repository)."""
+    import ast
+    from pathlib import Path
+
+    from .scenes import SCENES
+
+    if folder is None:
+        here = Path(__file__).resolve().parents[1] / "scenarios"
+        folder = next((f for f in (Path("scenarios"), here) if f.is_dir()), None)
+        if folder is None:
+            return {}, None
+    out = {}
+    for path in sorted(Path(folder).glob("*.py")):
+        if path.stem in SCENES or path.stem.startswith("_"):
+            continue
+        try:
+            doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+        except (OSError, SyntaxError, UnicodeDecodeError) as exc:
+            doc = f"(cannot be read: {exc.__class__.__name__})"
+        out[path.stem] = _first_sentence(doc) or "(no description)"
+    return out, Path(folder)
+
+
 def cmd_list() -> int:
+    from importlib import import_module
+
     from .scenes import get
 
     names = _scene_names()
-    width = max(len(n) for n in names)
+    scripts, folder = scenario_scripts()
+    width = max(len(n) for n in [*names, *STUDIES, *scripts])
+    print(f"scenes ({PROG} run SCENE [--help]):")
     for name in names:
         try:
             desc = get(name).DESCRIPTION
         except Exception as exc:  # noqa: BLE001 - list the others even if one scene is broken
             desc = f"(cannot be loaded: {exc.__class__.__name__}: {exc})"
-        print(f"{name:<{width}}  {desc}")
+        print(f"  {name:<{width}}  {desc}")
+    print(f"studies ({PROG} sweep STUDY [--help]):")
+    for name, module in STUDIES.items():
+        try:
+            desc = _first_sentence((import_module(module).__doc__ or "").strip())
+        except Exception as exc:  # noqa: BLE001
+            desc = f"(cannot be loaded: {exc.__class__.__name__}: {exc})"
+        print(f"  {name:<{width}}  {desc}")
+    if scripts:
+        print(f"study scripts (python {folder.as_posix()}/NAME.py [--help]; each writes under outputs/NAME/ or the "
+              f"folder its --help names):")
+        for name, desc in scripts.items():
+            print(f"  {name:<{width}}  {desc}")
+    else:
+        print("study scripts: in the scenarios/ folder of the repository (not found from here)")
     return 0
 
 

@@ -61,7 +61,9 @@ def test_version_from_python_returns_zero(capsys):
 
 def test_list_names_every_scene_with_its_description(capsys):
     assert cli.main(["list"]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("scenes (taichi-dem run SCENE")
+    lines = out[1:1 + len(SCENES)]           # then the studies and the study scripts (tests/test_cli_listing.py)
     assert [ln.split()[0] for ln in lines] == list(SCENES)
     for name, line in zip(SCENES, lines):
         from taichi_dem.scenes import get

@@ -72,7 +72,7 @@ def copy_to_reference(paths, folder=REFERENCE_DIR) -> list:
         target = dest / src.name
         with atomic_path(target) as tmp:
             shutil.copyfile(src, tmp)
-        log.warning("replaced the reference picture %s", target)
+        print(f"replaced the reference picture {target}")
         written.append(target)
     return written
 

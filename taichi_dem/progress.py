@@ -4,9 +4,11 @@
   compiles the kernels, tens of seconds for the heavy scenes), then a tqdm bar (steps done,
   simulated time, steps/s, time left) whose clock starts there, so its estimate is the stepping's
   own and not the compilation's.
-- Piped, redirected or in CI (stderr not a terminal): a start line at once, a line every
-  ``line_interval`` seconds (steps done, simulated time, time left) and a closing line when the
-  run took longer than that. Nothing when the "taichi_dem" logger is set to errors only
+- Piped, redirected or in CI (stderr not a terminal): a start line once the run has taken
+  ``start_delay`` seconds without finishing its first launch (so a cold compile is announced while
+  it runs, as far as Taichi lets another thread print, and a study of many short warm runs stays
+  quiet), a line every ``line_interval`` seconds (steps done, simulated time, time left) and a
+  closing line after a start line. Nothing when the "taichi_dem" logger is set to errors only
   (``taichi-dem -q``).
 
 ``enabled``: None (default: a bar in a terminal, lines otherwise), True (the same), False (nothing).
@@ -15,10 +17,13 @@ from __future__ import annotations
 
 import logging
 import sys
+import threading
 import time
 
 #: seconds between two progress lines when stderr is not a terminal
 LINE_INTERVAL = 5.0
+#: seconds without a finished first launch before the start line is printed (stderr not a terminal)
+START_DELAY = 1.0
 _STATUS = "taichi_dem: compiling / first launch ..."
 
 
@@ -38,7 +43,7 @@ class Progress:
     """Progress of ``total_steps`` steps of ``dt`` from ``t_start``; see the module docstring."""
 
     def __init__(self, total_steps: int, t_start: float, dt: float, enabled=None, min_interval: float = 0.5,
-                 line_interval: float = LINE_INTERVAL, stream=None):
+                 line_interval: float = LINE_INTERVAL, stream=None, start_delay: float = START_DELAY):
         self.stream = sys.stderr if stream is None else stream
         self.total = int(total_steps)
         self.t_start = t_start
@@ -57,18 +62,38 @@ class Progress:
         self._last_line = self._t0
         self._lines = 0
         self._status = False
+        self._announced = False
+        self._lock = threading.Lock()
+        self._timer = None
+        self.start_delay = float(start_delay)
         if self.mode == "bar":
             self.stream.write(_STATUS)
             self.stream.flush()
             self._status = True
         elif self.mode == "lines":
-            self._say(f"taichi_dem: running {self.total} step{'' if self.total == 1 else 's'} of dt = {self.dt:.4g} s from t = {self.t_start:.4g} s "
-                      f"(the first launch compiles the kernels unless they are cached)")
+            if self.start_delay <= 0:
+                self._announce()
+            else:
+                self._timer = threading.Timer(self.start_delay, self._announce)
+                self._timer.daemon = True
+                self._timer.start()
 
     # ------------------------------------------------------------------ output
     def _say(self, text: str) -> None:
-        self.stream.write(text + "\n")
-        self.stream.flush()
+        with self._lock:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+
+    def _announce(self, first_launch=None) -> None:
+        """The start line (from the timer thread while the first launch runs, or at its end)."""
+        with self._lock:
+            if self._announced or self.mode != "lines":
+                return
+            self._announced = True
+        what = "compiling the kernels unless they are cached" if first_launch is None else \
+            f"the first launch, with any compiling, took {_fmt_s(first_launch)}"
+        self._say(f"taichi_dem: running {self.total} step{'' if self.total == 1 else 's'} of dt = {self.dt:.4g} s "
+                  f"from t = {self.t_start:.4g} s ({what})")
 
     def _clear_status(self) -> None:
         if self._status:
@@ -87,6 +112,11 @@ class Progress:
         if self._first is None:
             self._first = now - self._t0
             self._t_first, self._done_first = now, done
+            if self._timer is not None:
+                self._timer.cancel()
+            if self.mode == "lines" and self._first >= self.start_delay and not self._announced:
+                self._announce(self._first)     # the timer could not print during the launch
+                self._last_line = now
             if self.mode == "bar":
                 self._clear_status()
                 from tqdm.auto import tqdm
@@ -113,13 +143,15 @@ class Progress:
         return f", about {_fmt_s((self.total - done) / rate)} left"
 
     def close(self):
+        if self._timer is not None:
+            self._timer.cancel()
         if self.bar is not None:
             self.bar.close()
             self.bar = None
         self._clear_status()
-        if self.mode == "lines" and self._first is not None:
+        if self.mode == "lines" and self._first is not None and (self._announced or self._lines):
             wall = time.perf_counter() - self._t0
-            if wall >= self.line_interval:
-                self._say(f"taichi_dem: {self.done}/{self.total} steps in {_fmt_s(wall)} "
-                          f"(first launch, with any compiling, {_fmt_s(self._first)})")
-        self.mode = None
+            self._say(f"taichi_dem: {self.done}/{self.total} steps in {_fmt_s(wall)} "
+                      f"(first launch, with any compiling, {_fmt_s(self._first)})")
+        with self._lock:
+            self.mode = None

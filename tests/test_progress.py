@@ -25,10 +25,10 @@ def warnings_level():
 
 def test_piped_progress_prints_a_start_line_then_a_line_per_interval_and_a_closing_line(warnings_level):
     out = io.StringIO()
-    p = Progress(total_steps=400, t_start=0.0, dt=1e-7, stream=out, line_interval=0.0)
+    p = Progress(total_steps=400, t_start=0.0, dt=1e-7, stream=out, line_interval=0.0, start_delay=0.0)
     lines = out.getvalue().splitlines()
     assert lines == ["taichi_dem: running 400 steps of dt = 1e-07 s from t = 0 s "
-                     "(the first launch compiles the kernels unless they are cached)"]
+                     "(compiling the kernels unless they are cached)"]
     p.update(100)     # the first launch returned
     p.update(250)
     p.close()
@@ -41,11 +41,64 @@ def test_piped_progress_prints_a_start_line_then_a_line_per_interval_and_a_closi
 
 def test_piped_progress_is_quiet_between_intervals(warnings_level):
     out = io.StringIO()
-    p = Progress(total_steps=1, t_start=0.0, dt=1e-7, stream=out, line_interval=3600.0)
+    p = Progress(total_steps=1, t_start=0.0, dt=1e-7, stream=out, line_interval=3600.0, start_delay=0.0)
     p.update(1)
     p.close()
-    assert out.getvalue().splitlines() == ["taichi_dem: running 1 step of dt = 1e-07 s from t = 0 s "
-                                           "(the first launch compiles the kernels unless they are cached)"]
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "taichi_dem: running 1 step of dt = 1e-07 s from t = 0 s (compiling the kernels unless they are cached)"
+    assert len(lines) == 2 and lines[1].startswith("taichi_dem: 1/1 steps in ")
+
+
+def test_a_quick_piped_run_prints_nothing(warnings_level):
+    """A warm run whose first launch returns before start_delay (a study of many short runs) is silent."""
+    out = io.StringIO()
+    p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=3600.0)
+    p.update(50)
+    p.update(100)
+    p.close()
+    assert out.getvalue() == ""
+
+
+def test_a_long_first_launch_is_announced_when_it_returns_if_the_timer_could_not_print(warnings_level,
+                                                                                       monkeypatch):
+    """Taichi may hold the GIL while it compiles: then the start line comes with the first launch's time."""
+    import threading
+    import time
+
+    class Stuck:                      # a timer that never gets to run
+        def __init__(self, *a, **k):
+            self.daemon = True
+
+        def start(self):
+            pass
+
+        def cancel(self):
+            pass
+
+    monkeypatch.setattr(threading, "Timer", Stuck)
+    out = io.StringIO()
+    p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=0.01, line_interval=3600.0)
+    time.sleep(0.02)
+    p.update(10)
+    p.close()
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("taichi_dem: running 100 steps of dt = 1e-07 s from t = 0 s (the first launch, "
+                               "with any compiling, took ")
+    assert len(lines) == 2 and lines[1].startswith("taichi_dem: 10/100 steps in ")
+
+
+def test_the_start_line_comes_from_the_timer_while_the_first_launch_runs(warnings_level):
+    import time
+
+    out = io.StringIO()
+    p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=0.01, line_interval=3600.0)
+    deadline = time.monotonic() + 5.0
+    while not out.getvalue() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert out.getvalue().startswith("taichi_dem: running 100 steps") and "compiling the kernels" in out.getvalue()
+    p.update(100)
+    p.close()
+    assert len(out.getvalue().splitlines()) == 2
 
 
 def test_terminal_says_compiling_until_the_first_launch_then_the_bar_starts_there(warnings_level):
@@ -72,7 +125,7 @@ def test_no_output_when_switched_off_quiet_or_empty(warnings_level):
         assert out.getvalue() == "" and not p.enabled
     warnings_level.setLevel(logging.ERROR)      # taichi-dem -q
     for stream in (io.StringIO(), Terminal()):
-        p = Progress(total_steps=10, t_start=0.0, dt=1.0, stream=stream, line_interval=0.0)
+        p = Progress(total_steps=10, t_start=0.0, dt=1.0, stream=stream, line_interval=0.0, start_delay=0.0)
         p.update(5)
         p.close()
         assert stream.getvalue() == ""

@@ -294,6 +294,9 @@ def main(argv=None):
     p.add_argument("parts", nargs="*", default=list(PARTS), help=f"parts to run (default all: {list(PARTS)})")
     p.add_argument("--quick", action="store_true", help="small plates and coarse tolerances (for tests)")
     p.add_argument("--out", default=None, help="output folder (default outputs/ballistic_studies[_quick])")
+    p.add_argument("--reference", action="store_true",
+                   help="also copy the pictures of the parts run to outputs/reference/ (the README's; untouched "
+                        "without it)")
     args = p.parse_args(argv)
     bad = [x for x in args.parts if x not in PARTS]
     if bad:
@@ -306,6 +309,11 @@ def main(argv=None):
         print(f"== {name}", flush=True)
         out[name] = PARTS[name](st)
         print(f"== {name}: {time.perf_counter() - t0:.0f} s", flush=True)
+        picture = st.folder / f"ballistic_{name}.png"
+        if args.reference and picture.exists():       # the sources part draws no picture
+            from taichi_dem.scenes._common import copy_to_reference
+
+            copy_to_reference([picture], Path(__file__).resolve().parents[1] / "outputs" / "reference")
     return out
 
 

@@ -98,6 +98,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer runs")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "impact_convergence"), help="output folder")
+    ap.add_argument("--reference", action="store_true",
+                    help="also copy the picture to outputs/reference/ (the README's; untouched without it)")
     args = ap.parse_args(argv)
 
     import taichi_dem as td
@@ -128,6 +130,10 @@ def main(argv=None):
     res["wall_time_s"] = time.perf_counter() - t0
     write_json(folder, "impact_convergence.json", res)
     chart(res, folder)
+    if args.reference:
+        from taichi_dem.scenes._common import copy_to_reference
+
+        copy_to_reference([folder / "impact_convergence.png"], ROOT / "outputs" / "reference")
     print(f"wrote {folder}/impact_convergence.png, impact_convergence.json in {res['wall_time_s']:.0f} s")
     return res
 

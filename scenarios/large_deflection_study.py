@@ -1,4 +1,4 @@
-"""The paper's Table 1 impact with and without membrane action (issue 10, item 8).
+"""The paper's Table 1 impact with and without membrane action.
 
     python scenarios/large_deflection_study.py            # both parts (~30-40 min on 2 cores)
     python scenarios/large_deflection_study.py impact     # part 1 only (~1 min)
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -116,11 +115,11 @@ def chart_impact(res, path):
     ax[0].set_ylim(-15, 15)
     ax[0].set_xlabel("t [us]")
     ax[0].set_ylabel("[mm]")
-    ax[0].legend(fontsize=7)
+    ax[0].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
     ax[0].set_title("deflection and ball, 200 m/s", fontsize=10)
     ax[1].set_xlabel("t [us]")
     ax[1].set_ylabel("[J]")
-    ax[1].legend(fontsize=7)
+    ax[1].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
     ax[1].set_title("energy split", fontsize=10)
     for k, kin in enumerate(KINEMATICS):
         y = np.array(res[kin]["yielded_160us"]) + 2 * (np.array(res[kin]["broken_160us"]) > 0)
@@ -130,7 +129,17 @@ def chart_impact(res, path):
         a.set_xticks([])
         a.set_yticks([])
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _save(fig, path)      # the legends sit below the plots, outside the data
+
+
+def _save(fig, path):
+    """Save atomically (a killed run leaves no half-written picture), legends outside included."""
+    import matplotlib.pyplot as plt
+
+    from taichi_dem.export import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -150,8 +159,7 @@ def chart_limits(lim, path):
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def main(argv=None):
@@ -160,7 +168,8 @@ def main(argv=None):
                     help="impact, limits (default: both)")
     ap.add_argument("--quick", action="store_true", help="11 and 15 points a side, tolerance 25 m/s")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "large_deflection"))
-    ap.add_argument("--reference", action="store_true")
+    ap.add_argument("--reference", action="store_true",
+                    help="also copy the pictures of the parts run to outputs/reference/ (the README's)")
     args = ap.parse_args(argv)
     import taichi_dem as td
 
@@ -180,10 +189,12 @@ def main(argv=None):
     tmp = folder / "large_deflection.json.part"
     tmp.write_text(json.dumps(summary))
     tmp.replace(summary_path)
-    if args.reference:
-        for name in ("large_deflection.png", "ballistic_kinematics.png"):
-            if (folder / name).exists():
-                shutil.copy(folder / name, ROOT / "outputs" / "reference" / name)
+    if args.reference:      # only the pictures of the parts run now
+        from taichi_dem.scenes._common import copy_to_reference
+
+        names = (["large_deflection.png"] if "impact" in parts else []) + \
+                (["ballistic_kinematics.png"] if "limits" in parts else [])
+        copy_to_reference([folder / n for n in names], ROOT / "outputs" / "reference")
     return summary
 
 

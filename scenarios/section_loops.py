@@ -17,7 +17,6 @@ is copied to outputs/reference/ when --reference is given).
 """
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -84,7 +83,7 @@ def chart(res, out):
     ax[0].set_xlabel("curvature / first-yield curvature")
     ax[0].set_ylabel("M / M0")
     ax[0].set_title("(a) cyclic bending, no axial force", fontsize=10)
-    ax[0].legend(fontsize=8)
+    ax[0].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax[0].grid(alpha=0.3)
     n = np.linspace(0, 1, 200)
     ax[1].plot(1 - n**2, n, "k-", lw=1, label="M/Mp + (N/Np)^2 = 1")
@@ -93,17 +92,20 @@ def chart(res, out):
     ax[1].set_xlabel("M / M_p")
     ax[1].set_ylabel("N / N_p")
     ax[1].set_title("(b) fully plastic states", fontsize=10)
-    ax[1].legend(fontsize=8)
+    ax[1].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax[1].grid(alpha=0.3)
     for share, f in res["interaction"]["fixed_strain"].items():
         ax[2].plot(f["kappa_over_k0"], f["M_over_Mp"], label=f"eps_m = {share} eps_0")
     ax[2].set_xlabel("curvature / first-yield curvature")
     ax[2].set_ylabel("M / M_p")
     ax[2].set_title("(c) bending at a fixed membrane strain", fontsize=10)
-    ax[2].legend(fontsize=8)
+    ax[2].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax[2].grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    from taichi_dem.export import atomic_path
+
+    with atomic_path(out) as tmp:       # the legends sit below the plots, outside the data
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -123,7 +125,9 @@ def main(argv=None):
     tmp.replace(out / "section_loops.json")
     chart(res, out / "section_loops.png")
     if args.reference:
-        shutil.copy(out / "section_loops.png", ROOT / "outputs" / "reference" / "section_loops.png")
+        from taichi_dem.scenes._common import copy_to_reference
+
+        copy_to_reference([out / "section_loops.png"], ROOT / "outputs" / "reference")
     L = res["loops"]
     print(f"plastic work of the loops [J/m^2]: layered {L['layered_plastic_work_J_per_m2']:.1f}, "
           f"isotropic {L['isotropic_plastic_work_J_per_m2']:.1f}")

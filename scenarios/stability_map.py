@@ -150,7 +150,7 @@ def chart(res, folder):
 
     from taichi_dem.export import save_figure
 
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8.6))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 10.4))   # the legends sit under the plots, outside the data
     # (a)
     ax = axes[0, 0]
     rows = res["time_step"]
@@ -169,7 +169,7 @@ def chart(res, folder):
     ax.set_xlabel("dt / critical_dt")
     ax.set_ylabel("energy growth")
     ax.set_title("(a) time step: free vibration, 15 x 15 SS plate, every mode excited", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="upper left")
+    ax.legend(fontsize=7.5, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     # (b)
     ax = axes[0, 1]
     rows = [r for r in res["thinness"] if r["stable"]]
@@ -184,7 +184,7 @@ def chart(res, folder):
     n_unstable = sum(not r["stable"] for r in res["thinness"])
     ax.set_title(f"(b) thinness, 21 x 21 plate, automatic step: {len(rows)} of {len(res['thinness'])} runs "
                  f"stable" + (f", {n_unstable} diverged" if n_unstable else ""), fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="center left")
+    ax.legend(fontsize=7.5, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     # (c)
     ax = axes[1, 0]
     rows = res["contact"]
@@ -201,7 +201,7 @@ def chart(res, folder):
     ax.set_title(f"(c) contact stiffness, Table 1 impact 21 x 21: {stable} of {len(rows)} runs stable", fontsize=9.5)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7.5, loc="lower left")
+    ax.legend(h1 + h2, l1 + l2, fontsize=7.5, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     # (d)
     ax = axes[1, 1]
     ax2 = ax.twinx()
@@ -215,15 +215,21 @@ def chart(res, folder):
     ax.set_ylabel("energy_error (> 0: the ledger gains energy)")
     ax2.set_ylabel("broken joints (dotted)")
     ax.set_title("(d) heavy fracture: Table 1 plate, fracture strain 1 %, 200 m/s kick", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="center right")
+    h1, _ = ax.get_legend_handles_labels()
+    from matplotlib.lines import Line2D
+
+    h1.append(Line2D([], [], color="gray", ls=":", lw=1, label="broken joints (right axis), same colours"))
+    ax.legend(handles=h1, fontsize=7.5, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     fig.tight_layout()
-    save_figure(fig, folder, "stability_map.png")
+    return save_figure(fig, folder, "stability_map.png")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer points")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "stability_map"), help="output folder")
+    ap.add_argument("--reference", action="store_true",
+                    help="also copy the picture to outputs/reference/ (the README's; untouched without it)")
     args = ap.parse_args(argv)
     quick = args.quick
 
@@ -261,7 +267,11 @@ def main(argv=None):
               f"in [{x['min_energy_error']:+.1e}, {x['max_energy_error']:+.1e}]", flush=True)
     res["wall_time_s"] = time.perf_counter() - t0
     write_json(folder, "stability_map.json", res)
-    chart(res, folder)
+    png = chart(res, folder)
+    if args.reference:
+        from taichi_dem.scenes._common import copy_to_reference
+
+        copy_to_reference([png], ROOT / "outputs" / "reference")
     print(f"wrote {folder}/stability_map.png, stability_map.json in {res['wall_time_s']:.0f} s")
     return res
 

@@ -1,0 +1,58 @@
+"""The README stands on its own: every Python block runs as pasted (each in a fresh interpreter, in
+an empty folder), and it points at no file outside the repository nor at the project's history."""
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+BLOCKS = re.findall(r"^```python\n(.*?)^```", README, flags=re.S | re.M)
+
+
+def test_the_readme_has_its_python_blocks():
+    assert len(BLOCKS) >= 5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", range(len(BLOCKS)), ids=[f"block{k + 1}" for k in range(len(BLOCKS))])
+def test_every_python_block_of_the_readme_runs_as_pasted(k, tmp_path):
+    script = tmp_path / f"readme_block_{k + 1}.py"
+    script.write_text(BLOCKS[k], encoding="utf-8")
+    env = dict(os.environ, PYTHONWARNINGS="ignore", MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=900, env=env)
+    assert proc.returncode == 0, f"README python block {k + 1} failed:\n{BLOCKS[k]}\n--- stderr:\n{proc.stderr[-3000:]}"
+    # what the blocks write goes under outputs/, as the scenes' outputs do
+    written = {p.relative_to(tmp_path).parts[0] for p in tmp_path.rglob("*") if p.is_file() and p != script}
+    assert written <= {"outputs"}, written
+
+
+def _outside_speed_sections(text):
+    """The README without its speed section and compile-cost paragraph: those are rewritten from the
+    benchmark's own measurements (scenarios/benchmark.py writes their text) and still name the
+    baseline's notes; everything else must stand on its own. Drop this once they are rewritten."""
+    text = re.sub(r"^## Speed, and accuracy against cost\n.*?(?=^## )", "", text, flags=re.S | re.M)
+    return re.sub(r"^\*\*Compile cost\.\*\*.*?(?=^#)", "", text, flags=re.S | re.M)
+
+
+def test_the_readme_points_at_nothing_outside_the_repository():
+    text = _outside_speed_sections(README)
+    for pattern in (r"\.\./shared", r"FORMULATION\.md", r"PERFORMANCE\.md", r"\bissue \d+", r"the issue's"):
+        assert not re.search(pattern, text), pattern
+    for target in re.findall(r"\]\(([^)#]+)\)", README):       # every relative link resolves in the repository
+        if "://" not in target:
+            assert (ROOT / target).exists(), target
+
+
+def test_outputs_readme_names_every_script_and_every_reference_picture():
+    text = (ROOT / "outputs" / "README.md").read_text(encoding="utf-8")
+    for script in sorted((ROOT / "scenarios").glob("*.py")):
+        assert f"scenarios/{script.name}" in text, script.name
+    for picture in sorted((ROOT / "outputs" / "reference").glob("*.png")):
+        assert f"`{picture.name}`" in text, picture.name
+    gitignore = (ROOT / ".gitignore").read_text(encoding="utf-8")
+    assert "!outputs/README.md" in gitignore and "!outputs/reference/" in gitignore

@@ -7,8 +7,8 @@
 - Piped, redirected or in CI (stderr not a terminal): a start line once the run has taken
   ``start_delay`` seconds without finishing its first launch (so a cold compile is announced while
   it runs, as far as Taichi lets another thread print, and a study of many short warm runs stays
-  quiet), a line every ``line_interval`` seconds (steps done, simulated time, time left) and a
-  closing line after a start line. Nothing when the "taichi_dem" logger is set to errors only
+  quiet), a line every ``line_interval`` seconds (while the first launch compiles: how long it has
+  been running; then steps done, simulated time, time left) and a closing line after a start line. Nothing when the "taichi_dem" logger is set to errors only
   (``taichi-dem -q``).
 
 ``enabled``: None (default: a bar in a terminal, lines otherwise), True (the same), False (nothing).
@@ -64,25 +64,41 @@ class Progress:
         self._status = False
         self._announced = False
         self._lock = threading.Lock()
-        self._timer = None
+        self._stop = None
         self.start_delay = float(start_delay)
         if self.mode == "bar":
             self.stream.write(_STATUS)
             self.stream.flush()
             self._status = True
         elif self.mode == "lines":
+            self._stop = threading.Event()
             if self.start_delay <= 0:
                 self._announce()
             else:
-                self._timer = threading.Timer(self.start_delay, self._announce)
-                self._timer.daemon = True
-                self._timer.start()
+                self._start_watch()
 
     # ------------------------------------------------------------------ output
     def _say(self, text: str) -> None:
         with self._lock:
             self.stream.write(text + "\n")
             self.stream.flush()
+
+    def _start_watch(self) -> None:
+        """A daemon thread: the start line after start_delay, then a line per line_interval while the
+        first launch (the compilation) still runs. Taichi holds the GIL for parts of a compile, so
+        these lines may come late; the first launch's end says what it took in any case."""
+        threading.Thread(target=self._watch, name="taichi_dem-progress", daemon=True).start()
+
+    def _watch(self) -> None:
+        if self._stop.wait(self.start_delay):
+            return
+        self._announce()
+        while not self._stop.wait(self.line_interval):
+            with self._lock:
+                if self._first is not None or self.mode != "lines":
+                    return
+            self._say(f"taichi_dem: the first launch is still running after {_fmt_s(time.perf_counter() - self._t0)} "
+                      f"(compiling the kernels)")
 
     def _announce(self, first_launch=None) -> None:
         """The start line (from the timer thread while the first launch runs, or at its end)."""
@@ -112,8 +128,8 @@ class Progress:
         if self._first is None:
             self._first = now - self._t0
             self._t_first, self._done_first = now, done
-            if self._timer is not None:
-                self._timer.cancel()
+            if self._stop is not None:
+                self._stop.set()
             if self.mode == "lines" and self._first >= self.start_delay and not self._announced:
                 self._announce(self._first)     # the timer could not print during the launch
                 self._last_line = now
@@ -143,8 +159,8 @@ class Progress:
         return f", about {_fmt_s((self.total - done) / rate)} left"
 
     def close(self):
-        if self._timer is not None:
-            self._timer.cancel()
+        if self._stop is not None:
+            self._stop.set()
         if self.bar is not None:
             self.bar.close()
             self.bar = None

@@ -59,23 +59,12 @@ def test_a_quick_piped_run_prints_nothing(warnings_level):
     assert out.getvalue() == ""
 
 
-def test_a_long_first_launch_is_announced_when_it_returns_if_the_timer_could_not_print(warnings_level,
-                                                                                       monkeypatch):
+def test_a_long_first_launch_is_announced_when_it_returns_if_the_thread_could_not_print(warnings_level,
+                                                                                        monkeypatch):
     """Taichi may hold the GIL while it compiles: then the start line comes with the first launch's time."""
-    import threading
     import time
 
-    class Stuck:                      # a timer that never gets to run
-        def __init__(self, *a, **k):
-            self.daemon = True
-
-        def start(self):
-            pass
-
-        def cancel(self):
-            pass
-
-    monkeypatch.setattr(threading, "Timer", Stuck)
+    monkeypatch.setattr(Progress, "_start_watch", lambda self: None)     # a thread that never gets to run
     out = io.StringIO()
     p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=0.01, line_interval=3600.0)
     time.sleep(0.02)
@@ -87,18 +76,24 @@ def test_a_long_first_launch_is_announced_when_it_returns_if_the_timer_could_not
     assert len(lines) == 2 and lines[1].startswith("taichi_dem: 10/100 steps in ")
 
 
-def test_the_start_line_comes_from_the_timer_while_the_first_launch_runs(warnings_level):
+def test_the_start_line_and_compiling_lines_come_from_the_thread_while_the_first_launch_runs(warnings_level):
     import time
 
     out = io.StringIO()
-    p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=0.01, line_interval=3600.0)
-    deadline = time.monotonic() + 5.0
-    while not out.getvalue() and time.monotonic() < deadline:
+    p = Progress(total_steps=100, t_start=0.0, dt=1e-7, stream=out, start_delay=0.01, line_interval=0.05)
+    deadline = time.monotonic() + 10.0
+    while len(out.getvalue().splitlines()) < 3 and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert out.getvalue().startswith("taichi_dem: running 100 steps") and "compiling the kernels" in out.getvalue()
     p.update(100)
     p.close()
-    assert len(out.getvalue().splitlines()) == 2
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("taichi_dem: running 100 steps") and "compiling the kernels" in lines[0]
+    assert lines[1].startswith("taichi_dem: the first launch is still running after ") and \
+        lines[1].endswith("(compiling the kernels)")
+    assert lines[-1].startswith("taichi_dem: 100/100 steps in ")
+    n = len(lines)
+    time.sleep(0.2)
+    assert len(out.getvalue().splitlines()) == n        # the thread has stopped with the first launch
 
 
 def test_terminal_says_compiling_until_the_first_launch_then_the_bar_starts_there(warnings_level):

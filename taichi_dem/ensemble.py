@@ -1,8 +1,9 @@
 """Ensemble: many cases stepped together, one launch for all the cases of a structure.
 
-Cases that share a :class:`~taichi_dem.structure.Structure` run in one group on slots of one
-compiled :class:`~taichi_dem.program.Program`; cases of other structures go into groups of their
-own, transparently. A :class:`~taichi_dem.Simulation` is the one-case view of the same machinery.
+Cases that share a :class:`~taichi_dem.structure.Structure` (physics and grid) run in one group
+on slots of one compiled :class:`~taichi_dem.program.Program`; cases of other structures go into
+groups of their own, transparently, and groups of the same physics share one Program (grid,
+edges and loads are run-time data). A :class:`~taichi_dem.Simulation` is the one-case view of the same machinery.
 """
 from __future__ import annotations
 

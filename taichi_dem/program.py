@@ -238,7 +238,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         """Field ``name`` of the case in slot c, cut from the box to ``shape`` (the grid's (nx, ny)
         for node fields, (nx - 1, ny - 1) for cell fields; a link field keeps its last axis)."""
         a = getattr(self, name).to_numpy()[c]
-        return a[tuple(slice(0, int(n)) for n in shape)]
+        return np.ascontiguousarray(a[tuple(slice(0, int(n)) for n in shape)])
 
     # ------------------------------------------------------------------ slots
     def take(self, n: int) -> list:
@@ -332,9 +332,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                         f[c, i, j, k] = 0
         for q in range(slots.shape[0]):
             c = slots[q]
-            for k in ti.static(range(N_PARAMS)):
+            for k in range(N_PARAMS):
                 self.par[c, k] = prm[q, k]
-            for k in ti.static(range(N_DIAG)):
+            for k in range(N_DIAG):
                 self.diag[c, k] = 0.0
             if ti.static(self.with_ball):
                 self.ball_x[c] = ti.Vector([ball[q, 0], ball[q, 1], ball[q, 2]])

@@ -22,6 +22,16 @@ def ball_outcome(state) -> str:
     return "embedded"
 
 
+def met_plate(result) -> bool:
+    """Did the ball touch the plate during the run of ``result``? A recorded contact force, or a
+    changed velocity (the ball moves freely otherwise: no gravity), so a contact between two
+    samples counts too. A ball that never met the plate has no outcome ("no contact")."""
+    import numpy as np
+
+    vz = result.ball_velocity[:, 2]
+    return bool((result.series["contact_force"] > 0).any() or np.any(vz != vz[0]))
+
+
 def ball_decided(state) -> bool:
     """True once the ball's outcome can no longer change: through the plate and moving away, or
     moving back up, in both cases not touching the plate."""

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .exact import hertz_stiffness
 from .plate import CLAMPED, FREE
 
 MAX_CHUNK = 4096      # steps per launch at most (the length of a case's load table)
@@ -164,7 +165,7 @@ def contact_constant(case) -> float:
     e_star = ball.contact_modulus if ball.contact_modulus is not None else p.material.young / (1.0 - nu**2)
     r_e = case.element_radius
     r_star = ball.radius * r_e / (ball.radius + r_e)
-    return float(4.0 / 3.0 * e_star * math.sqrt(r_star))
+    return float(hertz_stiffness(e_star, r_star))
 
 
 def parameters(case, dt: float) -> np.ndarray:

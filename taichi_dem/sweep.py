@@ -255,10 +255,11 @@ def default_measure(result, case) -> dict:
     """What a sweep records by default: the end time ``t``, the final kinetic energy, plastic
     work, fracture energy and broken joints, and ``energy_error``, the ledger's closure (max
     |energy error| over the run). With a ball also ``outcome`` ("perforation", "stopped" or
-    "embedded", see :func:`taichi_dem.stop.ball_outcome`), ``residual_speed`` (the ball's speed
+    "embedded", see :func:`taichi_dem.stop.ball_outcome`; "no contact" for a ball that never met
+    the plate, :func:`taichi_dem.stop.met_plate`), ``residual_speed`` (the ball's speed
     after a perforation, else 0) and its final velocity ``ball_vx``, ``ball_vy``, ``ball_vz`` and
     height ``ball_z``."""
-    from .stop import ball_outcome
+    from .stop import ball_outcome, met_plate
 
     s = result.series
 
@@ -270,7 +271,7 @@ def default_measure(result, case) -> dict:
          "energy_error": float(np.max(np.abs(s["energy_error"]))) if "energy_error" in s else None}
     if case.ball is not None and result.ball_velocity is not None:
         state = final_state(result, case)
-        outcome = ball_outcome(state)
+        outcome = ball_outcome(state) if met_plate(result) else "no contact"
         v = state["ball_velocity"]
         m.update(outcome=outcome, residual_speed=float(np.linalg.norm(v)) if outcome == "perforation" else 0.0,
                  ball_vx=float(v[0]), ball_vy=float(v[1]), ball_vz=float(v[2]),

@@ -334,7 +334,7 @@ def test_corner_loads_twist_a_cell_through_load_and_unload():
 
 def test_plastic_twisting_in_an_impact_closes_the_ledger_and_elastic_is_unchanged():
     plastic = td.Simulation.from_case(table1_case(300.0, twisting="plastic"))
-    assert plastic.program.structure.plastic_twist and plastic.twisting == "plastic"
+    assert plastic.program.physics.plastic_twist and plastic.twisting == "plastic"
     res = plastic.run(150e-6, samples=150)
     snap = plastic.snapshot()
     assert np.abs(res.series["energy_error"]).max() < 2e-4
@@ -342,7 +342,7 @@ def test_plastic_twisting_in_an_impact_closes_the_ledger_and_elastic_is_unchange
     # twisting="elastic" is the default: same structure, the same numbers as a case without it
     a = td.Simulation.from_case(table1_case(300.0, twisting="elastic"))
     b = td.Simulation.from_case(table1_case(300.0))
-    assert a.program is b.program and not a.program.structure.plastic_twist
+    assert a.program is b.program and not a.program.physics.plastic_twist
     ra, rb = a.run(150e-6, samples=150), b.run(150e-6, samples=150)
     assert_same_result(ra, rb, rtol=0.0)
     # the plastic twist cells took plastic work the elastic ones did not

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..stop import met_plate
 from . import _common as C
 
 NAME = "ball_impact"
@@ -52,7 +53,9 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     extra = {}
     if contact_law == "linear":
         # secant stiffness of the Hertz law at the indentation that would take all the ball's energy
-        k_h = 4.0 / 3.0 * (contact_modulus or p["young"]) * np.sqrt(p["ball_radius"] * r_e / (p["ball_radius"] + r_e))
+        from ..exact import hertz_stiffness
+
+        k_h = hertz_stiffness(contact_modulus or p["young"], p["ball_radius"] * r_e / (p["ball_radius"] + r_e))
         delta = (2.5 * 0.5 * p["ball_mass"] * speed**2 / k_h) ** 0.4
         extra["contact_stiffness"] = float(k_h * np.sqrt(delta))
     ball = td.RigidBall(radius=p["ball_radius"], mass=p["ball_mass"],
@@ -75,13 +78,6 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
                          initial_deflection=case.initial_deflection, initial_velocity=case.initial_velocity,
                          element_mass=case.element_mass, failed_elements=case.failed_elements,
                          twisting=case.twisting, kinematics=case.kinematics, stepping=stepping)
-
-
-def met_plate(res) -> bool:
-    """Did the ball touch the plate during the run? A recorded contact force, or a changed velocity
-    (the ball moves freely otherwise: no gravity), so a contact between two samples counts too."""
-    vz = res.ball_velocity[:, 2]
-    return bool((res.series["contact_force"] > 0).any() or np.any(vz != vz[0]))
 
 
 def outcome(res, sim) -> dict:

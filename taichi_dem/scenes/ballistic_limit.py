@@ -24,7 +24,8 @@ def impact_outcomes(runs, t_max: float = 800e-6, segment: float = 25e-6) -> list
     the outcome is judged every ``segment`` seconds."""
     import taichi_dem as td
 
-    from .ball_impact import met_plate, table1_case
+    from ..stop import met_plate
+    from .ball_impact import table1_case
 
     cases = [table1_case(v, fracture_mode=mode, contact_law=law) for v, mode, law in runs]
     ens = td.Ensemble(cases)

@@ -46,7 +46,8 @@ class EquivalentShear:
         0, kinetic energy, modified kinetic energy) (the energies in DIAGNOSE mode; the row adds
         them to the ledger once).
 
-        interior (compile time): 0 < i < nx-1, 0 < j < ny-1 and no point load on row i.
+        interior (compile time): 1 < i < nx-2, 1 < j < ny-2 (no edge and no clamped-edge factor
+        of a neighbour) and no point load on row i.
         k: index of the current step in the case's load table.
         """
         fixed = 0
@@ -58,14 +59,14 @@ class EquivalentShear:
             b = self._b(prm, j)
         f = 0.0
         if fixed == 0:
-            # d(theta at a clamped edge joint)/dw = 2/dx next to a clamped edge
-            dxm = 1.0 + prm[CLAMP + 0] * float(i == 1)
-            dxp = 1.0 + prm[CLAMP + 1] * float(i == self._nx(prm) - 2)
             s = -2.0 * self.mx[c, i, j]
-            if ti.static(interior):
-                s += dxm * self.mx[c, i - 1, j]
-                s += dxp * self.mx[c, i + 1, j]
+            if ti.static(interior):   # not next to an edge: no clamped-edge factor
+                s += self.mx[c, i - 1, j]
+                s += self.mx[c, i + 1, j]
             else:
+                # d(theta at a clamped edge joint)/dw = 2/dx next to a clamped edge
+                dxm = 1.0 + prm[CLAMP + 0] * float(i == 1)
+                dxp = 1.0 + prm[CLAMP + 1] * float(i == self._nx(prm) - 2)
                 if i > 0:
                     s += dxm * self.mx[c, i - 1, j]
                 if i < self._nx(prm) - 1:
@@ -170,8 +171,9 @@ class EquivalentShear:
 
     @ti.func
     def _plain_row(self, c, prm: ti.template(), i):
-        """1 for a row whose inner nodes take the edge-free path: not an edge row, no point load."""
-        plain = int(0 < i and i < self._nx(prm) - 1)
+        """1 for a row whose inner nodes take the edge-free path: neither an edge row nor next to
+        one (a clamped edge's joint weighs its neighbours twice), at least 4 nodes, no point load."""
+        plain = int(1 < i and i < self._nx(prm) - 2 and self._ny(prm) >= 4)
         if ti.static(self.load_slots > 0):
             for l in range(ti.cast(prm[N_LOADS], ti.i32)):
                 if i == self.load_i[c, l]:
@@ -189,18 +191,16 @@ class EquivalentShear:
         if ti.static(not self.beam and mode == STEP):
             if self._plain_row(c, prm, i) == 1:
                 last = self._ny(prm) - 1
-                s_y, t = self._y_bending_and_twist_sums(c, prm, i, 0)
-                acc += self._node_update(c, prm, i, 0, s_y, t, False, mode, k)
-                cl0 = prm[CLAMP + 2]
-                cl1 = prm[CLAMP + 3]
-                for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
-                    dym = 1.0 + cl0 * float(j == 1)   # 2 next to a clamped edge, as above
-                    dyp = 1.0 + cl1 * float(j == last - 1)
-                    s_y = -2.0 * self.my[c, i, j] + dym * self.my[c, i, j - 1] + dyp * self.my[c, i, j + 1]
+                for e in range(2):   # the edge node and its neighbour (a clamped edge's factor)
+                    s_y, t = self._y_bending_and_twist_sums(c, prm, i, e)
+                    acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k)
+                for j in range(2, last - 1):   # inner nodes: no edge tests (LLVM vectorises this loop)
+                    s_y = -2.0 * self.my[c, i, j] + self.my[c, i, j - 1] + self.my[c, i, j + 1]
                     t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
                     acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k)
-                s_y, t = self._y_bending_and_twist_sums(c, prm, i, last)
-                acc += self._node_update(c, prm, i, last, s_y, t, False, mode, k)
+                for e in range(2):
+                    s_y, t = self._y_bending_and_twist_sums(c, prm, i, last - 1 + e)
+                    acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k)
             else:
                 for j in range(self._ny(prm)):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)

@@ -237,6 +237,12 @@ class Simulation:
             raise ValueError(f"t_end = {t_end!r} s is before the current time {now!r} s; "
                              f"run() only moves forward (t_end >= current time)")
         t_end, frames, samples, snaps = check_run_inputs(t_end, frames, out_dir, samples, stop, snapshots_at)
+        if now < t_end < now + self.dt * (1.0 - 1e-9):
+            import warnings
+
+            warnings.warn(f"t_end = {t_end:.6g} s is less than one time step past the current time {now:.6g} s "
+                          f"(dt = {self.dt:.6g} s): rounded up to 1 step, so the run ends at t = {now + self.dt:.6g} s",
+                          stacklevel=2)
         for k, ts in enumerate(snaps):
             if not now <= ts <= max(t_end, now) + self.dt:
                 raise ValueError(f"snapshots_at[{k}] = {ts!r} s is outside this run [{now!r}, {t_end!r}] s")

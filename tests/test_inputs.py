@@ -1,5 +1,6 @@
 """Bad input is refused before any work starts, with a message naming parameter and value."""
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -140,3 +141,18 @@ def test_run_before_current_time_is_refused(sim_factory):
     sim.run(20 * sim.dt)
     with pytest.raises(ValueError, match="before the current time"):
         sim.run(10 * sim.dt)
+
+
+def test_a_run_shorter_than_one_step_warns_naming_the_step(sim_factory):
+    """run(t_end) with t_end less than one step ahead runs one step and says so (warning)."""
+    mat = td.Material(young=70e9, density=2700.0)
+    plate = td.Plate(size=(0.5, 0.5), shape=(7, 7), thickness=0.004, material=mat,
+                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+    sim = sim_factory(plate, loads=[td.PointLoad(at=(0.25, 0.25), force=1.0)], dt=1e-6)
+    with pytest.warns(UserWarning, match=r"less than one time step .*dt = 1e-06 s.*rounded up to 1 step, so the "
+                                         r"run ends at t = 1e-06 s"):
+        res = sim.run(1e-8)
+    assert res.info["steps"] == 1 and sim.time == pytest.approx(1e-6, rel=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sim.run(3e-6)                      # whole steps ahead: no warning

@@ -249,7 +249,7 @@ def run(out=DEFAULT_OUT, frames: int = 100, arch: str = "cpu", t_end: float = 40
     sim = table1_simulation(speed, fracture_mode=fracture_mode, contact_law=contact_law)
     steps = C.steps_for("t_end", t_end, sim.dt)
     probes = probes_near_centre(sim.plate)
-    res = sim.run(t_end, probes=probes, frames=frames, out_dir=folder if frames else None,
+    res = sim.run(steps * sim.dt, probes=probes, frames=frames, out_dir=folder if frames else None,
                   progress=progress, samples=max(1, min(800, steps)), overwrite=True,
                   snapshots_at=[t * 1e-6 for t in PAPER_TIMES_US if t * 1e-6 <= t_end])
     res.to_csv(C.output_path(folder, "ball_impact.csv"))

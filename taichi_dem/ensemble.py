@@ -151,7 +151,7 @@ class _Group:
         w0 = np.array([c.w0 for c in self.cases]).reshape(n, nx, ny)
         v0 = np.array([c.v0 for c in self.cases]).reshape(n, nx, ny)
         ball = np.zeros((n, 6))
-        loads = np.zeros((n, max(1, self.prog.load_slots), 2), dtype=np.int32)
+        loads = np.full((n, max(1, self.prog.load_slots), 2), -1, dtype=np.int32)   # unused slots: no node
         for k, c in enumerate(self.cases):
             if c.ball is not None:
                 ball[k, :3], ball[k, 3:] = c.ball.center, c.ball.velocity

@@ -485,9 +485,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        # the time step of an elastic plate takes the edge-free inner loops (the other modes run
-        # once per sample or per estimate: the general loop alone, half the code to compile)
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
+        # default run records every step up to 1000 samples: the general loop alone made its
+        # diagnostics 8x slower than a step at 321 x 321)
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             self._reset_diag(c)
         if ti.static(self.sections and not lin):
@@ -512,9 +513,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         run over the box's rows; a row past a case's grid does nothing."""
         rec = ti.static(mode == DIAGNOSE)
         lin = ti.static(mode == OPERATOR)
-        # the time step of an elastic plate takes the edge-free inner loops (the other modes run
-        # once per sample or per estimate: the general loop alone, half the code to compile)
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
+        # default run records every step up to 1000 samples: the general loop alone made its
+        # diagnostics 8x slower than a step at 321 x 321)
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)

@@ -2,7 +2,7 @@
 contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
 import taichi as ti
 
-from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, N_LOADS, NODE_MASS, RHO_H
+from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
 from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, START, STEP
 
 
@@ -80,7 +80,7 @@ class EquivalentShear:
                 f += self.fc[c, i, j]
                 self.fc[c, i, j] = 0.0
             if ti.static(not interior and self.load_slots > 0):
-                for l in range(ti.cast(prm[N_LOADS], ti.i32)):
+                for l in ti.static(range(self.load_slots)):   # an unused slot's node is (-1, -1)
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         f += self.load_values[c, k, l]
         fu = 0.0
@@ -121,7 +121,7 @@ class EquivalentShear:
             self.v[c, i, j] = vn
             self.w[c, i, j] = wn
             if ti.static(not interior and self.load_slots > 0):
-                for l in range(ti.cast(prm[N_LOADS], ti.i32)):
+                for l in ti.static(range(self.load_slots)):   # an unused slot's node is (-1, -1)
                     if i == self.load_i[c, l] and j == self.load_j[c, l]:
                         self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, l] + self.load_values[c, k + 1, l]) \
                             * dt * vn
@@ -175,7 +175,7 @@ class EquivalentShear:
         one (a clamped edge's joint weighs its neighbours twice), at least 4 nodes, no point load."""
         plain = int(1 < i and i < self._nx(prm) - 2 and self._ny(prm) >= 4)
         if ti.static(self.load_slots > 0):
-            for l in range(ti.cast(prm[N_LOADS], ti.i32)):
+            for l in ti.static(range(self.load_slots)):   # an unused slot's node is (-1, -1)
                 if i == self.load_i[c, l]:
                     plain = 0
         return plain
@@ -184,11 +184,11 @@ class EquivalentShear:
     def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
-        In the time step the inner nodes of a plain row run through a loop without edge tests,
-        which LLVM vectorises; the other modes compile the general loop only.
+        In the time step and the diagnostics the inner nodes of a plain row run through a loop
+        without edge tests, which LLVM vectorises; the other modes compile the general loop only.
         """
         acc = ti.Vector([0.0, 0.0, 0.0])   # non-finite deflections, kinetic energies of the row
-        if ti.static(not self.beam and mode == STEP):
+        if ti.static(not self.beam and (mode == STEP or mode == DIAGNOSE)):
             if self._plain_row(c, prm, i) == 1:
                 last = self._ny(prm) - 1
                 for e in range(2):   # the edge node and its neighbour (a clamped edge's factor)

@@ -18,7 +18,7 @@ recorded times included; SciPy: ``leapfrog``, including building its scaled oper
 (critical step estimate, assembly, compilation) is excluded for both. Each precision of taichi_dem
 runs in its own process (Taichi is initialised once per process, float32 via
 ``td.init(default_fp=ti.f32)``). The peers (PyElastica, scikit-fem) are the points listed in
-/work/shared/PERFORMANCE.md, measured separately on the same kind of machine.
+measured separately on the same kind of machine (2-core VM).
 
 Writes ``accuracy_vs_cost.png``, ``convergence.png`` and ``accuracy_vs_cost.json`` to
 ``outputs/accuracy_vs_cost/``.
@@ -45,7 +45,7 @@ SAMPLES = 200
 FULL = (11, 21, 41, 81, 161)
 QUICK = (11, 21, 41)
 
-# measured separately (PERFORMANCE.md): (label, max error, wall time [s])
+# measured separately on the same kind of machine: (label, max error, wall time [s])
 PEERS = {
     "cantilever": [("PyElastica 1.0, 80 elements", 0.084, 4.6), ("PyElastica 1.0, 160 elements", 0.042, 9.5)],
     "plate": [("scikit-fem Morley, 64 div., modal", 0.016, 2.4), ("scikit-fem Morley, 64 div., Newmark", 0.020, 6.2),

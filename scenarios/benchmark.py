@@ -53,7 +53,7 @@ sys.path.insert(0, str(ROOT / "scenarios"))
 
 E, RHO, A, H = 71.6e9, 2700.0, 0.12, 0.006         # the Table 1 plate
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
-FLOORS = {21: 3.0, 81: 2.0, 321: 1.5, 1281: 3.0}    # the targets (ratios to the baseline)
+FLOORS = {21: 3.0, 81: 2.0, 321: 1.5, 1281: 3.0}    # the targets (ratios to the tuned baseline)
 ROOFLINE_FLOOR = 0.6
 # the user's path: a new Simulation + run with default samples, these many steps per grid
 USER_STEPS = {21: 20_000, 81: 4000, 321: 300, 1281: 30}
@@ -338,7 +338,7 @@ def user_path(td, n, n_steps, repeats, sp):
         t4 = time.perf_counter()
         _, w_sc = sb.leapfrog(asm, sp.f, dt, n_steps, probe_index=sp.c, record_steps=steps)
         t5 = time.perf_counter()
-        # the textbook loop (PERFORMANCE.md's baseline, the one the floors were set against)
+        # the textbook loop, the one a user writes first
         sb.leapfrog(asm, sp.f, dt, n_steps, probe_index=sp.c, record_steps=steps, method="plain")
         t6 = time.perf_counter()
         for k, v in (("taichi_build", t1 - t0), ("taichi_run", t2 - t1), ("taichi", t2 - t0),
@@ -525,7 +525,7 @@ def markdown(res) -> str:
     L.append("")
     L.append("SciPy tuned: the baseline's default (preallocated arrays, scaled velocity, one `csr_matvec` "
              "accumulating into the update); SciPy plain: the textbook loop `f = f_ext - K @ w; v += dt f / m; "
-             "w += dt v` (the baseline PERFORMANCE.md describes). Floors are judged against the tuned one.")
+             "w += dt v` (what a user writes first). Floors are judged against the tuned one.")
     L.append("")
     L.append(f"Roofline: STREAM triad in a Taichi kernel, {roof:.1f} GB/s with 3 arrays of "
              f"{res['stream_summary']['dram_arrays_MB'] / 3:.0f} MB (parallel "
@@ -542,7 +542,7 @@ def markdown(res) -> str:
     L.append("The user's path: a new `Simulation` (default stepping, dt of the baseline, a structure already "
              "compiled in the process) + `run` with the default samples and a centre probe, against the SciPy "
              "baseline as a user runs it (assemble K, then the leapfrog recording the probe at the same "
-             "steps: the tuned loop, and the textbook one the issue's floors were set against); min of repeats, "
+             "steps: the tuned loop, and the textbook one); min of repeats, "
              "interleaved:")
     L.append("")
     L.append("| grid | steps | samples | path | taichi_dem build + run | SciPy tuned: assemble + run | **ratio** | "

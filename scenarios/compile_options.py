@@ -7,8 +7,7 @@ Each scene runs in a fresh process with the offline kernel cache off, three time
 defaults, cfg_optimization off (the store forwarding and dead-store passes), and
 advanced_optimization off (most of Taichi's own IR optimisations). It records the first run's wall time (the
 compile of every kernel the run needs, plus a few steps) and the best of three timed runs.
-taichi_dem.program switches cfg_optimization off for the scenes with plasticity, fracture, a ball
-or von Karman kinematics and keeps Taichi's defaults for elastic plates; this is the measurement
+taichi_dem.program switches cfg_optimization off for every kernel; this is the measurement
 behind that (advanced_optimization off is faster still on these grids but makes LLVM take over ten
 minutes on a 7 x 7 grid, so it is not used).
 

@@ -31,16 +31,8 @@ def test_every_python_block_of_the_readme_runs_as_pasted(k, tmp_path):
     assert written <= {"outputs"}, written
 
 
-def _outside_speed_sections(text):
-    """The README without its speed section and compile-cost paragraph: those are rewritten from the
-    benchmark's own measurements (scenarios/benchmark.py writes their text) and still name the
-    baseline's notes; everything else must stand on its own. Drop this once they are rewritten."""
-    text = re.sub(r"^## Speed, and accuracy against cost\n.*?(?=^## )", "", text, flags=re.S | re.M)
-    return re.sub(r"^\*\*Compile cost\.\*\*.*?(?=^#)", "", text, flags=re.S | re.M)
-
-
 def test_the_readme_points_at_nothing_outside_the_repository():
-    text = _outside_speed_sections(README)
+    text = README
     for pattern in (r"\.\./shared", r"FORMULATION\.md", r"PERFORMANCE\.md", r"\bissue \d+", r"the issue's"):
         assert not re.search(pattern, text), pattern
     for target in re.findall(r"\]\(([^)#]+)\)", README):       # every relative link resolves in the repository

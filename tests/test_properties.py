@@ -207,28 +207,30 @@ def test_safety_0_3_closes_the_ledger_of_the_single_node_plastic_plate(sim_facto
 FUSED_SMALL = """
     import json, time
     import taichi_dem as td
+    from taichi_dem import program
     td.init("cpu")
     mat = td.Material(young=70e9, density=2700.0)
     out = {}
     for n in (12, 7):       # a control size first, then a size Taichi 1.7.4 once took minutes on
         plate = td.Plate(size=(1.0, 1.0), shape=(n, n), thickness=0.01, material=mat,
                          edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+        built = program.BUILT["programs"]
         t = time.perf_counter()
         sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=1.0)], stepping="fused")
         sim.run(10 * sim.dt)
         out[n] = {"seconds": time.perf_counter() - t, "stepping": sim.stepping, "steps": sim.step_count,
-                  "w_max": float(sim.snapshot()["w"].max())}
+                  "w_max": float(sim.snapshot()["w"].max()),
+                  "programs_built": program.BUILT["programs"] - built}
     print("RESULT " + json.dumps(out))
 """
 
 
 def test_fused_kernel_compiles_quickly_for_small_plates(tmp_path):
     """Taichi 1.7.4's LLVM once took minutes on the fused kernel of 6..8-point plates (the serial
-    step loop around constant-bound nested loops), seconds on other sizes. Every kernel has the
-    grid size as a compile-time constant, so a 12 x 12 and a 7 x 7 plate compile the same kernels:
-    in one process, from an empty kernel cache (a real compile, not a cache hit), the 7 x 7 one
-    builds, compiles and runs its 10 fused steps within a few times the 12 x 12 one's time (about
-    the same, measured). A ratio, not a time: these machines are shared and their speed varies."""
+    step loop around constant-bound nested loops), seconds on other sizes. The grid is run-time
+    data now, so no kernel has constant loop bounds: in one process, from an empty kernel cache (a
+    real compile, not a cache hit), the 12 x 12 plate builds one program and the 7 x 7 one runs on
+    it, compiling nothing. (No wall-time check: these machines are shared and their speed varies.)"""
     cache = tmp_path / "cache"
     env = dict(os.environ, TAICHI_DEM_CACHE=str(cache))   # a real compile, not a cache hit
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
@@ -249,4 +251,4 @@ def test_fused_kernel_compiles_quickly_for_small_plates(tmp_path):
         assert r["stepping"] == "fused" and r["steps"] == 10, (n, r)
         assert 0 < r["w_max"] < float("inf"), (n, r)        # the load moved the plate
     assert any(cache.glob("*.tic")), "nothing compiled into the fresh kernel cache"
-    assert runs[7]["seconds"] < 3 * runs[12]["seconds"], runs
+    assert runs[12]["programs_built"] == 1 and runs[7]["programs_built"] == 0, runs

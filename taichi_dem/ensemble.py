@@ -465,7 +465,7 @@ class _Group:
             self._activate(active)
             prog.prepare(targets, rec_steps, rec_n, p_nodes[active], n_probes[active])
             if self.structure.stepping == "fused":
-                prog.advance_fused()
+                prog.advance_fused(0)
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
             out = np.zeros((len(active), max(1, int(rec_n.max())), REC_WIDTH))   # only the samples asked

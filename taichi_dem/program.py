@@ -29,7 +29,7 @@ from .stages.bending import BendingJoints
 from .stages.contact import BallContact
 from .stages.geometry import Geometry
 from .stages.membrane import MembraneJoints
-from .stages.ledger import (CUMULATIVE, DIAGNOSE, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
+from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
@@ -74,8 +74,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ compile options
     KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag",
-               "start", "advance_fused", "advance_one", "diagnose", "apply_stiffness",
+               "start", "advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness",
                "contact_forces", "joint_angles")
+    HOT = ("advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness")
 
     def _compile_options(self):
         """Taichi's control-flow optimisation (cfg_optimization: store-to-load forwarding and
@@ -87,10 +88,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         ten minutes on small grids, so it is not used. Switched per kernel launch, every backend."""
         self._options = {"cfg_optimization": False}
         for name in self.KERNELS:
-            setattr(self, name, self._with_options(getattr(self, name)))
+            options = dict(self._options)
+            if name not in self.HOT:
+                options["opt_level"] = 0
+            setattr(self, name, self._with_options(getattr(self, name), options))
 
-    def _with_options(self, kernel):
-        options = self._options
+    def _with_options(self, kernel, options):
 
         def launch(*args):
             cfg = ti.lang.impl.current_cfg()
@@ -416,19 +419,30 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         return d
 
     @ti.func
-    def _record(self, c, prm: ti.template()):
-        """The diagnostics, ball state and probes of case c into its next sample."""
+    def _record_state(self, c):
+        """Case c's next sample, first part, before the pass that records (and may advance): the
+        probes' deflections, the ball's centre and leapfrog velocity, the external work, all at
+        t_n."""
         r = self.rec_i[c]
-        for k in ti.static(range(N_DIAG)):
-            self.rec[c, r, k] = self.diag[c, k]
         if ti.static(self.with_ball):
-            xb = self.ball_x[c]
-            vb = self.ball_v[c] + 0.5 * prm[DT] * self.ball_f[c] / prm[BALL_M]
             for k in ti.static(range(3)):
-                self.rec[c, r, REC_BALL + k] = xb[k]
-                self.rec[c, r, REC_BALL + 3 + k] = vb[k]
+                self.rec[c, r, REC_BALL + k] = self.ball_x[c][k]
+                self.rec[c, r, REC_BALL + 3 + k] = self.ball_v[c][k]
         for p in range(self.n_probes[c]):
             self.rec[c, r, REC_PROBES + p] = self.w[c, self.probe_i[c, p], self.probe_j[c, p]]
+        self.rec[c, r, EXT_WORK] = self.diag[c, EXT_WORK]   # the pass adds the work of the step after t_n
+
+    @ti.func
+    def _record_diag(self, c, prm: ti.template()):
+        """The sample's second part, after the pass: the diagnostics of the state at t_n and the
+        ball's synchronous velocity v_{n-1/2} + dt/2 F_n / m (the pass computed F_n)."""
+        r = self.rec_i[c]
+        for k in ti.static(range(N_DIAG)):
+            if ti.static(k != EXT_WORK):
+                self.rec[c, r, k] = self.diag[c, k]
+        if ti.static(self.with_ball):
+            for k in ti.static(range(3)):
+                self.rec[c, r, REC_BALL + 3 + k] += 0.5 * prm[DT] * self.ball_f[c][k] / prm[BALL_M]
         self.rec_i[c] = r + 1
 
     @ti.func
@@ -448,75 +462,80 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ one case, serially (fused)
     @ti.func
-    def _case_moments(self, c, prm: ti.template(), record: ti.template(), linear: ti.template(), inner: ti.template()):
+    def _case_moments(self, c, prm: ti.template(), record, linear: ti.template(), inner: ti.template()):
         nx = self._nx(prm)
         if ti.static(self.breakable and not linear):
             for i in range(nx):
                 self._mark_failed_row(c, prm, i)
         for i in range(nx):
             self._bending_row(c, prm, i, record, linear, inner)
-        if ti.static(record and self.breakable):
-            for i in range(nx):
-                self._count_broken_row(c, prm, i)
+        if ti.static(self.breakable):
+            if record:
+                for i in range(nx):
+                    self._count_broken_row(c, prm, i)
         if ti.static(not self.beam):
             for i in range(nx - 1):
                 self._twisting_row(c, prm, i, record, linear)
 
     @ti.func
-    def _case_sections(self, c, prm: ti.template(), record: ti.template(), mode: ti.template()):
+    def _case_sections(self, c, prm: ti.template(), record):
         """The links' section points and the bending joints they make (Physics.sections)."""
         nx = self._nx(prm)
         if ti.static(self.breakable):
             for i in range(nx):
                 self._mark_failed_sections_row(c, prm, i)
         for i in range(nx):
-            self._section_row(c, prm, i, record, mode)
+            self._section_row(c, prm, i, record)
         for i in range(nx):
             self._section_joints_row(c, prm, i, record)
-        if ti.static(record and self.breakable):
-            for i in range(nx):
-                self._count_broken_row(c, prm, i)
+        if ti.static(self.breakable):
+            if record:
+                for i in range(nx):
+                    self._count_broken_row(c, prm, i)
         if ti.static(not self.beam):
             for i in range(nx - 1):
                 self._twisting_row(c, prm, i, record, False)
 
     @ti.func
-    def _case_stages(self, c, prm: ti.template(), mode: ti.template()):
-        """All stages of case c in ``mode``; returns 1 if a new deflection is not finite."""
-        rec = ti.static(mode == DIAGNOSE)
+    def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
+        """All stages of case c in ``mode`` (START, STEP or OPERATOR, compile time); in STEP mode
+        with the run-time flags rec (the diagnostics of the state at t_n into the ledger) and adv
+        (the leapfrog update to t_n+1): the time step, the diagnostics and both at once are the
+        same compiled code. Returns 1 if a new deflection is not finite."""
         lin = ti.static(mode == OPERATOR)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
         # default run records every step up to 1000 samples: the general loop alone made its
         # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
-        if ti.static(rec):
-            self._reset_diag(c)
+        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
         if ti.static(self.sections and not lin):
-            self._case_sections(c, prm, rec, mode)
+            self._case_sections(c, prm, rec)
         else:
             self._case_moments(c, prm, rec, lin, inner)
         if ti.static(self.von_karman and not lin):
             for i in range(self._nx(prm)):
                 self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
-            self._ball_contact(c, prm, mode)
+            self._ball_contact(c, prm, mode, rec, adv)
         k = self._load_row(c)
         bad = 0
         for i in range(self._nx(prm)):
-            bad |= self._shear_row(c, prm, i, mode, k)
+            bad |= self._shear_row(c, prm, i, mode, k, rec, adv)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
     @ti.func
     def _parallel_stages(self, mode: ti.template()):
         """All stages of the active cases with part[c] == 1, parallel over (case, row). The loops
-        run over the box's rows; a row past a case's grid does nothing."""
-        rec = ti.static(mode == DIAGNOSE)
+        run over the box's rows; a row past a case's grid does nothing. ``mode``: START, STEP,
+        DIAGNOSE (the STEP stages with rec and without adv) or OPERATOR."""
+        rec = ti.static(int(mode == DIAGNOSE))
+        adv = ti.static(int(mode == STEP))
         lin = ti.static(mode == OPERATOR)
+        stage = ti.static(STEP if mode == DIAGNOSE else mode)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
         # default run records every step up to 1000 samples: the general loop alone made its
         # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
+        inner = ti.static(stage == STEP and not (self.plastic or self.breakable))
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)
@@ -537,7 +556,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 c = self._row_case(q, i, 0, True)
                 if c >= 0:
                     prm = self._params(c)
-                    self._section_row(c, prm, i, rec, mode)
+                    self._section_row(c, prm, i, rec)
             for q, i in ti.ndrange(self.capacity, self.NXB):
                 c = self._row_case(q, i, 0, True)
                 if c >= 0:
@@ -572,13 +591,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     prm = self._params(c)
-                    self._ball_contact(c, prm, mode)
+                    self._ball_contact(c, prm, stage, rec, adv)
         for q, i in ti.ndrange(self.capacity, self.NXB):
             c = self._row_case(q, i, 0, True)
             if c >= 0:
                 k = self._load_row(c)
                 prm = self._params(c)
-                bad = self._shear_row(c, prm, i, mode, k)
+                bad = self._shear_row(c, prm, i, stage, k, rec, adv)
                 if bad != 0:
                     # a plain min-store, not ti.atomic_min: every writer of one launch stores the
                     # same value, and an i32 atomic next to the f64 atomic add above cuts this
@@ -641,8 +660,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     if ti.static(self.breakable):
                         # the elastic moments of the initial state first: a joint that breaks right
                         # away releases the energy it holds (_bending_joint reads the moment last applied)
-                        self._case_moments(c, prm, False, True, False)
-                    self._case_stages(c, prm, START)
+                        self._case_moments(c, prm, 0, True, False)
+                    self._case_stages(c, prm, START, 0, 0)
         else:
             self._all_take_part()
             if ti.static(self.breakable):
@@ -650,24 +669,39 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self._parallel_stages(START)
 
     @ti.kernel
-    def advance_fused(self):
-        """Each active case advances to its target step, recording on the way (fused stepping)."""
+    def advance_fused(self, only_diagnose: ti.i32):
+        """Each active case advances to its target step, recording on the way (fused stepping).
+        only_diagnose: 0 advance; 1 the diagnostics of the cases at a step they record, which
+        record it; 2 the diagnostics of every active case (recording where due). The state is
+        not advanced with 1 or 2 (the diagnostics of the fused stepping are this kernel too)."""
         for qq in range(self.n_act[None] * BLOCK):
             if qq % BLOCK == 0:
-                self._advance_case(self.act[qq // BLOCK])
+                self._advance_case(self.act[qq // BLOCK], only_diagnose)
 
     @ti.func
-    def _advance_case(self, c):
+    def _advance_case(self, c, only_diagnose):
+        """One pass of the stages per step: a step that records computes the diagnostics of its
+        state at t_n in the pass that advances it (rec and adv); the target step, if it records,
+        takes a pass without the update."""
         prm = self._params(c)
         while True:
-            if self._due(c) == 1:
-                self._case_stages(c, prm, DIAGNOSE)
-                self._record(c, prm)
-            if self.step_n[c] >= self.target[c] or self.bad_step[c] != NO_BAD_STEP:
+            due = self._due(c)
+            adv = int(only_diagnose == 0 and self.step_n[c] < self.target[c] and self.bad_step[c] == NO_BAD_STEP)
+            rec = int(due == 1 or only_diagnose == 2)
+            if rec == 1 or adv == 1:
+                if rec == 1:
+                    self._reset_diag(c)   # the entries the pass recomputes
+                if due == 1:
+                    self._record_state(c)
+                bad = self._case_stages(c, prm, STEP, rec, adv)
+                if due == 1:
+                    self._record_diag(c, prm)
+                if adv == 1:
+                    if bad != 0:
+                        self.bad_step[c] = self.step_n[c]
+                    self.step_n[c] += 1
+            if adv == 0:
                 break
-            if self._case_stages(c, prm, STEP) != 0:
-                self.bad_step[c] = self.step_n[c]
-            self.step_n[c] += 1
 
     @ti.kernel
     def advance_one(self):
@@ -682,31 +716,29 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             if c >= 0 and self.part[c] == 1:
                 self.step_n[c] += 1
 
-    @ti.kernel
-    def diagnose(self, due_only: ti.i32):
+    def diagnose(self, due_only: int) -> None:
         """The diagnostics of the active cases at their current state (the state is not advanced);
-        with due_only, only of the cases at a step they record, and those record it."""
-        if ti.static(self.fused):
-            for qq in range(self.n_act[None] * BLOCK):
-                if qq % BLOCK == 0:
-                    c = self.act[qq // BLOCK]
-                    due = self._due(c)
-                    if due_only == 0 or due == 1:
-                        prm = self._params(c)
-                        self._case_stages(c, prm, DIAGNOSE)
-                        if due == 1:
-                            self._record(c, prm)
+        with due_only, only of the cases at a step they record, and those record it. Fused
+        stepping runs them in its advance kernel (no kernel of their own to compile)."""
+        if self.fused:
+            self.advance_fused(1 if due_only else 2)
         else:
-            for q in range(self.capacity):
-                c = self._slot(q)
-                if c >= 0:
-                    self.part[c] = int(due_only == 0 or self._due(c) == 1)
-            self._parallel_stages(DIAGNOSE)
-            for q in range(self.capacity):
-                c = self._slot(q)
-                if c >= 0 and self._due(c) == 1:
-                    prm = self._params(c)
-                    self._record(c, prm)
+            self.diagnose_per_step(int(due_only))
+
+    @ti.kernel
+    def diagnose_per_step(self, due_only: ti.i32):
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                self.part[c] = int(due_only == 0 or self._due(c) == 1)
+                if self._due(c) == 1:
+                    self._record_state(c)
+        self._parallel_stages(DIAGNOSE)
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0 and self._due(c) == 1:
+                prm = self._params(c)
+                self._record_diag(c, prm)
 
     @ti.kernel
     def apply_stiffness(self, u: ti.types.ndarray(), s: ti.types.ndarray(), out: ti.types.ndarray()):
@@ -720,7 +752,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for _ in range(1):
                 c = self.act[0]
                 prm = self._params(c)
-                self._case_stages(c, prm, OPERATOR)
+                self._case_stages(c, prm, OPERATOR, 0, 0)
         else:
             self._all_take_part()
             self._parallel_stages(OPERATOR)

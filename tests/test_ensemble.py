@@ -222,7 +222,13 @@ def test_a_stopped_case_freezes_at_its_stop_time():
         ref = sim.run(times[k], samples=int(round(times[k] / 250e-6 * 50)))
         assert_same_result(res[k], ref)
         a, b = ens.snapshot(k), sim.snapshot()
-        assert np.array_equal(a["w"], b["w"]) and np.array_equal(a["ball_center"], b["ball_center"])
+        # equal to round-off, not bit for bit: the stopped run ended its launches at every sample
+        # (a diagnostics pass, then the step), the straight run records inside the step's own
+        # pass, and the plastic return map applied twice at one state moves the plastic angle by
+        # an ulp
+        scale = np.abs(b["w"]).max()
+        np.testing.assert_allclose(a["w"], b["w"], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(a["ball_center"], b["ball_center"], rtol=1e-12)
         sim.close()
     assert list(ens.time) == times
     ens.close()

@@ -70,7 +70,7 @@ class BendingJoints:
         return b
 
     @ti.func
-    def _bending_joints_at(self, c, prm: ti.template(), i, j, tx, ty, interior: ti.template(), record: ti.template(),
+    def _bending_joints_at(self, c, prm: ti.template(), i, j, tx, ty, interior: ti.template(), record,
                            linear: ti.template()):
         """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
 
@@ -119,20 +119,20 @@ class BendingJoints:
                     mx += cpl * ty * (1.0 / cx)
                     my += cpl * tx * (1.0 / cy)
             self.my[c, i, j] = cy * my
-            if ti.static(record):
+            if record:
                 if cy > 0.0:
                     if ti.static(self.plastic or self.breakable):
                         e_el += 0.5 * cy * my * my / ky   # M = k (theta - theta_p), or 0 when broken
                     else:
                         e_el += 0.5 * cy * my * ty        # M = k theta (+ the Poisson coupling)
         self.mx[c, i, j] = cx * mx
-        if ti.static(record):
+        if record:
             if cx > 0.0:
                 if ti.static(self.plastic or self.breakable):
                     e_el += 0.5 * cx * mx * mx / kx
                 else:
                     e_el += 0.5 * cx * mx * tx
-            if ti.static(self.plastic):
+            if ti.static(self.plastic_joints):   # (layered sections count theirs in _section_joints_row)
                 if self.thb_x[c, i, j] > prm[TH0X]:
                     n_y += 1.0
                 if ti.static(not self.beam):
@@ -141,7 +141,7 @@ class BendingJoints:
         return ti.Vector([e_el, w_p, n_y])
 
     @ti.func
-    def _bending_row(self, c, prm: ti.template(), i, record: ti.template(), linear: ti.template(), inner: ti.template()):
+    def _bending_row(self, c, prm: ti.template(), i, record, linear: ti.template(), inner: ti.template()):
         """The bending joints of row i (eqs. 1, 3, 8-14).
 
         inner (compile time; the time step of an elastic plate): the inner nodes of a row run
@@ -156,11 +156,12 @@ class BendingJoints:
                 inv_dy = prm[INV_DY]
                 acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
                                         False, record, linear)
-                for j in range(1, last):   # inner nodes: no edge tests (LLVM vectorises this loop)
-                    w_c = self.w[c, i, j]
-                    tx = (self.w[c, i + 1, j] - 2.0 * w_c + self.w[c, i - 1, j]) * inv_dx
-                    ty = (self.w[c, i, j + 1] - 2.0 * w_c + self.w[c, i, j - 1]) * inv_dy
-                    acc += self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
+                # inner nodes: no edge tests (LLVM vectorises this loop); a step that records
+                # takes a copy with the flag at run time, the others one without it
+                if record == 0:
+                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 0, linear)
+                else:
+                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, record, linear)
                 acc += self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
                                         self._theta_y(c, prm, i, last), False, record, linear)
             else:
@@ -176,8 +177,19 @@ class BendingJoints:
         self._add_to_ledger(c, acc, record)
 
     @ti.func
-    def _add_to_ledger(self, c, acc, record: ti.template()):
-        if ti.static(record):
+    def _bending_inner(self, c, prm: ti.template(), i, last, inv_dx, inv_dy, record, linear: ti.template()):
+        """The joints of nodes 1 .. last - 1 of an inner row i (no edge tests); their energies."""
+        acc = ti.Vector([0.0, 0.0, 0.0])
+        for j in range(1, last):
+            w_c = self.w[c, i, j]
+            tx = (self.w[c, i + 1, j] - 2.0 * w_c + self.w[c, i - 1, j]) * inv_dx
+            ty = (self.w[c, i, j + 1] - 2.0 * w_c + self.w[c, i, j - 1]) * inv_dy
+            acc += self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
+        return acc
+
+    @ti.func
+    def _add_to_ledger(self, c, acc, record):
+        if record:
             self.diag[c, ELASTIC] += acc[0]
             if ti.static(self.plastic):
                 self.diag[c, YIELDED] += acc[2]

@@ -11,7 +11,7 @@ held when it failed is released into the fracture energy (:meth:`BallContact._re
 import taichi as ti
 
 from ..structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, VANISH, WIN, WIN_Y
-from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, DIAGNOSE, START, STEP
+from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, START
 
 
 class BallContact:
@@ -87,8 +87,9 @@ class BallContact:
         return hit, f, n, e
 
     @ti.func
-    def _ball_contact(self, c, prm: ti.template(), mode: ti.template()):
-        """Contact forces of case c: fc on the nodes, ball_f on the ball; then the ball's leapfrog."""
+    def _ball_contact(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
+        """Contact forces of case c: fc on the nodes, ball_f on the ball; the energies when rec (run
+        time); then the ball's leapfrog when adv (run time), or its half kick in START mode."""
         fb = ti.Vector([0.0, 0.0, 0.0])
         xb = self.ball_x[c]
         win = int(prm[WIN])
@@ -111,21 +112,22 @@ class BallContact:
                             if ti.static(not self.beam):
                                 self.fcv[c, i, j] = -f * n[1]
                         fb += f * n
-                        if ti.static(mode == DIAGNOSE):
+                        if rec:
                             self.diag[c, CONTACT_E] += e
         self.ball_f[c] = fb
         dt = prm[DT]
         mb = prm[BALL_M]
-        if ti.static(mode == DIAGNOSE):
+        dvb = dt * fb / mb   # one kick for the diagnostics and the update (see _node_update)
+        if rec:
             self.diag[c, CONTACT_FORCE] = fb[2]
             vb = self.ball_v[c]
-            vn = vb + 0.5 * dt * fb / mb
+            vn = vb + 0.5 * dvb
             self.diag[c, BALL_KE] = 0.5 * mb * vn.dot(vn)
-            self.diag[c, BALL_KE_MOD] = 0.5 * mb * vb.dot(vb + dt * fb / mb)
+            self.diag[c, BALL_KE_MOD] = 0.5 * mb * vb.dot(vb + dvb)
         if ti.static(mode == START):
             self.ball_v[c] -= 0.5 * dt * fb / mb
-        if ti.static(mode == STEP):
-            self.ball_v[c] += dt * fb / mb
+        if adv:
+            self.ball_v[c] += dvb
             self.ball_x[c] += dt * self.ball_v[c]
 
     @ti.func

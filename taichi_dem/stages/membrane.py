@@ -48,7 +48,7 @@ BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
 
 class MembraneJoints:
     @ti.func
-    def _membrane_row(self, c, prm: ti.template(), i, record: ti.template()):
+    def _membrane_row(self, c, prm: ti.template(), i, record):
         """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints
         (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record."""
         e = 0.0
@@ -62,7 +62,7 @@ class MembraneJoints:
                     n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
                     self.nax[c, i, j] = n
                     self.qax[c, i, j] = n * s
-                    if ti.static(record):
+                    if record:
                         e += 0.5 * n * eps * prm[DX]
             if ti.static(not self.beam):
                 if ti.static(not self.sections):
@@ -72,7 +72,7 @@ class MembraneJoints:
                         n = prm[EH] * self._a(prm, i) * eps
                         self.nay[c, i, j] = n
                         self.qay[c, i, j] = n * s
-                        if ti.static(record):
+                        if record:
                             e += 0.5 * n * eps * prm[DY]
                 if j < self._ny(prm) - 1:
                     if i < self._nx(prm) - 1:
@@ -99,9 +99,9 @@ class MembraneJoints:
                         self.tsh[c, i, j] = t
                         self.pwx[c, i, j] = t * wx
                         self.pwy[c, i, j] = t * wy
-                        if ti.static(record):
+                        if record:
                             e += 0.5 * t * g
-        if ti.static(record):
+        if record:
             self.diag[c, ELASTIC] += e
             self.diag[c, MEMBRANE] += e
 
@@ -169,7 +169,7 @@ class MembraneJoints:
         return b
 
     @ti.func
-    def _section_point(self, c, prm: ti.template(), i, j, q, eps, kappa, b, d, brk, mode: ti.template()):
+    def _section_point(self, c, prm: ti.template(), i, j, q, eps, kappa, b, d, brk):
         """Section point q = 2 * direction + end (direction 0: x link, 1: y link; end 0 at the
         link's first node, 1 at its second) of the link stored at (i, j), at strain eps and
         curvature kappa, width b, link length d [m]. brk = 1: it breaks now whatever its strain
@@ -246,7 +246,7 @@ class MembraneJoints:
         return b
 
     @ti.func
-    def _section_row(self, c, prm: ti.template(), i, record: ti.template(), mode: ti.template()):
+    def _section_row(self, c, prm: ti.template(), i, record):
         """The links of row i with their section points: x links (i, j)-(i+1, j), y links
         (i, j)-(i, j+1). Their axial forces into nax/qax, nay/qay; the section points' moments stay
         in hs for _section_joints_row. Plastic work into the ledger, energies when record."""
@@ -284,7 +284,7 @@ class MembraneJoints:
                     brk = ti.select(y, ti.select(end == 1, by1, by0), ti.select(end == 1, bx1, bx0))
                     b = ti.select(y, self._a(prm, i), self._b(prm, j))
                     d = ti.select(y, prm[DY], prm[DX])
-                    r = self._section_point(c, prm, i, j, q, eps, kappa, b, d, brk, mode)
+                    r = self._section_point(c, prm, i, j, q, eps, kappa, b, d, brk)
                     if y:
                         ny_ += 0.5 * r[0]
                     else:
@@ -299,12 +299,12 @@ class MembraneJoints:
                     self.qay[c, i, j] = ny_ * sy
         if ti.static(self.plastic):
             self.diag[c, PLASTIC_WORK] += acc[0]
-        if ti.static(record):
+        if record:
             self.diag[c, ELASTIC] += acc[1]
             self.diag[c, MEMBRANE] += acc[2]
 
     @ti.func
-    def _section_joints_row(self, c, prm: ti.template(), i, record: ti.template()):
+    def _section_joints_row(self, c, prm: ti.template(), i, record):
         """The bending joints of row i from the section points at their node: M = half the sum of
         their moments (mx, my; none where the node has no joint), intact while all its points are;
         yielded joints counted when record."""
@@ -323,8 +323,8 @@ class MembraneJoints:
             if ti.static(self.breakable):
                 if (f & BROKEN_BIT) != 0:
                     self.intact_x[c, i, j] = 0
-            if ti.static(record and self.plastic):
-                if has and (f & PLASTIC_BIT) != 0:
+            if ti.static(self.plastic):
+                if record and has and (f & PLASTIC_BIT) != 0:
                     n_y += 1.0
             if ti.static(not self.beam):
                 m = 0.0
@@ -340,11 +340,12 @@ class MembraneJoints:
                 if ti.static(self.breakable):
                     if (f & BROKEN_BIT) != 0:
                         self.intact_y[c, i, j] = 0
-                if ti.static(record and self.plastic):
-                    if has and (f & PLASTIC_BIT) != 0:
+                if ti.static(self.plastic):
+                    if record and has and (f & PLASTIC_BIT) != 0:
                         n_y += 1.0
-        if ti.static(record and self.plastic):
-            self.diag[c, YIELDED] += n_y
+        if ti.static(self.plastic):
+            if record:
+                self.diag[c, YIELDED] += n_y
 
     @ti.func
     def _mark_failed_sections_row(self, c, prm: ti.template(), i):

@@ -31,7 +31,7 @@ class TwistingJoints:
         return cracked
 
     @ti.func
-    def _twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record: ti.template(), linear: ti.template()):
+    def _twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record, linear: ti.template()):
         """Twist cell (i..i+1, j..j+1) with cross difference cr [m]: its generalised force into mt.
         Returns its elastic energy [J] when record (the row adds it to the ledger once)."""
         t = prm[KT] * cr   # T = 2 M_xy / dy with M_xy = (1 - nu) D c / dx   (eq. 2, 4)
@@ -45,12 +45,12 @@ class TwistingJoints:
                 t = 0.0
         self.mt[c, i, j] = t
         e = 0.0
-        if ti.static(record):
+        if record:
             e = 0.5 * t * cr
         return e
 
     @ti.func
-    def _plastic_twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record: ti.template(), linear: ti.template()):
+    def _plastic_twisting_joint_at(self, c, prm: ti.template(), i, j, cr, record, linear: ti.template()):
         """The same cell with the moment law (twisting="plastic"): T = kt (c - c_p), or the return
         map; a cracked cell releases 1/2 T_n (c - c_p) (what it held plus the work done since, as
         a bending joint). Returns (elastic energy 1/2 T^2/kt if record, plastic work, 1 if the cell
@@ -78,22 +78,30 @@ class TwistingJoints:
             else:
                 t = 0.0
             self.mt[c, i, j] = t
-            if ti.static(record):
+            if record:
                 if self.thb_t[c, i, j] > prm[TH0T]:
                     n_y = 1.0
         e = 0.0
-        if ti.static(record):
+        if record:
             e = 0.5 * t * t / kt
         return ti.Vector([e, dwp, n_y])
 
     @ti.func
-    def _twisting_row(self, c, prm: ti.template(), i, record: ti.template(), linear: ti.template()):
+    def _twisting_cells(self, c, prm: ti.template(), i, record, linear: ti.template()):
+        """Elastic cells 1 .. ny - 2 of row i; their elastic energy when record."""
+        e = 0.0
+        for j in range(1, self._ny(prm) - 1):
+            e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
+        return e
+
+    @ti.func
+    def _twisting_row(self, c, prm: ti.template(), i, record, linear: ti.template()):
         """The twist cells of row i (i < nx - 1)."""
         if ti.static(self.plastic_twist):
             acc = self._plastic_twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
             for j in range(1, self._ny(prm) - 1):
                 acc += self._plastic_twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
-            if ti.static(record):
+            if record:
                 self.diag[c, ELASTIC] += acc[0]
                 self.diag[c, YIELDED] += acc[2]
             if ti.static(not linear):
@@ -101,7 +109,9 @@ class TwistingJoints:
         else:
             # the row's first cell outside the loop over the others lets LLVM vectorise that loop
             e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
-            for j in range(1, self._ny(prm) - 1):
-                e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
-            if ti.static(record):
+            if record == 0:   # the step that does not record: the flag at compile time
+                e += self._twisting_cells(c, prm, i, 0, linear)
+            else:
+                e += self._twisting_cells(c, prm, i, record, linear)
+            if record:
                 self.diag[c, ELASTIC] += e

@@ -497,11 +497,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self._twisting_row(c, prm, i, record, False)
 
     @ti.func
-    def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
-        """All stages of case c in ``mode`` (START, STEP or OPERATOR, compile time); in STEP mode
-        with the run-time flags rec (the diagnostics of the state at t_n into the ledger) and adv
-        (the leapfrog update to t_n+1): the time step, the diagnostics and both at once are the
-        same compiled code. Returns 1 if a new deflection is not finite."""
+    def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv, kick):
+        """All stages of case c in ``mode`` (STEP, START or OPERATOR, compile time; START is STEP's
+        code with the general loops only, for the one pass it runs); in STEP mode with the
+        run-time flags rec (the diagnostics of the state at t_n into the ledger), adv (the leapfrog
+        update to t_n+1) and kick (the half kick that starts the leapfrog): the time step, the
+        diagnostics, both at once and the start are the same compiled code. Returns 1 if a new
+        deflection is not finite."""
         lin = ti.static(mode == OPERATOR)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
         # default run records every step up to 1000 samples: the general loop alone made its
@@ -515,11 +517,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for i in range(self._nx(prm)):
                 self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
-            self._ball_contact(c, prm, mode, rec, adv)
+            self._ball_contact(c, prm, rec, adv, kick)
         k = self._load_row(c)
         bad = 0
         for i in range(self._nx(prm)):
-            bad |= self._shear_row(c, prm, i, mode, k, rec, adv)
+            bad |= self._shear_row(c, prm, i, mode, k, rec, adv, kick)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
@@ -530,6 +532,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         DIAGNOSE (the STEP stages with rec and without adv) or OPERATOR."""
         rec = ti.static(int(mode == DIAGNOSE))
         adv = ti.static(int(mode == STEP))
+        kick = ti.static(int(mode == START))
         lin = ti.static(mode == OPERATOR)
         stage = ti.static(STEP if mode == DIAGNOSE else mode)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
@@ -591,13 +594,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     prm = self._params(c)
-                    self._ball_contact(c, prm, stage, rec, adv)
+                    self._ball_contact(c, prm, rec, adv, kick)
         for q, i in ti.ndrange(self.capacity, self.NXB):
             c = self._row_case(q, i, 0, True)
             if c >= 0:
                 k = self._load_row(c)
                 prm = self._params(c)
-                bad = self._shear_row(c, prm, i, stage, k, rec, adv)
+                bad = self._shear_row(c, prm, i, stage, k, rec, adv, kick)
                 if bad != 0:
                     # a plain min-store, not ti.atomic_min: every writer of one launch stores the
                     # same value, and an i32 atomic next to the f64 atomic add above cuts this
@@ -651,7 +654,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
     # ------------------------------------------------------------------ kernels
     @ti.kernel
     def start(self):
-        """Half kick v_{-1/2} = v_0 - dt/2 a_0 that starts the leapfrog, for the active cases."""
+        """Half kick v_{-1/2} = v_0 - dt/2 a_0 that starts the leapfrog, for the active cases: the
+        step's stages with the kick flag alone. A kernel of its own: inside the advance kernel the
+        same code compiled 2x slower (Taichi's passes grow faster than the kernel)."""
         if ti.static(self.fused):
             for qq in range(self.n_act[None] * BLOCK):
                 if qq % BLOCK == 0:
@@ -661,7 +666,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                         # the elastic moments of the initial state first: a joint that breaks right
                         # away releases the energy it holds (_bending_joint reads the moment last applied)
                         self._case_moments(c, prm, 0, True, False)
-                    self._case_stages(c, prm, START, 0, 0)
+                    self._case_stages(c, prm, START, 0, 0, 1)
         else:
             self._all_take_part()
             if ti.static(self.breakable):
@@ -669,31 +674,32 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self._parallel_stages(START)
 
     @ti.kernel
-    def advance_fused(self, only_diagnose: ti.i32):
+    def advance_fused(self, task: ti.i32):
         """Each active case advances to its target step, recording on the way (fused stepping).
-        only_diagnose: 0 advance; 1 the diagnostics of the cases at a step they record, which
-        record it; 2 the diagnostics of every active case (recording where due). The state is
-        not advanced with 1 or 2 (the diagnostics of the fused stepping are this kernel too)."""
+        task: 0 advance; 1 the diagnostics of the cases at a step they record, which record it;
+        2 the diagnostics of every active case (recording where due). The state is not advanced
+        with 1 or 2: the fused stepping's diagnostics are this kernel, one compiled copy of the
+        stages (a second copy for the diagnostics made it compile 2x slower)."""
         for qq in range(self.n_act[None] * BLOCK):
             if qq % BLOCK == 0:
-                self._advance_case(self.act[qq // BLOCK], only_diagnose)
+                self._advance_case(self.act[qq // BLOCK], task)
 
     @ti.func
-    def _advance_case(self, c, only_diagnose):
+    def _advance_case(self, c, task):
         """One pass of the stages per step: a step that records computes the diagnostics of its
         state at t_n in the pass that advances it (rec and adv); the target step, if it records,
         takes a pass without the update."""
         prm = self._params(c)
         while True:
             due = self._due(c)
-            adv = int(only_diagnose == 0 and self.step_n[c] < self.target[c] and self.bad_step[c] == NO_BAD_STEP)
-            rec = int(due == 1 or only_diagnose == 2)
+            adv = int(task == 0 and self.step_n[c] < self.target[c] and self.bad_step[c] == NO_BAD_STEP)
+            rec = int(due == 1 or task == 2)
             if rec == 1 or adv == 1:
                 if rec == 1:
                     self._reset_diag(c)   # the entries the pass recomputes
                 if due == 1:
                     self._record_state(c)
-                bad = self._case_stages(c, prm, STEP, rec, adv)
+                bad = self._case_stages(c, prm, STEP, rec, adv, 0)
                 if due == 1:
                     self._record_diag(c, prm)
                 if adv == 1:
@@ -752,7 +758,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for _ in range(1):
                 c = self.act[0]
                 prm = self._params(c)
-                self._case_stages(c, prm, OPERATOR, 0, 0)
+                self._case_stages(c, prm, OPERATOR, 0, 0, 0)
         else:
             self._all_take_part()
             self._parallel_stages(OPERATOR)

@@ -11,7 +11,7 @@ held when it failed is released into the fracture energy (:meth:`BallContact._re
 import taichi as ti
 
 from ..structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, VANISH, WIN, WIN_Y
-from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE, START
+from .ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE
 
 
 class BallContact:
@@ -87,9 +87,9 @@ class BallContact:
         return hit, f, n, e
 
     @ti.func
-    def _ball_contact(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
+    def _ball_contact(self, c, prm: ti.template(), rec, adv, kick):
         """Contact forces of case c: fc on the nodes, ball_f on the ball; the energies when rec (run
-        time); then the ball's leapfrog when adv (run time), or its half kick in START mode."""
+        time); then the ball's leapfrog when adv, or its half kick when kick (run time)."""
         fb = ti.Vector([0.0, 0.0, 0.0])
         xb = self.ball_x[c]
         win = int(prm[WIN])
@@ -124,8 +124,8 @@ class BallContact:
             vn = vb + 0.5 * dvb
             self.diag[c, BALL_KE] = 0.5 * mb * vn.dot(vn)
             self.diag[c, BALL_KE_MOD] = 0.5 * mb * vb.dot(vb + dvb)
-        if ti.static(mode == START):
-            self.ball_v[c] -= 0.5 * dt * fb / mb
+        if kick:
+            self.ball_v[c] -= 0.5 * dvb
         if adv:
             self.ball_v[c] += dvb
             self.ball_x[c] += dt * self.ball_v[c]

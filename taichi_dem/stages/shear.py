@@ -3,7 +3,7 @@ contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
 import taichi as ti
 
 from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
-from .ledger import EXT_WORK, KE, KE_MOD, OPERATOR, START, STEP
+from .ledger import EXT_WORK, KE, KE_MOD, OPERATOR, STEP
 
 
 @ti.func
@@ -40,15 +40,18 @@ class EquivalentShear:
         return s, t
 
     @ti.func
-    def _node_update(self, c, prm: ti.template(), i, j, s_y, t, interior: ti.template(), mode: ti.template(), k, rec, adv):
+    def _node_update(self, c, prm: ti.template(), i, j, s_y, t, interior: ti.template(), mode: ti.template(), k, rec, adv,
+                     kick):
         """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
         and contact, then the leapfrog update. Returns (1 if the new deflection is not finite else
         0, kinetic energy, modified kinetic energy) (the energies when rec; the row adds them to
         the ledger once).
 
-        mode (compile time): START (the half kick), STEP or OPERATOR (force = -K w into force). In
-        STEP mode two run-time flags: rec, the kinetic energy at t_n and the force into force (the
-        diagnostics of the state); adv, the leapfrog update (without it the state stays).
+        mode (compile time): STEP, START (STEP's code, the general loops only: see _shear_row) or
+        OPERATOR (force = -K w into force). In STEP and START mode three run-time
+        flags: rec, the kinetic energy at t_n and the force into force (the diagnostics of the
+        state); adv, the leapfrog update (without it the state stays); kick, the half kick
+        v_{-1/2} = v_0 - dt/2 F/m that starts the leapfrog.
 
         interior (compile time): 1 < i < nx-2, 1 < j < ny-2 (no edge and no clamped-edge factor
         of a neighbour) and no point load on row i.
@@ -114,16 +117,16 @@ class EquivalentShear:
         ke = 0.0
         ke_mod = 0.0
         if ti.static(self.von_karman and mode != OPERATOR):
-            ke_m = self._inplane_update(c, i, j, fu, fv, m, dt, mode, rec, adv)
+            ke_m = self._inplane_update(c, i, j, fu, fv, m, dt, mode, rec, adv, kick)
             ke += ke_m[0]
             ke_mod += ke_m[1]
-        if ti.static(mode == START):
-            self.v[c, i, j] -= 0.5 * dt * f / m
-        if ti.static(mode == STEP):
+        if ti.static(mode != OPERATOR):
             # one kick dv, used alike by the diagnostics and the update: with fast math the
             # compiler may otherwise round two forms of it differently, and a step would then
             # depend on whether it records
             dv = f * (dt / m)
+            if kick:
+                self.v[c, i, j] -= 0.5 * dv
             if rec:
                 e = _kinetic(m, self.v[c, i, j], dv)
                 ke += e[0]
@@ -149,18 +152,18 @@ class EquivalentShear:
         return ti.Vector([float(bad), ke, ke_mod])
 
     @ti.func
-    def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template(), rec, adv):
+    def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template(), rec, adv, kick):
         """The leapfrog of the in-plane displacements u, v (von Karman; same lumped mass as w).
         Returns (kinetic energy, modified kinetic energy) of u, v when rec (STEP mode)."""
         ke = 0.0
         ke_mod = 0.0
-        if ti.static(mode == START):
-            self.vux[c, i, j] -= 0.5 * dt * fu / m
-            if ti.static(not self.beam):
-                self.vuy[c, i, j] -= 0.5 * dt * fv / m
-        if ti.static(mode == STEP):
+        if ti.static(mode != OPERATOR):
             du = fu * (dt / m)   # one kick for the diagnostics and the update (see _node_update)
             dv = fv * (dt / m)
+            if kick:
+                self.vux[c, i, j] -= 0.5 * du
+                if ti.static(not self.beam):
+                    self.vuy[c, i, j] -= 0.5 * dv
             if rec:   # before the update: the energies of the state at t_n
                 e = _kinetic(m, self.vux[c, i, j], du)
                 ke += e[0]
@@ -193,17 +196,17 @@ class EquivalentShear:
         return plain
 
     @ti.func
-    def _shear_inner(self, c, prm: ti.template(), i, last, mode: ti.template(), k, rec, adv):
+    def _shear_inner(self, c, prm: ti.template(), i, last, mode: ti.template(), k, rec, adv, kick):
         """Nodes 2 .. last - 2 of a plain row i (no edge tests); (non-finite count, energies)."""
         acc = ti.Vector([0.0, 0.0, 0.0])
         for j in range(2, last - 1):
             s_y = -2.0 * self.my[c, i, j] + self.my[c, i, j - 1] + self.my[c, i, j + 1]
             t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
-            acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k, rec, adv)
+            acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k, rec, adv, kick)
         return acc
 
     @ti.func
-    def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k, rec, adv):
+    def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k, rec, adv, kick):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
         In the time step and the diagnostics the inner nodes of a plain row run through a loop
@@ -215,27 +218,27 @@ class EquivalentShear:
                 last = self._ny(prm) - 1
                 for e in range(2):   # the edge node and its neighbour (a clamped edge's factor)
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, e)
-                    acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k, rec, adv)
+                    acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k, rec, adv, kick)
                 # inner nodes: no edge tests (LLVM vectorises this loop); the plain time step
                 # takes a copy with its flags at compile time, a step that records or only
                 # diagnoses one with them at run time
-                if rec == 0 and adv == 1:
-                    acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1)
+                if rec == 0 and adv == 1 and kick == 0:
+                    acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1, 0)
                 else:
-                    acc += self._shear_inner(c, prm, i, last, mode, k, rec, adv)
+                    acc += self._shear_inner(c, prm, i, last, mode, k, rec, adv, kick)
                 for e in range(2):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, last - 1 + e)
-                    acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k, rec, adv)
+                    acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k, rec, adv, kick)
             else:
                 for j in range(self._ny(prm)):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
-                    acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv)
+                    acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv, kick)
         elif ti.static(not self.beam):
             for j in range(self._ny(prm)):
                 s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
-                acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv)
+                acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv, kick)
         else:
-            acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k, rec, adv)
+            acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k, rec, adv, kick)
         if rec:
             self.diag[c, KE] += acc[1]
             self.diag[c, KE_MOD] += acc[2]

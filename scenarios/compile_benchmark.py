@@ -2,6 +2,7 @@
 
     python scenarios/compile_benchmark.py            # about 5 minutes on a 2-core VM
     python scenarios/compile_benchmark.py --quick    # the elastic plate and the Table 1 impact only
+    python scenarios/compile_benchmark.py --baseline ../other-checkout   # first results side by side
 
 1. First result per scene, each in a fresh process, from ``import taichi_dem`` to the first
    result (Simulation built, first launch done): with an empty kernel cache (cold), then again
@@ -15,6 +16,10 @@
    object) and how many programs the process built for it (0: no compile, no reload).
 3. The warm stepping rates of the small-mode and the von Karman Table 1 impact (node updates per
    second, one case), measured side by side in this process.
+
+With ``--baseline DIR`` (another checkout of taichi_dem, e.g. ``git worktree add DIR <commit>``)
+the first results of 1. are measured for both codes, interleaved scene by scene (baseline cold,
+this cold, baseline warm, this warm), so the ratio is taken under the same load.
 
 Writes ``compile_benchmark.json`` and ``compile_benchmark.md`` to ``outputs/compile_benchmark/``.
 """
@@ -49,21 +54,35 @@ print(json.dumps({"first_result_s": time.perf_counter() - t0}))
 '''
 
 
-def first_results(scenes):
+def _first_result(code, scene, cache):
+    """Seconds from import to the first result of ``scene`` in a fresh process running the
+    taichi_dem of checkout ``code``, with the kernel cache in ``cache``."""
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env["PYTHONPATH"] = os.pathsep.join([str(code), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    proc = subprocess.run([sys.executable, "-c", FIRST_RESULT, scene, cache], cwd=code, env=env,
+                          capture_output=True, text=True, timeout=900)
+    if proc.returncode != 0:
+        raise RuntimeError(f"first-result run of {scene!r} ({code}) failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])["first_result_s"]
+
+
+def first_results(scenes, baseline=None):
+    """Cold and warm first result per scene; with a baseline checkout, its figures too, taken
+    interleaved with these (baseline cold, cold, baseline warm, warm) under the same load."""
+    codes = [("", ROOT)] + ([("baseline ", Path(baseline).resolve())] if baseline else [])
     out = {}
     for scene in scenes:
-        with tempfile.TemporaryDirectory(prefix="taichi_dem_cache_") as cache:
+        with tempfile.TemporaryDirectory(prefix="taichi_dem_cache_") as c0, \
+                tempfile.TemporaryDirectory(prefix="taichi_dem_cache_") as c1:
             row = {}
             for label in ("cold", "warm"):
-                proc = subprocess.run([sys.executable, "-c", FIRST_RESULT, scene, cache], cwd=ROOT, env=env,
-                                      capture_output=True, text=True, timeout=900)
-                if proc.returncode != 0:
-                    raise RuntimeError(f"first-result run of {scene!r} failed:\n{proc.stderr[-3000:]}")
-                row[label] = json.loads(proc.stdout.strip().splitlines()[-1])["first_result_s"]
+                for (name, code), cache in reversed(list(zip(codes, (c0, c1)))):
+                    row[name + label] = _first_result(code, scene, cache)
             out[scene] = row
-            print(f"  {scene}: cold {row['cold']:.1f} s, warm {row['warm']:.1f} s", flush=True)
+            line = f"  {scene}: cold {row['cold']:.1f} s, warm {row['warm']:.1f} s"
+            if baseline:
+                line += f" (baseline: cold {row['baseline cold']:.1f} s, warm {row['baseline warm']:.1f} s)"
+            print(line, flush=True)
     return out
 
 
@@ -143,8 +162,17 @@ def markdown(res):
     lines = ["# Compile costs", "", f"Taichi {res['taichi']}, {res['cpus']} CPU(s), CPU backend, float64.", "",
              "## First result in a fresh process (import to first result)", "",
              "| scene | cold cache [s] | warm cache [s] |", "|---|---:|---:|"]
+    base = res.get("baseline")
+    if base:
+        lines[-2:] = [f"Side by side with the baseline {base} (interleaved runs):", "",
+                      "| scene | cold cache [s] | baseline cold [s] | ratio | warm cache [s] | baseline warm [s] | ratio |",
+                      "|---|---:|---:|---:|---:|---:|---:|"]
     for scene, r in res["first_result"].items():
-        lines.append(f"| {scene} | {r['cold']:.1f} | {r['warm']:.1f} |")
+        if base:
+            lines.append(f"| {scene} | {r['cold']:.1f} | {r['baseline cold']:.1f} | {r['cold'] / r['baseline cold']:.2f} "
+                         f"| {r['warm']:.1f} | {r['baseline warm']:.1f} | {r['warm'] / r['baseline warm']:.2f} |")
+        else:
+            lines.append(f"| {scene} | {r['cold']:.1f} | {r['warm']:.1f} |")
     lines += ["", "## What a study changes, physics already compiled (one process, cache warm)", "",
               "| change | build + run [ms] | of which stepping [ms] | programs built |", "|---|---:|---:|---:|"]
     for r in res["in_process"]:
@@ -184,9 +212,17 @@ def study(quick):
     return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
 
 
+def _describe(code):
+    """The baseline checkout's commit (or its path where git cannot tell)."""
+    proc = subprocess.run(["git", "-C", str(code), "log", "-1", "--format=%h %s"], capture_output=True, text=True)
+    return proc.stdout.strip()[:80] if proc.returncode == 0 and proc.stdout.strip() else str(code)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the elastic plate and the small-mode impact only")
+    ap.add_argument("--baseline", metavar="DIR", help="another checkout of taichi_dem whose first results are "
+                    "measured interleaved with these")
     ap.add_argument("--child", metavar="CACHE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -198,7 +234,11 @@ def main(argv=None):
     if not args.quick:
         scenes.append("Table 1 impact, von Karman")
     print("first result, fresh process:", flush=True)
-    res = {"taichi": ti.__version__, "cpus": os.cpu_count(), "first_result": first_results(scenes)}
+    if args.baseline and not (Path(args.baseline) / "taichi_dem" / "__init__.py").is_file():
+        ap.error(f"--baseline {args.baseline!r}: not a checkout of taichi_dem (no taichi_dem/__init__.py there)")
+    res = {"taichi": ti.__version__, "cpus": os.cpu_count(), "first_result": first_results(scenes, args.baseline)}
+    if args.baseline:
+        res["baseline"] = _describe(Path(args.baseline))
     res.update(study(args.quick))
     OUT.mkdir(parents=True, exist_ok=True)
     from taichi_dem.export import atomic_write

@@ -534,11 +534,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         adv = ti.static(int(mode == STEP))
         kick = ti.static(int(mode == START))
         lin = ti.static(mode == OPERATOR)
-        stage = ti.static(STEP if mode == DIAGNOSE else mode)
+        stage = ti.static(mode)   # (DIAGNOSE: STEP's code, rec 1 and adv 0 constant)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
         # default run records every step up to 1000 samples: the general loop alone made its
         # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static(stage == STEP and not (self.plastic or self.breakable))
+        inner = ti.static((stage == STEP or stage == DIAGNOSE) and not (self.plastic or self.breakable))
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)

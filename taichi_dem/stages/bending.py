@@ -161,7 +161,7 @@ class BendingJoints:
                 if record == 0:
                     acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 0, linear)
                 else:
-                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, record, linear)
+                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 1, linear)
                 acc += self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
                                         self._theta_y(c, prm, i, last), False, record, linear)
             else:

@@ -3,7 +3,7 @@ contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
 import taichi as ti
 
 from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
-from .ledger import EXT_WORK, KE, KE_MOD, OPERATOR, STEP
+from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, STEP
 
 
 @ti.func
@@ -47,8 +47,9 @@ class EquivalentShear:
         0, kinetic energy, modified kinetic energy) (the energies when rec; the row adds them to
         the ledger once).
 
-        mode (compile time): STEP, START (STEP's code, the general loops only: see _shear_row) or
-        OPERATOR (force = -K w into force). In STEP and START mode three run-time
+        mode (compile time): STEP, DIAGNOSE (STEP's code with rec 1, adv 0), START (STEP's code,
+        the general loops only: see _shear_row) or OPERATOR (force = -K w into force). In STEP and
+        START mode three run-time
         flags: rec, the kinetic energy at t_n and the force into force (the diagnostics of the
         state); adv, the leapfrog update (without it the state stays); kick, the half kick
         v_{-1/2} = v_0 - dt/2 F/m that starts the leapfrog.
@@ -210,22 +211,33 @@ class EquivalentShear:
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
         In the time step and the diagnostics the inner nodes of a plain row run through a loop
-        without edge tests, which LLVM vectorises; the other modes compile the general loop only.
+        without edge tests, which LLVM vectorises, one copy per combination of the flags that is
+        frequent, with the flags at compile time: the plain step (rec 0, adv 1) and the step that
+        records (1, 1); in DIAGNOSE mode (the per-step diagnostics, flags constant 1, 0) that
+        combination. Other passes (a diagnostics-only pass of the fused stepping at the end of a
+        launch, the start) take the general loop. The other modes compile the general loop only.
         """
         acc = ti.Vector([0.0, 0.0, 0.0])   # non-finite deflections, kinetic energies of the row
-        if ti.static(not self.beam and mode == STEP):
+        if ti.static(not self.beam and (mode == STEP or mode == DIAGNOSE)):
+            fast = 0
             if self._plain_row(c, prm, i) == 1:
+                if ti.static(mode == DIAGNOSE):
+                    fast = 3
+                elif kick == 0 and adv == 1:
+                    fast = 1 + rec
+            if fast > 0:
                 last = self._ny(prm) - 1
                 for e in range(2):   # the edge node and its neighbour (a clamped edge's factor)
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, e)
                     acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k, rec, adv, kick)
-                # inner nodes: no edge tests (LLVM vectorises this loop); the plain time step
-                # takes a copy with its flags at compile time, a step that records or only
-                # diagnoses one with them at run time
-                if rec == 0 and adv == 1 and kick == 0:
-                    acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1, 0)
+                # inner nodes: no edge tests (LLVM vectorises this loop)
+                if ti.static(mode == DIAGNOSE):
+                    acc += self._shear_inner(c, prm, i, last, mode, k, 1, 0, 0)
                 else:
-                    acc += self._shear_inner(c, prm, i, last, mode, k, rec, adv, kick)
+                    if fast == 1:
+                        acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1, 0)
+                    else:
+                        acc += self._shear_inner(c, prm, i, last, mode, k, 1, 1, 0)
                 for e in range(2):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, last - 1 + e)
                     acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k, rec, adv, kick)

@@ -112,6 +112,6 @@ class TwistingJoints:
             if record == 0:   # the step that does not record: the flag at compile time
                 e += self._twisting_cells(c, prm, i, 0, linear)
             else:
-                e += self._twisting_cells(c, prm, i, record, linear)
+                e += self._twisting_cells(c, prm, i, 1, linear)
             if record:
                 self.diag[c, ELASTIC] += e

@@ -13,7 +13,9 @@ Recht-Ipson fit of the residual speeds, and V50 from runs with scattered inputs.
     fit["v50"], fit["ci95"], fit["sigma"], fit["v10"], fit["v90"]
 
 A run perforates when its outcome is "perforation" (see :func:`taichi_dem.stop.ball_outcome`);
-"stopped" and "embedded" (the ball still in the plate at t_end) count as not perforated.
+"stopped" counts as not perforated. A run still "embedded" at t_end (the ball neither through nor
+moving back) is continued until it is decided, up to ``max_t_end`` (default 10 t_end); one still
+embedded there is undecided: it bounds no bracket, and v50 counts it as not perforated.
 """
 from __future__ import annotations
 
@@ -104,7 +106,7 @@ def recht_ipson(v_i, v_r, v_bl: float) -> dict:
 # -------------------------------------------------------------------------------- bracketing
 def _bracket(runs, speed_key):
     """(highest stopped speed below the lowest perforating one, lowest perforating speed). Runs
-    still "embedded" at t_end are undecided and bound nothing."""
+    still "embedded" at max_t_end are undecided and bound nothing."""
     perf = sorted(r[speed_key] for r in runs if _perforated(r))
     stopped = sorted(r[speed_key] for r in runs if r.get("outcome") == "stopped")
     if not perf:
@@ -118,7 +120,7 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
           per_round: Optional[int] = None, max_rounds: int = 40, speed_key: str = "speed",
           measure: Optional[Callable] = None, stop: Optional[Callable] = None, out=None,
           executor: str = "local", scheduler=None, progress=None, samples: Optional[int] = 200,
-          ensemble=None, **fixed_row) -> dict:
+          ensemble=None, max_t_end: Optional[float] = None, **fixed_row) -> dict:
     """The ballistic limit v_bl of ``make_case(speed=v, **fixed_row)`` between ``speeds = (lo, hi)``.
 
     A coarse batch of ``per_round`` speeds from lo to hi brackets it; then each round runs one
@@ -127,8 +129,12 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     (highest stopped speed, lowest perforating speed), ``runs`` (every sweep row, by speed),
     ``rounds``, the Recht-Ipson fit ``a``, ``p``, ``rms`` of the perforating runs (with v_bl
     fixed), and ``note`` (None, or what limits the result: no perforation up to hi, perforation
-    already at lo, a stopped run above a perforating one).
+    already at lo, a stopped run above a perforating one, runs still undecided at max_t_end).
 
+    t_end:     each run's first window [s]; a run still "embedded" there is continued from where
+               it is (2, 4, 8 t_end, ...) until it is decided, up to ``max_t_end`` [s] (None: 10
+               t_end; t_end: no continuation). One still embedded at max_t_end is undecided: its
+               row's ``t`` is max_t_end, it bounds nothing, and ``note`` counts it.
     The remaining keywords are sweep.run's (``out`` makes the search resumable: a rerun finds its
     runs there).
     """
@@ -143,10 +149,12 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
         per_round = 5
     per_round = require_int("per_round", per_round, low=2)
     max_rounds = require_int("max_rounds", max_rounds, low=0)
+    t_end = require_real("t_end", t_end, positive=True)
+    cap = sweep.check_max_t_end(max_t_end, t_end)
     if speed_key in fixed_row:
         raise ValueError(f"{speed_key}={fixed_row[speed_key]!r} is given as a fixed value; limit() varies it")
     opts = dict(t_end=t_end, measure=measure, stop=stop, out=out, executor=executor, scheduler=scheduler,
-                batch=per_round, progress=progress, samples=samples, ensemble=ensemble)
+                batch=per_round, progress=progress, samples=samples, ensemble=ensemble, max_t_end=cap)
 
     def batch(vs):
         rows = [{**fixed_row, speed_key: float(v)} for v in vs]
@@ -165,7 +173,7 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
         rounds += 1
         before = (b_lo, b_hi)
         b_lo, b_hi = _bracket(runs, speed_key)
-        if (b_lo, b_hi) == before:      # every run inside was undecided (embedded at t_end)
+        if (b_lo, b_hi) == before:      # every run inside was undecided (embedded at max_t_end)
             stuck = True
             break
     runs.sort(key=lambda r: r[speed_key])
@@ -177,12 +185,12 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
         notes.append(f"no stopped run below the perforation at {b_hi:g} m/s: v_bl < {b_hi:g}")
     elif stuck:
         notes.append(f"the bracket stopped narrowing at {b_hi - b_lo:.3g} m/s: the runs inside it are "
-                     f"undecided at t_end")
+                     f"undecided at max_t_end = {cap:g} s")
     elif b_hi - b_lo > 2 * tol:
         notes.append(f"max_rounds = {max_rounds} reached with the bracket {b_hi - b_lo:.3g} m/s wide")
     if embedded:
-        notes.append(f"{len(embedded)} run(s) still embedded at t_end = {t_end:g} s (at {embedded} m/s), "
-                     f"undecided: a longer t_end decides them")
+        notes.append(f"{len(embedded)} run(s) undecided at the cap max_t_end = {cap:g} s, still embedded "
+                     f"(at {embedded} m/s): a longer max_t_end decides them")
     note = "; ".join(notes) or None
     above = [r[speed_key] for r in runs if r.get("outcome") == "stopped" and b_hi is not None and r[speed_key] > b_hi]
     if above:
@@ -506,10 +514,11 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
           scatter: Optional[Mapping] = None, seed: int = 0, executor: str = "local", scheduler=None,
           speeds=(50.0, 800.0), tol: float = 2.0, per_round: Optional[int] = None, t_end: float = 800e-6,
           spread: float = 0.15, progress=None, samples: int = 200, ensemble=None,
-          make_case: Callable = table1_row) -> dict:
+          make_case: Callable = table1_row, max_t_end: Optional[float] = None) -> dict:
     """The ballistic limit of the Table 1 plate per modelling option and, with ``scatter``, V50 from
     ``runs`` randomised impacts per option. Writes into ``out``: runs.csv (every run; a rerun with the
-    same ``out`` resumes from it), ballistic_limit.json, ballistic_limit.png and test_report.txt."""
+    same ``out`` resumes from it), ballistic_limit.json, ballistic_limit.png and test_report.txt.
+    A run undecided at ``t_end`` continues up to ``max_t_end`` (None: 10 t_end), see :func:`limit`."""
     from .export import atomic_write, prepare_out_dir, register_output, write_json
 
     grid = require_int("grid", grid, low=3)
@@ -522,6 +531,8 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
     if scatter and runs is None:
         runs = 40
     spread = require_real("spread", spread, positive=True, high=1.0, high_open=True)
+    t_end = require_real("t_end", t_end, positive=True)
+    max_t_end = sweep.check_max_t_end(max_t_end, t_end)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise TypeError(f"seed must be an integer, got {seed!r}")
     if executor not in sweep.EXECUTORS:
@@ -540,8 +551,8 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
         raise
     csv_path = folder / "runs.csv"
     common = dict(t_end=t_end, out=csv_path, executor=executor, scheduler=client, progress=progress,
-                  samples=samples, ensemble=ensemble)
-    summary, entries = {"grid": grid, "t_end": t_end, "speeds": list(speeds), "tol": tol, "scatter": scatter,
+                  samples=samples, ensemble=ensemble, max_t_end=max_t_end)
+    summary, entries = {"grid": grid, "t_end": t_end, "max_t_end": max_t_end, "speeds": list(speeds), "tol": tol, "scatter": scatter,
                         "runs": runs, "seed": seed, "options": {}}, {}
     try:
         for option in options:
@@ -648,7 +659,11 @@ def parser():
                    help="speed range of the search [m/s] (default 50 800)")
     p.add_argument("--tol", type=float, default=2.0, help="half-width of the final bracket [m/s] (default 2)")
     p.add_argument("--per-round", type=int, default=None, help="speeds per ensemble round (default 5)")
-    p.add_argument("--t-end", type=float, default=800e-6, help="longest simulated time per run [s] (default 8e-4)")
+    p.add_argument("--t-end", type=float, default=800e-6,
+                   help="simulated time per run [s] (default 8e-4); a run still undecided there continues "
+                        "up to --max-t-end")
+    p.add_argument("--max-t-end", type=float, default=None,
+                   help="longest simulated time of a run still undecided at --t-end [s] (default 10 x --t-end)")
     p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -663,9 +678,12 @@ def main(argv=None) -> dict:
         p.error("--scheduler needs --executor dask")
     if args.runs is not None and args.scatter is None:
         p.error("--runs needs --scatter (identical inputs give identical runs)")
+    if args.max_t_end is not None and not (math.isfinite(args.max_t_end) and args.max_t_end >= args.t_end):
+        p.error(f"--max-t-end must be a finite time >= --t-end = {args.t_end!r} s, got {args.max_t_end!r}")
     init(args.arch)
     summary = study(args.out, args.options, grid=args.grid, runs=args.runs, scatter=args.scatter, seed=args.seed,
                     executor=args.executor, scheduler=args.scheduler, speeds=tuple(args.speeds), tol=args.tol,
-                    per_round=args.per_round, t_end=args.t_end, progress=False if args.no_progress else None)
+                    per_round=args.per_round, t_end=args.t_end, progress=False if args.no_progress else None,
+                    max_t_end=args.max_t_end)
     print(report(summary))
     return summary

@@ -66,6 +66,8 @@ RESERVED = ("row_key", "t_end", "error")
 LOCAL_BATCH = 16
 #: seconds to wait for a Dask scheduler given by address
 CONNECT_TIMEOUT = 10.0
+#: a case still undecided at t_end is continued up to this many t_end by default (``max_t_end=None``)
+MAX_T_END_FACTOR = 10.0
 
 
 # ----------------------------------------------------------------------------------------- rows
@@ -192,10 +194,28 @@ def sample(n: int, seed: int, **dists) -> list[dict]:
     return [{name: cols[name][k] for name in dists} for k in range(n)]
 
 
-def row_key(row: Mapping, t_end: float) -> str:
-    """The key of a row in a sweep file: a hash of the row's names and values and of t_end."""
-    payload = json.dumps({"row": {k: row[k] for k in sorted(row)}, "t_end": float(t_end)}, sort_keys=True)
-    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+def row_key(row: Mapping, t_end: float, max_t_end: Optional[float] = None) -> str:
+    """The key of a row in a sweep file: a hash of the row's names and values, of t_end and of
+    max_t_end when that is not the default (10 t_end; a key without it is the default's)."""
+    payload = {"row": {k: row[k] for k in sorted(row)}, "t_end": float(t_end)}
+    if max_t_end is not None and float(max_t_end) != MAX_T_END_FACTOR * float(t_end):
+        payload["max_t_end"] = float(max_t_end)
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def check_max_t_end(max_t_end, t_end: float) -> float:
+    """``max_t_end`` as a time [s]: None gives the default, 10 t_end; a number must be finite and
+    >= t_end (= t_end: no case runs past t_end)."""
+    if max_t_end is None:
+        return MAX_T_END_FACTOR * t_end
+    if isinstance(max_t_end, bool) or not isinstance(max_t_end, numbers.Real):
+        raise ValueError(f"max_t_end = {max_t_end!r}: give a time [s] >= t_end = {t_end!r} s, or None "
+                         f"(the default, {MAX_T_END_FACTOR:g} t_end)")
+    v = float(max_t_end)
+    if not (math.isfinite(v) and v >= t_end):
+        raise ValueError(f"max_t_end = {max_t_end!r}: give a finite time [s] >= t_end = {t_end!r} s (t_end "
+                         f"itself: no case runs past t_end), or None (the default, {MAX_T_END_FACTOR:g} t_end)")
+    return v
 
 
 def _check_rows(make_case, rows) -> list[dict]:
@@ -300,13 +320,71 @@ def _case_error(exc: BaseException) -> bool:
     return isinstance(exc, (ValueError, TypeError, InstabilityError))
 
 
-def _run_cases(ensemble_cls, cases, t_end, stop, samples) -> list:
-    """Results (or the error of each failing case) for ``cases`` run as one ensemble; a failing
-    ensemble is split up so that one bad case does not take the others with it."""
+def _decided(result, case, stop) -> bool:
+    """Did ``stop`` end the case of ``result``? The Ensemble says so in ``info["stopped"]``; for an
+    ensemble class that does not, ``stop`` is asked about the last sample."""
+    if "stopped" in result.info:
+        return bool(result.info["stopped"])
+    return len(result.t) > 0 and bool(stop(final_state(result, case)))
+
+
+def _joined(a, b):
+    """The Result of a case run as ``a`` and then continued as ``b`` (b's first sample, the state
+    that ``a`` ended in, once)."""
+    from .results import Result
+
+    keep = np.asarray(b.t) > a.t[-1] if len(a.t) else np.ones(len(b.t), bool)
+
+    def cat(x, y):
+        return None if x is None or y is None else np.concatenate([x, np.asarray(y)[keep]])
+
+    info = dict(a.info)
+    info.update({k: v for k, v in b.info.items() if k not in ("steps", "wall_time_s")})
+    for k in ("steps", "wall_time_s"):
+        if k in a.info and k in b.info:
+            info[k] = a.info[k] + b.info[k]
+    return Result(t=cat(a.t, b.t), probes={n: cat(v, b.probes[n]) for n, v in a.probes.items()},
+                  series={n: cat(v, b.series[n]) for n, v in a.series.items()},
+                  ball_position=cat(a.ball_position, b.ball_position),
+                  ball_velocity=cat(a.ball_velocity, b.ball_velocity),
+                  snapshots={**a.snapshots, **b.snapshots}, info=info)
+
+
+def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides) -> list:
+    """Continue the cases that ``stop`` has not ended by t_end (and that ``decides(case)``: have
+    something to decide), from where they are, in windows that double the time reached (2, 4, 8
+    t_end, ...) up to ``max_t_end``, each recorded as densely as the first window; a case decided
+    in a window stops there. The others in the ensemble stop at their first sample of a window."""
+    todo = [k for k, (c, r) in enumerate(zip(cases, results)) if decides(c) and not _decided(r, c, stop)]
+    t = t_end
+    while todo and t < max_t_end:
+        t_next = min(2.0 * t, max_t_end)
+        m = None if samples is None else max(1, int(round(samples * (t_next - t) / t_end)))
+        going = {id(cases[k]) for k in todo}
+
+        def window_stop(state, going=going):
+            return id(state["case"]) not in going or bool(stop(state))
+
+        more = list(ens.run(t_next, samples=m, stop=window_stop))
+        for k in todo:
+            results[k] = _joined(results[k], more[k])
+        todo = [k for k in todo if not _decided(more[k], cases[k], stop)]
+        t = t_next
+    return results
+
+
+def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None) -> list:
+    """Results (or the error of each failing case) for ``cases`` run as one ensemble to t_end,
+    the cases still undecided there continued up to ``max_t_end`` (see :func:`_continue`; None:
+    none is); a failing ensemble is split up so that one bad case does not take the others with it."""
     ens = None
     try:
         ens = ensemble_cls(cases)
-        return list(ens.run(t_end, samples=samples, stop=stop))
+        results = list(ens.run(t_end, samples=samples, stop=stop))
+        if stop is not None and max_t_end is not None and max_t_end > t_end:
+            results = _continue(ens, cases, results, t_end, stop, samples, max_t_end,
+                                decides or (lambda case: True))
+        return results
     except Exception as exc:  # noqa: BLE001 - sorted below
         if not _case_error(exc):
             raise
@@ -318,18 +396,24 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples) -> list:
             ens.close()
     out = []
     for c in cases:
-        out += _run_cases(ensemble_cls, [c], t_end, stop, samples)
+        out += _run_cases(ensemble_cls, [c], t_end, stop, samples, max_t_end, decides)
     return out
 
 
-def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ensemble=None) -> list[dict]:
-    """Run one batch of rows as one ensemble; return the rows with their measures (or errors).
-    This is the task a Dask worker runs; it needs nothing from the calling process."""
+def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ensemble=None,
+              max_t_end=None) -> list[dict]:
+    """Run one batch of rows as one ensemble to ``t_end``, the cases still undecided there
+    continued up to ``max_t_end`` (None: 10 t_end; see :func:`run`); return the rows with their
+    measures (or errors). This is the task a Dask worker runs, the continuation included; it
+    needs nothing from the calling process."""
     from .case import Case
 
     if ensemble is None:
         from .ensemble import Ensemble as ensemble
     measure = measure or default_measure
+    max_t_end = check_max_t_end(max_t_end, t_end)
+    # the default stop decides only a case with a ball; a stop of the user's, any case
+    decides = (lambda case: case.ball is not None) if stop is None else (lambda case: True)
     stop = default_stop if stop is None else stop
     out: list = [None] * len(rows)
     todo = []
@@ -345,7 +429,7 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
             raise TypeError(f"make_case(**{row!r}) returned {case!r}; it must return a taichi_dem.Case")
         todo.append((i, case))
     if todo:
-        results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples)
+        results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples, max_t_end, decides)
         for (i, case), res in zip(todo, results):
             row = rows[i]
             if isinstance(res, BaseException):
@@ -530,9 +614,11 @@ class RunsFile:
         for rec in recs:
             header += [k for k in rec if k not in header]
         fresh = [rec for rec in recs if rec["row_key"] not in self.rows]
-        if self.needs_repair or (self.header is not None and header != self.header):
-            # new columns, or a torn last line: the whole file again, atomically
-            for rec in fresh:
+        again = [rec for rec in recs if rec["row_key"] in self.rows]   # rows run again (see sweep.run)
+        if again or self.needs_repair or (self.header is not None and header != self.header):
+            # new columns, a torn last line, or rows that replace their stored lines: the whole
+            # file again, atomically
+            for rec in recs:
                 self.rows[rec["row_key"]] = rec
             self._rewrite(header)
             return
@@ -632,14 +718,22 @@ class _Bar:
 def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] = None,
         stop: Optional[Callable] = None, out=None, executor: str = "local", scheduler=None,
         batch: Optional[int] = None, progress=None, samples: Optional[int] = 200, ensemble=None,
-        retries: int = 2, connect_timeout: float = CONNECT_TIMEOUT) -> list[dict]:
-    """Run ``make_case(**row)`` for every row to ``t_end`` [s]; return one dict per row, in order:
-    the row, what ``measure(result, case)`` returns (default :func:`default_measure`) and
-    ``"error"`` (None; or "ValueError: ..." for a row whose case is invalid or unstable: the
-    others still run).
+        retries: int = 2, connect_timeout: float = CONNECT_TIMEOUT,
+        max_t_end: Optional[float] = None) -> list[dict]:
+    """Run ``make_case(**row)`` for every row to ``t_end`` [s] (and on, up to ``max_t_end``, while
+    undecided); return one dict per row, in order: the row, what ``measure(result, case)`` returns
+    (default :func:`default_measure`) and ``"error"`` (None; or "ValueError: ..." for a row whose
+    case is invalid or unstable: the others still run).
 
     stop:     ``stop(state) -> bool`` ends a case early (default :func:`default_stop`: a case with
               a ball ends once its outcome is decided).
+    max_t_end: a case that its stop condition has not ended by t_end (with the default stop: a
+              case with a ball still "embedded") is continued from where it is, in the same
+              ensemble (on Dask, in the same task), in windows that double the time reached (2,
+              4, 8 t_end, ...) until it is decided or reaches ``max_t_end`` [s] (None: the default,
+              10 t_end; t_end: no continuation). Its measures are of the whole run: ``t`` is the
+              time it reached, the decision time or max_t_end (then its outcome stays "embedded").
+              Each window is recorded as densely as the first (``samples`` per t_end).
     out:      a CSV path: finished batches are appended there and rows already there are skipped
               (resume; see the module docstring). None keeps nothing.
     executor: "local" (this process) or "dask" (``scheduler``: address, Client, cluster or None).
@@ -667,6 +761,7 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
     if samples is not None:
         samples = require_int("samples", samples, low=1)
     retries = require_int("retries", retries, low=0)
+    cap = check_max_t_end(max_t_end, t_end)
     connect_timeout = require_real("connect_timeout", connect_timeout, positive=True)
     if progress is not None and not isinstance(progress, bool) and not callable(progress):
         raise TypeError(f"progress must be None, True, False or a callable progress(done, total), got {progress!r}")
@@ -674,13 +769,16 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
         raise RuntimeError("sweep.run(executor='dask') was called while a worker process imports the script: "
                            "put the sweep under `if __name__ == \"__main__\":` (workers import the script)")
 
-    keys = [row_key(r, t_end) for r in rows]
+    keys = [row_key(r, t_end, cap) for r in rows]
     file = RunsFile(out) if out is not None else None
     results: dict = {}
     if file is not None:
         for k, r in zip(keys, rows):
             if k in file.rows and k not in results:
-                results[k] = file.record(k, r)
+                rec = file.record(k, r)
+                if stop is None and _short_of(rec, cap):
+                    continue       # stored undecided before max_t_end (a file of an older version): run again
+                results[k] = rec
     todo, seen = [], set(results)
     for k, r in zip(keys, rows):
         if k not in seen:
@@ -701,7 +799,8 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
             batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]
             bar = _Bar(progress, n_unique, len(results))
             try:
-                for got in _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries):
+                for got in _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries,
+                                    cap):
                     if file is not None:
                         file.append(got, t_end)
                     for rec in got:
@@ -719,24 +818,32 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
     return [dict(results[k]) for k in keys]
 
 
+def _short_of(rec: Mapping, max_t_end: float) -> bool:
+    """Is a stored row (default measure) still "embedded" at a time before ``max_t_end``, so that a
+    run to max_t_end may decide it?"""
+    t = rec.get("t")
+    return rec.get("outcome") == "embedded" and isinstance(t, float) and t < max_t_end * (1.0 - 1e-9)
+
+
 def _keyed(batch, got):
     for (k, _), rec in zip(batch, got):
         rec["_key"] = k
     return got
 
 
-def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries):
+def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries, max_t_end):
     """Yield each finished batch's records (with "_key"), locally in order or from Dask as done."""
     if client is None:
         for b in batches:
-            yield _keyed(b, run_batch(make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble))
+            yield _keyed(b, run_batch(make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
+                                      max_t_end))
         return
     import distributed
 
     futures = {}
     for b in batches:
         fut = client.submit(run_batch, make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
-                            pure=False, retries=retries)
+                            max_t_end, pure=False, retries=retries)
         futures[fut] = b
     try:
         for fut in distributed.as_completed(list(futures)):

@@ -50,11 +50,13 @@ class SyntheticEnsemble:
 
     def __init__(self, cases):
         self.cases = list(cases)
+        self.now = 0.0          # run() continues from the time reached, like td.Ensemble
         type(self).launched.append(len(self.cases))
 
     def run(self, t_end, probes=None, samples=None, stop=None):
         delay = self.DELAY if self.DELAY is not None else float(os.environ.get("SWEEP_TEST_DELAY", "0"))
         time.sleep(delay * len(self.cases))
+        t0, self.now = self.now, t_end
         out = []
         for c in self.cases:
             v = -c.ball.velocity[2]
@@ -65,7 +67,7 @@ class SyntheticEnsemble:
             through = v > v_bl
             z = -0.05 if through else 0.01
             vz = -vr if through else 0.1 * v
-            t = np.array([0.0, t_end])
+            t = np.array([t0, t_end])
             series = {"kinetic_energy": np.array([0.5 * c.ball.mass * v**2, 0.5 * c.ball.mass * vz**2]),
                       "plastic_work": np.array([0.0, 1e-3 * v]), "broken_joints": np.array([0.0, 4.0 * through]),
                       "energy_error": np.array([0.0, 1e-4]), "contact_force": np.zeros(2),

@@ -106,14 +106,22 @@ def test_a_custom_measure_and_stop_reach_the_batches():
     calls = []
 
     def measure(res, case):
-        return {"vz0": res.ball_velocity[0, 2], "n_samples": len(res.t)}
+        return {"vz0": res.ball_velocity[0, 2], "n_samples": len(res.t), "t_last": res.t[-1]}
 
     def stop(state):
         calls.append(state)
         return False
 
+    # a stop that never fires leaves the case undecided: max_t_end = t_end runs it to t_end only ...
+    got = synthetic(sweep.grid(speed=[120.0]), measure=measure, stop=stop, max_t_end=T_END)
+    assert got == [{"speed": 120.0, "vz0": -120.0, "n_samples": 2, "t_last": T_END, "error": None}]
+    # ... the default continues it in one ensemble, in windows to 2, 4, 8 and 10 t_end (the cap)
+    S.SyntheticEnsemble.launched.clear()
     got = synthetic(sweep.grid(speed=[120.0]), measure=measure, stop=stop)
-    assert got == [{"speed": 120.0, "vz0": -120.0, "n_samples": 2, "error": None}]
+    assert got == [{"speed": 120.0, "vz0": -120.0, "n_samples": 6, "t_last": 10 * T_END, "error": None}]
+    assert S.SyntheticEnsemble.launched == [1]
+    # (the synthetic ensemble does not say whether stop ended a case: stop is asked at each window's end)
+    assert [c["t"] for c in calls] == [T_END * f for f in (1, 2, 4, 8, 10)]
 
 
 # ---------------------------------------------------------------------------- interrupt and resume

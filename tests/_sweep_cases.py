@@ -42,21 +42,26 @@ def residual(v, v_bl=V_BL):
 class SyntheticEnsemble:
     """The Ensemble interface, no Taichi: a ball perforates iff its speed exceeds V_BL (times
     sqrt(yield stress / YS_REF) when YS_REF is set); a ball at exactly 999 m/s "blows up"
-    (InstabilityError). DELAY (or $SWEEP_TEST_DELAY) seconds of sleep per case."""
+    (InstabilityError). DELAY (or $SWEEP_TEST_DELAY) seconds of sleep per case. With DECIDE_T0
+    set, a ball is decided only from t = decide_time(v) on, "embedded" (in contact, moving down)
+    before. Each Result's info["calls"]: how many runs this ensemble has made."""
 
     launched = []
     YS_REF = None
     DELAY = None
+    DECIDE_T0 = None
 
     def __init__(self, cases):
         self.cases = list(cases)
         self.now = 0.0          # run() continues from the time reached, like td.Ensemble
+        self.calls = 0
         type(self).launched.append(len(self.cases))
 
     def run(self, t_end, probes=None, samples=None, stop=None):
         delay = self.DELAY if self.DELAY is not None else float(os.environ.get("SWEEP_TEST_DELAY", "0"))
         time.sleep(delay * len(self.cases))
         t0, self.now = self.now, t_end
+        self.calls += 1
         out = []
         for c in self.cases:
             v = -c.ball.velocity[2]
@@ -67,18 +72,32 @@ class SyntheticEnsemble:
             through = v > v_bl
             z = -0.05 if through else 0.01
             vz = -vr if through else 0.1 * v
+            force = 0.0
+            if self.DECIDE_T0 is not None and t_end < decide_time(v, self.DECIDE_T0, v_bl):
+                z, vz, force = 0.0, -1.0, 1.0       # still in the plate
             t = np.array([t0, t_end])
             series = {"kinetic_energy": np.array([0.5 * c.ball.mass * v**2, 0.5 * c.ball.mass * vz**2]),
                       "plastic_work": np.array([0.0, 1e-3 * v]), "broken_joints": np.array([0.0, 4.0 * through]),
-                      "energy_error": np.array([0.0, 1e-4]), "contact_force": np.zeros(2),
+                      "energy_error": np.array([0.0, 1e-4]), "contact_force": np.array([0.0, force]),
                       "fracture_energy": np.array([0.0, 1e-4 * through])}
             out.append(Result(t=t, probes={}, series=series,
                               ball_position=np.array([c.ball.center, (c.ball.center[0], c.ball.center[1], z)]),
-                              ball_velocity=np.array([c.ball.velocity, (0.0, 0.0, vz)])))
+                              ball_velocity=np.array([c.ball.velocity, (0.0, 0.0, vz)]), info={"calls": self.calls}))
         return out
 
     def close(self):
         pass
+
+
+def decide_time(v, t0, v_bl=V_BL):
+    """When a synthetic ball at ``v`` is decided: t0 V_BL / |v - V_BL|, later the nearer v is to V_BL."""
+    return t0 * v_bl / max(abs(v - v_bl), 1e-9)
+
+
+class LateSyntheticEnsemble(SyntheticEnsemble):
+    """Decided only from decide_time(v, 1e-5 s) on: 1 m/s from V_BL at 2.4 ms, 10 m/s at 0.24 ms."""
+
+    DECIDE_T0 = 1e-5
 
 
 class SlowSyntheticEnsemble(SyntheticEnsemble):

@@ -45,6 +45,42 @@ def test_limit_says_when_the_range_holds_no_limit():
                         ensemble=S.SyntheticEnsemble)
 
 
+def test_limit_continues_undecided_runs_and_counts_those_still_undecided_at_the_cap():
+    """Synthetic balls decided only from decide_time(v) on (later nearer V_BL): with the default
+    cap (10 t_end) the bisection closes in until its runs stay undecided there; those are counted
+    in the note, each at t = the cap and within the speed band that the cap cannot decide."""
+    t_end, t0 = 1e-4, S.LateSyntheticEnsemble.DECIDE_T0
+    lim = ballistic.limit(S.synthetic_case, speeds=(100.0, 400.0), tol=0.05, t_end=t_end, per_round=4,
+                          ensemble=S.LateSyntheticEnsemble, progress=False)
+    lo, hi = lim["bracket"]
+    assert lo < S.V_BL < hi
+    undecided = [r for r in lim["runs"] if r["outcome"] == "embedded"]
+    assert undecided and all(r["t"] == 10 * t_end for r in undecided)
+    assert all(S.decide_time(r["speed"], t0) > 10 * t_end for r in undecided)
+    assert all(S.decide_time(r["speed"], t0) <= r["t"] for r in lim["runs"] if r["outcome"] != "embedded")
+    assert any(r["t"] > t_end and r["outcome"] != "embedded" for r in lim["runs"])    # decided by continuing
+    assert f"{len(undecided)} run(s) undecided at the cap max_t_end = {10 * t_end:g} s" in lim["note"]
+    # the cap cannot decide |v - V_BL| < t0 V_BL / (10 t_end): the bracket stops at that band, every
+    # run inside it undecided
+    band = t0 * S.V_BL / (10 * t_end)
+    assert lo < S.V_BL - band and hi > S.V_BL + band and "the bracket stopped narrowing" in lim["note"]
+    assert all(r["outcome"] == "embedded" for r in lim["runs"] if lo < r["speed"] < hi)
+    # a cap of 30 t_end decides more of them, and narrows the bracket
+    longer = ballistic.limit(S.synthetic_case, speeds=(100.0, 400.0), tol=0.05, t_end=t_end, per_round=4,
+                             ensemble=S.LateSyntheticEnsemble, progress=False, max_t_end=30 * t_end)
+    assert longer["bracket"][1] - longer["bracket"][0] < hi - lo
+    assert "max_t_end = 0.003 s" in longer["note"]
+
+
+def test_limit_refuses_a_bad_max_t_end_before_any_run():
+    S.SyntheticEnsemble.launched.clear()
+    for bad in (5e-5, -1.0, float("nan"), "long"):
+        with pytest.raises(ValueError, match=r"max_t_end = .*: give a .*time \[s\] >= t_end = 0.0001 s"):
+            ballistic.limit(S.synthetic_case, speeds=(100.0, 400.0), t_end=1e-4, max_t_end=bad,
+                            ensemble=S.SyntheticEnsemble)
+    assert S.SyntheticEnsemble.launched == []
+
+
 def _outcome_of_one_simulation(case, t_end):
     sim = td.Simulation(case.plate, case.loads, case.ball, case.dt, fracture_mode=case.fracture_mode)
     try:
@@ -148,5 +184,7 @@ def test_command_line_refuses_bad_options_before_any_work(tmp_path, capsys):
     assert cli.main(["sweep", "ballistic-limit", "--runs", "10", "--out", str(out)]) == 2
     assert "--runs needs --scatter" in capsys.readouterr().err
     assert cli.main(["sweep", "ballistic-limit", "--scheduler", "tcp://x:1", "--out", str(out)]) == 2
+    assert cli.main(["sweep", "ballistic-limit", "--t-end", "8e-4", "--max-t-end", "1e-4", "--out", str(out)]) == 2
+    assert "--max-t-end must be a finite time >= --t-end = 0.0008 s, got 0.0001" in capsys.readouterr().err
     assert cli.main(["sweep", "nonsense"]) == 2
     assert not out.exists()

@@ -6,6 +6,7 @@ executor itself is the point (a user's script on a LocalCluster)."""
 import csv
 import os
 import pathlib
+import re
 import signal
 import socket
 import subprocess
@@ -124,6 +125,65 @@ def test_a_custom_measure_and_stop_reach_the_batches():
     assert [c["t"] for c in calls] == [T_END * f for f in (1, 2, 4, 8, 10)]
 
 
+def late_measure(res, case):
+    """The default measures and how many runs the ensemble made for this row (all on one object)."""
+    return {**sweep.default_measure(res, case), "calls": res.info["calls"]}
+
+
+def test_a_run_undecided_at_t_end_is_continued_in_its_ensemble_until_decided_or_the_cap(tmp_path):
+    """Synthetic balls decided only from decide_time(v) on: each row ends at the first window end
+    (t_end, 2, 4, 8 t_end, then the cap 10 t_end) at or after its decision time, with the outcome
+    of its speed; one not decided by the cap stays "embedded" with t = the cap."""
+    speeds = [100.0, 200.0, 230.0, 233.0, 236.0, 238.5, 250.0, 260.0, 400.0]
+    S.SyntheticEnsemble.launched.clear()
+    got = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, measure=late_measure,
+                    ensemble=S.LateSyntheticEnsemble, out=tmp_path / "runs.csv", progress=False)
+    assert S.SyntheticEnsemble.launched == [len(speeds)]            # one ensemble, one batch
+    ends = [T_END * f for f in (1, 2, 4, 8, 10)]
+    for r in got:
+        t_dec = S.decide_time(r["speed"], S.LateSyntheticEnsemble.DECIDE_T0)
+        if t_dec <= ends[-1]:
+            assert r["t"] == min(e for e in ends if e >= t_dec)
+            assert r["outcome"] == ("perforation" if r["speed"] > S.V_BL else "stopped")
+        else:
+            assert r["t"] == ends[-1] and r["outcome"] == "embedded"
+        assert r["calls"] == ends.index(r["t"]) + 1
+    assert {r["outcome"] for r in got} == {"perforation", "stopped", "embedded"}
+    assert sorted({r["t"] for r in got}) == ends
+    # the file holds each row once, with the time it reached
+    stored = csv_rows(tmp_path / "runs.csv")
+    assert [float(x["t"]) for x in stored] == [r["t"] for r in got]
+    # a smaller cap is another sweep (other keys); max_t_end = t_end: every run ends at t_end
+    capped = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, ensemble=S.LateSyntheticEnsemble,
+                       out=tmp_path / "runs.csv", progress=False, max_t_end=T_END)
+    assert [r["t"] for r in capped] == [T_END] * len(speeds)
+    assert [r["outcome"] == "embedded" for r in capped] == \
+        [S.decide_time(v, S.LateSyntheticEnsemble.DECIDE_T0) > T_END for v in speeds]
+    assert len(csv_rows(tmp_path / "runs.csv")) == 2 * len(speeds)
+
+
+def test_a_stored_row_embedded_short_of_the_cap_runs_again_and_replaces_its_line(tmp_path):
+    """A file written without continuation (embedded at t = t_end under the default key): the
+    default sweep runs those rows again to the cap; the decided rows are kept, every row once."""
+    speeds = [200.0, 233.0, 400.0]
+    out = tmp_path / "runs.csv"
+    before = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, ensemble=S.LateSyntheticEnsemble,
+                       progress=False, max_t_end=T_END)
+    assert [r["outcome"] for r in before] == ["stopped", "embedded", "perforation"]
+    file = sweep.RunsFile(out)
+    file.append([dict(r, _key=sweep.row_key({"speed": v}, T_END)) for v, r in zip(speeds, before)], T_END)
+    S.SyntheticEnsemble.launched.clear()
+    got = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, ensemble=S.LateSyntheticEnsemble,
+                    out=out, progress=False)
+    assert S.SyntheticEnsemble.launched == [1]                    # the embedded row alone
+    assert got[0] == before[0] and got[2] == before[2]
+    assert got[1]["outcome"] == "stopped" and got[1]["t"] > T_END
+    stored = csv_rows(out)
+    assert len(stored) == 3 and [x["outcome"] for x in stored] == ["stopped", "stopped", "perforation"]
+    assert sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, ensemble=S.LateSyntheticEnsemble,
+                     out=out, progress=False) == got and S.SyntheticEnsemble.launched == [1]
+
+
 # ---------------------------------------------------------------------------- interrupt and resume
 def test_keyboard_interrupt_between_batches_then_rerun_completes_without_duplicates(tmp_path):
     rows = sweep.grid(speed=SPEEDS)
@@ -221,6 +281,12 @@ def test_bad_inputs_are_refused_before_any_work(tmp_path):
         synthetic([{"speed": 1.0}], scheduler="tcp://localhost:8786", out=out)
     with pytest.raises(ValueError, match="reserved name 'error'"):
         synthetic([{"speed": 1.0, "error": 0}], out=out)
+    S.SyntheticEnsemble.launched.clear()
+    for bad in (0.5 * T_END, -1.0, 0.0, float("nan"), float("inf"), "1e-3", True):
+        with pytest.raises(ValueError, match=rf"max_t_end = {re.escape(repr(bad))}: give a .*time \[s\] >= "
+                                             rf"t_end = {T_END!r} s"):
+            synthetic([{"speed": 1.0}], out=out, max_t_end=bad)
+    assert S.SyntheticEnsemble.launched == []
     assert not out.exists()
 
 
@@ -278,6 +344,18 @@ def test_dask_and_local_sweeps_give_equal_rows(dask_client, tmp_path):
     # every batch ran on a worker process, both of them used
     pids = dask_client.run(os.getpid)
     assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
+
+
+def test_on_dask_a_worker_continues_an_undecided_run_in_its_task_equal_to_local(dask_client, tmp_path):
+    speeds = [200.0, 233.0, 238.5, 250.0]
+    kw = dict(t_end=T_END, measure=late_measure, ensemble=S.LateSyntheticEnsemble, batch=2, progress=False)
+    local = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), **kw)
+    dask = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), executor="dask", scheduler=dask_client,
+                     out=tmp_path / "runs.csv", **kw)
+    assert dask == local
+    assert [r["outcome"] for r in dask] == ["stopped", "stopped", "embedded", "perforation"]
+    assert [r["t"] for r in dask] == [T_END, 8 * T_END, 10 * T_END, 2 * T_END]
+    assert [r["calls"] for r in dask] == [1, 4, 5, 2]      # the window that ended it, on one ensemble
 
 
 def test_a_worker_killed_mid_sweep_the_sweep_completes_every_row_once_equal_to_local(dask_client, tmp_path):

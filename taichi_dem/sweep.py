@@ -11,10 +11,17 @@
 :class:`~taichi_dem.Ensemble`. Each returned dict is the row, what ``measure(result, case)``
 returned and ``"error"`` (None, or the error of a row whose case is invalid or unstable).
 
+Undecided runs: a case that its stop condition has not ended by ``t_end`` (by default: a ball
+still "embedded") is continued from where it is, in its ensemble, in windows that double the time
+reached, until it is decided or reaches ``max_t_end`` (default 10 t_end); its row's ``t`` is the
+time it reached.
+
 Resume: with ``out="runs.csv"`` every finished batch is appended to that CSV (one complete
-line per row, flushed and fsynced) under a key that hashes the row and ``t_end``. Running the same
-sweep with the same ``out`` again skips the rows already there, so an interrupted or killed sweep
-loses at most the batches in flight and a rerun completes it, every row once.
+line per row, flushed and fsynced) under a key that hashes the row and ``t_end`` (and
+``max_t_end`` when it is not the default). Running the same sweep with the same ``out`` again
+skips the rows already there, so an interrupted or killed sweep loses at most the batches in
+flight and a rerun completes it, every row once. A stored row still "embedded" at a time short of
+``max_t_end`` (a file written before runs were continued) runs again and replaces its line.
 
 Executors: ``executor="local"`` runs the batches one after another in this process;
 ``executor="dask"`` runs each batch as one task on a Dask cluster (``pip install
@@ -272,7 +279,7 @@ def final_state(result, case) -> dict:
 
 
 def default_measure(result, case) -> dict:
-    """What a sweep records by default: the end time ``t``, the final kinetic energy, plastic
+    """What a sweep records by default: the time reached ``t``, the final kinetic energy, plastic
     work, fracture energy and broken joints, and ``energy_error``, the ledger's closure (max
     |energy error| over the run). With a ball also ``outcome`` ("perforation", "stopped" or
     "embedded", see :func:`taichi_dem.stop.ball_outcome`; "no contact" for a ball that never met
@@ -467,18 +474,22 @@ COLUMN_UNITS = {
 
 #: what the columns of a sweep file (runs.csv) hold, for the README and outputs/README.md
 COLUMNS = {
-    "row_key": "hash of the row's parameters and t_end: the key a rerun finds the row by (resume)",
-    "t_end [s]": "the sweep's t_end: the longest simulated time of a case",
+    "row_key": "hash of the row's parameters and t_end (and max_t_end when not 10 t_end): the key a rerun "
+               "finds the row by (resume)",
+    "t_end [s]": "the sweep's t_end: the simulated time of a case, or where a case still undecided there "
+                 "starts to be continued (up to max_t_end, default 10 t_end)",
     "error": "empty, or the error of a row whose case was invalid or went unstable (its other measures empty)",
     "<parameters>": "the row as given to make_case (units where known: speed [m/s], offset_x [m], "
                     "yield_stress [Pa], ...)",
-    "t [s]": "simulated time at which the case ended: t_end, or earlier when the stop condition "
-             "(default: the ball's outcome is decided) ended it",
+    "t [s]": "simulated time the case reached: when the stop condition (default: the ball's outcome is "
+             "decided) ended it, else max_t_end (still undecided: outcome embedded), or t_end for a case "
+             "with nothing to decide (no ball, default stop)",
     "kinetic_energy [J], plastic_work [J], fracture_energy [J], broken_joints [count]": "at the end of the case",
     "energy_error [1]": "the ledger's closure, max |energy_error| over the run (relative to the largest energy "
                         "of the run, see the run CSV's energy_error)",
     "outcome": "with a ball: perforation (below the plate, moving away, not touching), stopped (moving back "
-               "up or at rest, not touching) or embedded (still touching or moving down at the end)",
+               "up or at rest, not touching) or embedded (still touching or moving down at max_t_end: "
+               "undecided)",
     "residual_speed [m/s]": "the ball's speed after a perforation, else 0",
     "ball_vx, ball_vy, ball_vz [m/s], ball_z [m]": "the ball's final velocity and height",
 }

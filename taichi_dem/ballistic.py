@@ -552,7 +552,8 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
     csv_path = folder / "runs.csv"
     common = dict(t_end=t_end, out=csv_path, executor=executor, scheduler=client, progress=progress,
                   samples=samples, ensemble=ensemble, max_t_end=max_t_end)
-    summary, entries = {"grid": grid, "t_end": t_end, "max_t_end": max_t_end, "speeds": list(speeds), "tol": tol, "scatter": scatter,
+    summary, entries = {"grid": grid, "t_end": t_end, "max_t_end": max_t_end, "speeds": list(speeds), "tol": tol,
+                        "scatter": scatter,
                         "runs": runs, "seed": seed, "options": {}}, {}
     try:
         for option in options:

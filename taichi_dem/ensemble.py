@@ -451,7 +451,10 @@ class _Group:
                 if ev:
                     tgt = min(tgt, ev[0])
                 if stop is not None:
-                    later = pending[pending > cur]
+                    # each launch ends at the next sample, where the stop is asked: a sample at
+                    # the current step (a run's first) is a launch of its own, so a case its stop
+                    # ends there (e.g. a continued run already decided) does not move on
+                    later = pending[pending >= cur]
                     if later.size:
                         tgt = min(tgt, int(later[0]))
                 within = pending[pending <= tgt]

@@ -205,6 +205,20 @@ def test_a_second_simulation_of_a_structure_compiles_nothing():
         sim.close()
 
 
+def test_a_case_its_stop_ends_at_the_first_sample_of_a_run_does_not_move():
+    """Run again, a case already decided stops at the run's first sample (the current state):
+    its time and deflection stay, and the run reports that one sample."""
+    ens = td.Ensemble([impact_case(100.0)])
+    first = ens.run(250e-6, samples=50, stop=td.stop.ball_decided)[0]
+    assert first.info["stopped"]
+    t1, w1 = ens.time[0], ens.snapshot(0)["w"]
+    again = ens.run(500e-6, samples=50, stop=td.stop.ball_decided)[0]
+    assert again.info["stopped"] and list(again.t) == [t1]
+    assert ens.time[0] == t1
+    assert np.array_equal(ens.snapshot(0)["w"], w1)
+    ens.close()
+
+
 def test_a_stopped_case_freezes_at_its_stop_time():
     cases = [impact_case(v) for v in (100.0, 120.0)]
     ens = td.Ensemble(cases)

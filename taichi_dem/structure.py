@@ -28,11 +28,10 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- NX, NY, CLAMP, FIXED, HELD, N_LOADS, N_PARAMS) = (*range(35), 38, 42, 46, 47)
+ NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(35), 38, 42, 46)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
-# w = 0 there (clamped or simply supported), if it is held in-plane (von Karman); N_LOADS: the
-# number of point loads of the case (at most Physics.load_slots)
+# w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
 # NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
 # twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D: thickness h [m], yield stress
@@ -192,7 +191,6 @@ def parameters(case, dt: float) -> np.ndarray:
         row[CLAMP + k] = float(code == CLAMPED)
         row[FIXED + k] = float(code != FREE)
         row[HELD + k] = float(case.kinematics == "von_karman" and p.inplane[e] == "held")
-    row[N_LOADS] = len(case.loads)
     if case.kinematics == "von_karman":
         # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
         row[EH] = mat.young * h

@@ -14,6 +14,32 @@ def _kinetic(m, vh, dv):
     return ti.Vector([0.5 * m * vs * vs, 0.5 * m * vh * (vh + dv)])
 
 
+@ti.func
+def _leapfrog(vel: ti.template(), pos: ti.template(), force: ti.template(), c, i, j, f, m, dt, rec, adv, kick):
+    """The leapfrog of one displacement of node (c, i, j) (w, or the in-plane u, v) under force f
+    on mass m, with the run-time flags of a step: kick, the half kick v_{-1/2} = v_0 - dt/2 f/m
+    that starts the leapfrog; rec, the kinetic energies at t_n (see _kinetic) and f into force (the
+    diagnostics of the state); adv, v_{n+1/2} = v_{n-1/2} + dt f/m, x_{n+1} = x_n + dt v_{n+1/2}.
+    One kick dv serves the diagnostics and the update: with fast math the compiler may otherwise
+    round two forms of it differently, and a step would then depend on whether it records.
+    Returns (kinetic energy, modified kinetic energy, velocity, displacement) after the pass."""
+    dv = f * (dt / m)
+    if kick:
+        vel[c, i, j] -= 0.5 * dv
+    e = ti.Vector([0.0, 0.0])
+    if rec:   # before the update: the energies of the state at t_n
+        e = _kinetic(m, vel[c, i, j], dv)
+        force[c, i, j] = f
+    vn = vel[c, i, j]
+    xn = pos[c, i, j]
+    if adv:
+        vn += dv
+        xn += dt * vn
+        vel[c, i, j] = vn
+        pos[c, i, j] = xn
+    return ti.Vector([e[0], e[1], vn, xn])
+
+
 class EquivalentShear:
     @ti.func
     def _y_bending_and_twist_sums(self, c, prm: ti.template(), i, j):
@@ -122,22 +148,11 @@ class EquivalentShear:
             ke += ke_m[0]
             ke_mod += ke_m[1]
         if ti.static(mode != OPERATOR):
-            # one kick dv, used alike by the diagnostics and the update: with fast math the
-            # compiler may otherwise round two forms of it differently, and a step would then
-            # depend on whether it records
-            dv = f * (dt / m)
-            if kick:
-                self.v[c, i, j] -= 0.5 * dv
-            if rec:
-                e = _kinetic(m, self.v[c, i, j], dv)
-                ke += e[0]
-                ke_mod += e[1]
-                self.force[c, i, j] = f
+            r = _leapfrog(self.v, self.w, self.force, c, i, j, f, m, dt, rec, adv, kick)
+            ke += r[0]
+            ke_mod += r[1]
             if adv:
-                vn = self.v[c, i, j] + dv
-                wn = self.w[c, i, j] + dt * vn
-                self.v[c, i, j] = vn
-                self.w[c, i, j] = wn
+                vn = r[2]
                 if ti.static(not interior and self.load_slots > 0):
                     for l in ti.static(range(self.load_slots)):   # an unused slot's node is (-1, -1)
                         if i == self.load_i[c, l] and j == self.load_j[c, l]:
@@ -147,7 +162,7 @@ class EquivalentShear:
                     if fixed == 0:
                         self.diag[c, EXT_WORK] += 0.5 * (self.load_values[c, k, self.load_slots]
                                                          + self.load_values[c, k + 1, self.load_slots]) * a * b * dt * vn
-                bad = int(not (ti.abs(wn) <= 1e100))
+                bad = int(not (ti.abs(r[3]) <= 1e100))
         if ti.static(mode == OPERATOR):
             self.force[c, i, j] = f
         return ti.Vector([float(bad), ke, ke_mod])
@@ -156,34 +171,14 @@ class EquivalentShear:
     def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template(), rec, adv, kick):
         """The leapfrog of the in-plane displacements u, v (von Karman; same lumped mass as w).
         Returns (kinetic energy, modified kinetic energy) of u, v when rec (STEP mode)."""
-        ke = 0.0
-        ke_mod = 0.0
+        e = ti.Vector([0.0, 0.0])
         if ti.static(mode != OPERATOR):
-            du = fu * (dt / m)   # one kick for the diagnostics and the update (see _node_update)
-            dv = fv * (dt / m)
-            if kick:
-                self.vux[c, i, j] -= 0.5 * du
-                if ti.static(not self.beam):
-                    self.vuy[c, i, j] -= 0.5 * dv
-            if rec:   # before the update: the energies of the state at t_n
-                e = _kinetic(m, self.vux[c, i, j], du)
-                ke += e[0]
-                ke_mod += e[1]
-                self.fux[c, i, j] = fu
-                if ti.static(not self.beam):
-                    e = _kinetic(m, self.vuy[c, i, j], dv)
-                    ke += e[0]
-                    ke_mod += e[1]
-                    self.fuy[c, i, j] = fv
-            if adv:
-                vn = self.vux[c, i, j] + du
-                self.vux[c, i, j] = vn
-                self.ux[c, i, j] += dt * vn
-                if ti.static(not self.beam):
-                    vn2 = self.vuy[c, i, j] + dv
-                    self.vuy[c, i, j] = vn2
-                    self.uy[c, i, j] += dt * vn2
-        return ti.Vector([ke, ke_mod])
+            r = _leapfrog(self.vux, self.ux, self.fux, c, i, j, fu, m, dt, rec, adv, kick)
+            e += ti.Vector([r[0], r[1]])
+            if ti.static(not self.beam):
+                r = _leapfrog(self.vuy, self.uy, self.fuy, c, i, j, fv, m, dt, rec, adv, kick)
+                e += ti.Vector([r[0], r[1]])
+        return e
 
     @ti.func
     def _plain_row(self, c, prm: ti.template(), i):

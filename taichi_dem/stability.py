@@ -228,47 +228,14 @@ def inplane_scale(plate) -> float:
 def inplane_stiffness(plate):
     """(K, M, free) of the membrane joints linearised at w = 0 (docs: stages/membrane.py) on the
     dofs (u, then v for a plate) of the nodes not held in-plane: K sparse [N/m], M the lumped
-    masses [kg], free the dof mask. Built in NumPy/SciPy from the same energy as the kernel."""
-    import scipy.sparse as sp
+    masses [kg], free the dof mask. K is the in-plane block of the membrane energy's Hessian at
+    rest (statics.membrane_gradient_and_tangent, the NumPy/SciPy form of the kernel's energy)."""
+    from .statics import membrane_gradient_and_tangent
 
-    nx, ny = plate.shape
-    E, h = plate.material.young, plate.thickness
-    G = E / 2.0 if plate.is_beam else E / (2.0 * (1.0 + plate.material.poisson))
-    dx, dy = plate.dx, plate.dy
-    a, b = plate.tributary_x(), plate.tributary_y()
-    n = nx * ny
-    nd = n if plate.is_beam else 2 * n
-    idx = np.arange(n).reshape(nx, ny)
-    blocks = []   # (columns (k, r), values (k, r), weights (r,)) of the strain rows of each joint kind
-
-    ones = np.ones((nx - 1) * ny)
-    blocks.append((np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()]), np.stack([ones / dx, -ones / dx]),
-                   (E * h * dx * np.broadcast_to(b[None, :], (nx - 1, ny))).ravel()))
-    if not plate.is_beam:
-        ones = np.ones(nx * (ny - 1))
-        blocks.append((n + np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()]),
-                       np.stack([ones / dy, -ones / dy]),
-                       (E * h * dy * np.broadcast_to(a[:, None], (nx, ny - 1))).ravel()))
-        cols_, vals_ = [], []
-        nc = (nx - 1) * (ny - 1)
-        for di in (0, 1):
-            for dj in (0, 1):
-                corner = idx[di:nx - 1 + di, dj:ny - 1 + dj].ravel()
-                cols_ += [corner, n + corner]
-                vals_ += [np.full(nc, (2 * dj - 1) * 0.5 / dy), np.full(nc, (2 * di - 1) * 0.5 / dx)]
-        blocks.append((np.stack(cols_), np.stack(vals_), np.full(nc, G * h * dx * dy)))
-    rows, cols, vals, wts = [], [], [], []
-    r = 0
-    for c_, v_, w_ in blocks:
-        k, m_rows = c_.shape
-        rows.append(np.broadcast_to(r + np.arange(m_rows), (k, m_rows)).ravel())
-        cols.append(c_.ravel())
-        vals.append(v_.ravel())
-        wts.append(w_)
-        r += m_rows
-    rows, cols, vals, wts = (np.concatenate(x) for x in (rows, cols, vals, wts))
-    B = sp.csr_matrix((vals, (rows, cols)), shape=(r, nd))
-    K = (B.T @ sp.diags(wts) @ B).tocsr()
+    n = plate.nx * plate.ny
+    rest = np.zeros(plate.shape)
+    _, K = membrane_gradient_and_tangent(plate, rest, rest, None if plate.is_beam else rest)
+    K = K[n:, n:].tocsr()
     m = plate.masses().reshape(-1)
     M = m if plate.is_beam else np.concatenate([m, m])
     held = plate.held_mask().reshape(-1)

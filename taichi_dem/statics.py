@@ -90,14 +90,15 @@ def _operators(plate):
 
 def _joint_weights(plate):
     """Stiffness of each joint in its energy 1/2 c strain^2: E h b_j dx (x joints), E h a_i dy (y
-    joints), G h dx dy (cells, G = E/2: nu = 0)."""
+    joints), G h dx dy (cells, G = E / (2 (1 + nu)), as the kernel's parameter row has it)."""
     nx, ny = plate.shape
     E, h = plate.material.young, plate.thickness
+    G = E / (2.0 * (1.0 + plate.material.poisson))
     a, b = plate.tributary_x(), plate.tributary_y()
     c = {"x": (E * h * plate.dx * np.broadcast_to(b[None, :], (nx - 1, ny))).ravel()}
     if not plate.is_beam:
         c["y"] = (E * h * plate.dy * np.broadcast_to(a[:, None], (nx, ny - 1))).ravel()
-        c["g"] = np.full((nx - 1) * (ny - 1), E / 2.0 * h * plate.dx * plate.dy)
+        c["g"] = np.full((nx - 1) * (ny - 1), G * h * plate.dx * plate.dy)
     return c
 
 

@@ -8,6 +8,7 @@ from .backend import init
 from . import stop
 from .ball import RigidBall
 from .case import Case
+from .checkpoint import load
 from .ensemble import Ensemble
 from .loads import PointLoad, PressureLoad
 from .material import Material
@@ -17,4 +18,4 @@ from .simulation import InstabilityError, Simulation
 
 __version__ = "0.1.0"
 __all__ = ["init", "Material", "Plate", "PointLoad", "PressureLoad", "RigidBall", "Simulation", "Result",
-           "InstabilityError", "Case", "Ensemble", "stop", "__version__"]
+           "InstabilityError", "Case", "Ensemble", "load", "stop", "__version__"]

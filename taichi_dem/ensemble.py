@@ -7,6 +7,7 @@ edges and loads are run-time data). A :class:`~taichi_dem.Simulation` is the one
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time as _time
@@ -125,6 +126,7 @@ class _Group:
         self.prog = self.lease.program
         self.slots = self.lease.slots
         self.started = False
+        self._holding = False       # inside _held
         self._provisional = False   # parameters (with dt = 1) uploaded for a Lanczos estimate
         try:
             self.states = []
@@ -298,16 +300,36 @@ class _Group:
                 st.loads_t0 = (st.step_count, st.step_count + n_steps)
         self.prog.set_loads(np.array([self.slots[k] for k, _ in todo], dtype=np.int32), table, t0)
 
+    @contextlib.contextmanager
+    def _held(self, idx):
+        """Diagnostics-only passes inside leave the state of the cases idx as they found it: with
+        a joint law that has memory (plasticity, fracture), a second return map at the same state
+        is not idempotent to round-off and the moments last applied would change, so a run would
+        depend on where it was sampled, split or saved. Nested uses hold once."""
+        if not self.prog.history or self._holding:
+            yield
+            return
+        self._start()   # the start's own pass is part of the run, not of the diagnostics
+        slots = [self.slots[k] for k in idx]
+        kept = self.prog.save_state(slots, self.structure.shape, whole=False)
+        self._holding = True
+        try:
+            yield
+        finally:
+            self._holding = False
+            self.prog.load_state(slots, *kept, whole=False)
+
     def diagnostics(self, k: int) -> np.ndarray:
-        """The diagnostics vector of case k at its current state."""
+        """The diagnostics vector of case k at its current state (the state is left as it was)."""
         from .stages.ledger import N_DIAG
 
         self._start()
         self._upload_loads([k])
-        self._activate([k])
-        self.prog.diagnose(0)
-        out = np.zeros((1, N_DIAG))
-        self.prog.read_diag(out)
+        with self._held([k]):
+            self._activate([k])
+            self.prog.diagnose(0)
+            out = np.zeros((1, N_DIAG))
+            self.prog.read_diag(out)
         return out[0]
 
     def ledger(self, k: int, d: np.ndarray, update: bool = True) -> dict:
@@ -469,6 +491,10 @@ class _Group:
             prog.prepare(targets, rec_steps, rec_n, p_nodes[active], n_probes[active])
             if self.structure.stepping == "fused":
                 prog.advance_fused(0)
+                if prog.history and any(rec_n[q] and rec_steps[q, rec_n[q] - 1] == targets[q]
+                                        for q in range(len(active))):
+                    with self._held(active):   # the sample at the target: a diagnostics-only pass
+                        prog.advance_fused(1)
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
             out = np.zeros((len(active), max(1, int(rec_n.max())), REC_WIDTH))   # only the samples asked
@@ -582,15 +608,21 @@ class _Group:
             for r in range(rec_n[q]):
                 due.add(int(rec_steps[q, r] - cur[q]))
         if 0 in due:
-            prog.diagnose(1)
+            with self._held(active):
+                prog.diagnose(1)
         for s in range(n_steps):
             prog.advance_one()
             if s + 1 in due:
-                prog.diagnose(1)
+                with self._held(active):
+                    prog.diagnose(1)
 
     # ------------------------------------------------------------------ state of one case
     def snapshot(self, k: int) -> dict:
         """Current state of case k as NumPy arrays (see Simulation.snapshot)."""
+        with self._held([k]):   # the state after the diagnostics pass, then as it was
+            return self._snapshot(k)
+
+    def _snapshot(self, k: int) -> dict:
         from .structure import DY, TH0T, TH0X, TH0Y
 
         self.diagnostics(k)
@@ -673,6 +705,38 @@ class _Group:
             st.writers[key] = SimulationWriter(out_dir, p.x, p.y, with_ball=st.case.ball is not None,
                                                overwrite=overwrite)
         return st.writers[key]
+
+    def restore(self, specs, states, case_states):
+        """Continue from a checkpoint (taichi_dem.checkpoint): the cases' progress, their time
+        steps, and the state of each case that had started."""
+        from .structure import parameters
+
+        for st, spec in zip(self.states, specs):
+            st.dt, st.critical_dt = float(spec["run_dt"]), float(spec["critical_dt"])
+            st.step_count = int(spec["step"])
+            st.e0 = None if spec["energy_reference"] is None else float(spec["energy_reference"])
+            st.scale = float(spec["energy_scale"])
+            st.loads_t0 = None
+        self._upload(np.array([parameters(case, st.dt) for case, st in zip(self.cases, self.states)]))
+        self._provisional = False
+        self.started = False
+        started = [q for q, spec in enumerate(specs) if spec["started"]]
+        if not started:
+            return
+        self._start()   # (a case that had not started starts as a fresh run would)
+        nx, ny = self.structure.shape
+        nodes = np.zeros((len(started), self.prog.state_width, nx, ny))
+        case = np.zeros((len(started), self.prog.N_CASE_STATE))
+        for r, q in enumerate(started):
+            for name, ch, width in self.prog.state_channels():
+                if name not in states[q]:
+                    raise ValueError(f"the checkpoint lacks the field {name!r} of case {q}'s physics")
+                a = np.asarray(states[q][name], dtype=float)
+                nodes[r, ch:ch + width] = a[None] if width == 1 else np.moveaxis(a, -1, 0)
+            case[r] = case_states[q]
+        self.prog.load_state([self.slots[q] for q in started], nodes, case)
+        for q in started:
+            self.states[q].step_count = int(specs[q]["step"])
 
     def close(self):
         self.lease.release()
@@ -824,6 +888,11 @@ class Ensemble:
                 raise TypeError(f"cases[{k}] must be a taichi_dem.Case, got {c!r}")
         if stepping not in ("auto", "fused", "per_step"):
             raise ValueError(f"stepping = {stepping!r}; allowed: 'auto', 'fused', 'per_step'")
+        self._build(cases, stepping)
+
+    def _build(self, cases, stepping, kept=None):
+        """Group the cases by structure and set up their programs. kept (a checkpoint's): the
+        stepping each case ran with, used where stepping is None and this backend has it."""
         from .backend import ensure_initialized
         from .structure import structure_of
 
@@ -831,7 +900,10 @@ class Ensemble:
         self.cases = cases
         by_structure = {}
         for k, c in enumerate(cases):
-            s = structure_of(c, stepping_for(self.arch, c.plate, stepping))
+            how = stepping
+            if how is None:
+                how = kept[k] if kept is not None and (kept[k] != "fused" or self.arch == "cpu") else "auto"
+            s = structure_of(c, stepping_for(self.arch, c.plate, how))
             by_structure.setdefault(s, []).append(k)
         self._groups = []
         self._where = [None] * len(cases)     # case index -> (group, index in the group)
@@ -954,6 +1026,15 @@ class Ensemble:
         self._check_open()
         g, q = self._where[k]
         return g.ledger(q, g.diagnostics(q))
+
+    def save(self, path) -> str:
+        """Write the state of every case to ``path`` (a NumPy .npz file, written whole or not at
+        all), with the cases' definitions; :func:`taichi_dem.load` continues the run from it bit
+        for bit (same backend and stepping). File format: :mod:`taichi_dem.checkpoint`. Returns
+        the path."""
+        from .checkpoint import save
+
+        return save(self, path, "Ensemble")
 
     def _check_open(self):
         if getattr(self, "_closed", False):

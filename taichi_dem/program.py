@@ -43,6 +43,19 @@ REC_PROBES = N_DIAG + 6
 REC_WIDTH = REC_PROBES + MAX_PROBES
 REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x REC_WIDTH)
 
+# The state of a case, field by field (those its physics allocates): what a checkpoint holds and
+# what a run continues from. Node fields first (cell fields use their first (nx - 1, ny - 1)
+# entries), then the section fields of the links (several values per node).
+STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displacements, leapfrog velocities
+                     "force", "fux", "fuy",                 # the last diagnostics' nodal forces (output)
+                     "mx", "my", "mt",                      # joint moments last applied (fracture energy)
+                     "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
+                     "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
+                     "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy")
+STATE_LINK_FIELDS = ("hs", "hf", "ep")
+MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
+OUTPUTS = ("force", "fux", "fuy")
+
 
 @ti.data_oriented
 class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallContact, EquivalentShear):
@@ -69,11 +82,16 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
         self._free = list(range(self.capacity))
         self._active = None
+        # a joint law with memory (plasticity, fracture): a pass that only computes the
+        # diagnostics would commit a second return map at the same state (not idempotent to
+        # round-off) and the moments it last applied; such passes run between hold and restore
+        self.history = bool(S.plastic or S.breakable)
         self._allocate()
+        self._state_channels()
         self._compile_options()
 
     # ------------------------------------------------------------------ compile options
-    KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag",
+    KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag", "_move_state",
                "start", "advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness",
                "contact_forces", "joint_angles")
     HOT = ("advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness")
@@ -403,6 +421,99 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 for k in range(N_DIAG):
                     out[q, k] = self.diag[c, k]
 
+    # ------------------------------------------------------------------ the state of a case
+    def _state_channels(self):
+        """Channels of the packed state: (field, first channel, values per node), for the whole
+        state (``self._all_state``) and for what a diagnostics-only pass may change
+        (``self._held_state``: no motion, no outputs); the case-level part follows N_CASE_STATE."""
+        def channels(names):
+            out, ch = [], 0
+            for name in names:
+                f = getattr(self, name, None)
+                if f is None:
+                    continue
+                width = f.shape[3] if len(f.shape) == 4 else 1
+                out.append((name, f, ch, width))
+                ch += width
+            return out, ch
+
+        names = STATE_NODE_FIELDS + STATE_LINK_FIELDS
+        self._all_state, self.state_width = channels(names)
+        self._held_state, self.held_width = channels([n for n in names if n not in MOTION + OUTPUTS])
+
+    N_CASE_STATE = N_DIAG + 11   # diag, ball centre, velocity, force, the step count, the first bad step
+
+    @ti.kernel
+    def _move_state(self, slots: ti.types.ndarray(), nodes: ti.types.ndarray(), case: ti.types.ndarray(),
+                    save: ti.i32, whole: ti.template()):
+        """save 1: the state of the cases slots[q] into nodes[q, channel, i, j] (f64; i32 flags
+        exactly) and case[q, :]; save 0: back. whole: the whole state (a checkpoint) or only what a
+        diagnostics-only pass changes (hold / restore). Over the grid nodes.shape[2:] only."""
+        chans = ti.static(self._all_state if whole else self._held_state)
+        for q, i, j in ti.ndrange(slots.shape[0], nodes.shape[2], nodes.shape[3]):
+            c = slots[q]
+            for m in ti.static(range(len(chans))):
+                f = ti.static(chans[m][1])
+                o = ti.static(chans[m][2])
+                width = ti.static(chans[m][3])
+                if ti.static(width == 1 and len(f.shape) == 3):
+                    if save == 1:
+                        nodes[q, o, i, j] = ti.cast(f[c, i, j], ti.f64)
+                    else:
+                        f[c, i, j] = ti.cast(nodes[q, o, i, j], f.dtype)
+                else:
+                    for l in ti.static(range(width)):
+                        if save == 1:
+                            nodes[q, o + l, i, j] = ti.cast(f[c, i, j, l], ti.f64)
+                        else:
+                            f[c, i, j, l] = ti.cast(nodes[q, o + l, i, j], f.dtype)
+        for q in range(slots.shape[0]):
+            c = slots[q]
+            for k in range(N_DIAG):
+                if save == 1:
+                    case[q, k] = self.diag[c, k]
+                else:
+                    self.diag[c, k] = case[q, k]
+            if ti.static(self.with_ball):
+                for k in ti.static(range(3)):
+                    if save == 1:
+                        case[q, N_DIAG + 6 + k] = ti.cast(self.ball_f[c][k], ti.f64)
+                    else:
+                        self.ball_f[c][k] = case[q, N_DIAG + 6 + k]
+            if ti.static(whole):
+                if ti.static(self.with_ball):
+                    for k in ti.static(range(3)):
+                        if save == 1:
+                            case[q, N_DIAG + k] = ti.cast(self.ball_x[c][k], ti.f64)
+                            case[q, N_DIAG + 3 + k] = ti.cast(self.ball_v[c][k], ti.f64)
+                        else:
+                            self.ball_x[c][k] = case[q, N_DIAG + k]
+                            self.ball_v[c][k] = case[q, N_DIAG + 3 + k]
+                if save == 1:
+                    case[q, N_DIAG + 9] = ti.cast(self.step_n[c], ti.f64)
+                    case[q, N_DIAG + 10] = ti.cast(self.bad_step[c], ti.f64)
+                else:
+                    self.step_n[c] = ti.cast(case[q, N_DIAG + 9], ti.i32)
+                    self.bad_step[c] = ti.cast(case[q, N_DIAG + 10], ti.i32)
+
+    def save_state(self, slots, shape, whole: bool = True):
+        """The state of the cases in ``slots`` (one grid ``shape``): (nodes (n, channels, nx, ny),
+        case (n, N_CASE_STATE)) as float64 arrays; channel names in ``state_channels(whole)``."""
+        width = self.state_width if whole else self.held_width
+        nodes = np.zeros((len(slots), width, int(shape[0]), int(shape[1])))
+        case = np.zeros((len(slots), self.N_CASE_STATE))
+        self._move_state(np.asarray(slots, dtype=np.int32), nodes, case, 1, bool(whole))
+        return nodes, case
+
+    def load_state(self, slots, nodes, case, whole: bool = True):
+        """Write states taken by :meth:`save_state` back into the cases in ``slots``."""
+        self._move_state(np.asarray(slots, dtype=np.int32), np.ascontiguousarray(nodes, dtype=np.float64),
+                         np.ascontiguousarray(case, dtype=np.float64), 0, bool(whole))
+
+    def state_channels(self, whole: bool = True) -> list:
+        """(field name, first channel, values per node) of the packed state."""
+        return [(name, ch, width) for name, _, ch, width in (self._all_state if whole else self._held_state)]
+
     # ------------------------------------------------------------------ helpers of the drivers
     @ti.func
     def _params(self, c):
@@ -694,6 +805,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             due = self._due(c)
             adv = int(task == 0 and self.step_n[c] < self.target[c] and self.bad_step[c] == NO_BAD_STEP)
             rec = int(due == 1 or task == 2)
+            if ti.static(self.history):
+                if adv == 0 and task == 0:
+                    rec = 0   # the sample at the target: a diagnostics-only pass (task 1), held
             if rec == 1 or adv == 1:
                 if rec == 1:
                     self._reset_diag(c)   # the entries the pass recomputes

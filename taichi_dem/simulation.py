@@ -69,7 +69,7 @@ class Simulation:
         sim._init_case(case, stepping)
         return sim
 
-    def _init_case(self, case, stepping):
+    def _init_case(self, case, stepping, ens=None):
         self.case = case
         self.plate = case.plate
         self.loads = list(case.loads)
@@ -79,7 +79,17 @@ class Simulation:
         self.failed_elements = case.failed_elements
         self.twisting = case.twisting
         self.safety = case.safety
-        self._ens = Ensemble([case], stepping=stepping)
+        self._attach(ens if ens is not None else Ensemble([case], stepping=stepping))
+
+    @classmethod
+    def _of_ensemble(cls, ens) -> "Simulation":
+        """The Simulation of a one-case Ensemble (a loaded checkpoint)."""
+        sim = cls.__new__(cls)
+        sim._init_case(ens.cases[0], None, ens)
+        return sim
+
+    def _attach(self, ens):
+        self._ens = ens
         self._group, self._k = self._ens._where[0]
         self.arch = self._ens.arch
         self.stepping = self._group.structure.stepping
@@ -272,6 +282,17 @@ class Simulation:
         or shear cells, that touch it: see ``ensemble.membrane_resultants``; a beam's N_y, N_xy are zero).
         """
         return self._ens.snapshot(0)
+
+    def save(self, path) -> str:
+        """Write this simulation's state to ``path`` (a NumPy .npz file, written whole or not at
+        all) with its case's definition, so that the file opens without the script that made it:
+        ``sim = taichi_dem.load(path)`` continues the run bit for bit (same backend and
+        stepping), also in another process. File format: :mod:`taichi_dem.checkpoint`. Loads
+        given as Python callables cannot be saved (give them as (t, value) tables). Returns the
+        path."""
+        from .checkpoint import save
+
+        return save(self._ens, path, "Simulation")
 
     def close(self):
         """Give this simulation's slot back (the compiled program stays for later simulations)."""

@@ -1,0 +1,204 @@
+"""Checkpoint and restart: :meth:`Simulation.save` / :meth:`Ensemble.save` write a run's state to
+one file, :func:`load` brings it back, and the run continues bit for bit as if it had never
+stopped (on the same backend and stepping).
+
+The file is a NumPy ``.npz`` archive (``numpy.load`` opens it; nothing in it is pickled):
+
+- ``format``: the string "taichi_dem checkpoint"; ``version``: 1.
+- ``spec``: JSON text. ``kind`` ("Simulation" or "Ensemble"), ``stepping`` (the one each case ran
+  with), ``precision`` (f64 or f32), ``arch`` (the backend that wrote it) and ``cases``: per case
+  its definition (``plate`` with its ``material``, ``loads``, ``ball``, the time-step and model
+  options, under the names of :class:`~taichi_dem.Case`) and its progress (``step``, ``dt``,
+  ``critical_dt``, ``started``, ``energy_reference``, ``energy_scale``). Floats are written
+  exactly (shortest round-trip form).
+- ``case<k>/initial_deflection``, ``case<k>/initial_velocity`` (and ``initial_u``,
+  ``initial_v`` in von Karman mode): the initial fields on the grid [m, m/s], shape (nx, ny).
+- ``case<k>/state/<field>``: the state of case k after its last step, one array per field, on the
+  grid (nx, ny) (cell fields use their first (nx - 1, ny - 1) entries; the section fields of the
+  links carry a last axis), stored as float64 (the fracture flags as exact 0/1):
+  ``w``, ``v`` (deflection [m] and leapfrog velocity [m/s] at t - dt/2), ``mx``, ``my``, ``mt``
+  (joint moments last applied), ``thp_*``, ``thb_*`` (plastic and furthest backbone angles),
+  ``intact_*``, ``failed``, ``ux``, ``vux``, ``uy``, ``vuy`` (von Karman) and the rest of the
+  fields the case's physics carries.
+- ``case<k>/case_state``: the energy ledger's accumulators, the ball's centre, leapfrog velocity
+  and contact force, the step count and the first non-finite step.
+
+A load given as a Python callable cannot be written (the file must open without the script that
+made it): give its history as a table of (t, value) rows instead.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+import numpy as np
+
+FORMAT = "taichi_dem checkpoint"
+VERSION = 1
+
+
+# ---------------------------------------------------------------------- case definitions
+def _history(name, h):
+    if isinstance(h, float):
+        return h
+    if callable(h):
+        raise ValueError(f"{name} is a Python callable, which a checkpoint cannot hold (the file must open "
+                         f"without the script that made it); give the history as a table of (t, value) rows")
+    return {"table": np.asarray(h, dtype=float).tolist()}
+
+
+def _unhistory(h):
+    return np.array(h["table"], dtype=float) if isinstance(h, dict) else float(h)
+
+
+def case_spec(case, k: int) -> tuple:
+    """(JSON-able definition, arrays) of a :class:`Case`; refuses what a file cannot hold."""
+    from dataclasses import asdict
+
+    p = case.plate
+    loads = []
+    for l, ld in enumerate(case.loads):
+        loads.append({"type": "PointLoad", "at": list(ld.at), "force": _history(f"case {k}: loads[{l}].force", ld.force)})
+    if case.pressure is not None:
+        loads.append({"type": "PressureLoad",
+                      "pressure": _history(f"case {k}: the PressureLoad's pressure", case.pressure.pressure)})
+    spec = {
+        "plate": {"size": list(p.size), "shape": list(p.shape), "thickness": p.thickness,
+                  "material": asdict(p.material), "edges": dict(p.edges),
+                  "inplane": dict(p.inplane) if p.inplane is not None else None},
+        "loads": loads,
+        "ball": None if case.ball is None else {key: (list(v) if isinstance(v, tuple) else v)
+                                                for key, v in asdict(case.ball).items()},
+        "dt": case.dt, "safety": case.safety, "allow_unstable": case.allow_unstable,
+        "fracture_mode": case.fracture_mode, "kinematics": case.kinematics, "element_mass": case.element_mass,
+        "failed_elements": case.failed_elements, "twisting": case.twisting,
+    }
+    arrays = {"initial_deflection": case.w0, "initial_velocity": case.v0}
+    if case.kinematics == "von_karman":
+        arrays["initial_u"] = case.u0
+        if not p.is_beam:
+            arrays["initial_v"] = case.uv0
+    return spec, arrays
+
+
+def case_from_spec(spec: dict, arrays: dict):
+    """The :class:`Case` a :func:`case_spec` describes."""
+    from .ball import RigidBall
+    from .case import Case
+    from .loads import PointLoad, PressureLoad
+    from .material import Material
+    from .plate import Plate
+
+    ps = spec["plate"]
+    plate = Plate(size=tuple(ps["size"]), shape=tuple(ps["shape"]), thickness=ps["thickness"],
+                  material=Material(**ps["material"]), edges=ps["edges"], inplane=ps["inplane"])
+    loads = []
+    for ld in spec["loads"]:
+        if ld["type"] == "PointLoad":
+            loads.append(PointLoad(at=tuple(ld["at"]), force=_unhistory(ld["force"])))
+        else:
+            loads.append(PressureLoad(pressure=_unhistory(ld["pressure"])))
+    ball = None
+    if spec["ball"] is not None:
+        b = dict(spec["ball"])
+        b["center"], b["velocity"] = tuple(b["center"]), tuple(b["velocity"])
+        ball = RigidBall(**b)
+    extra = {}
+    if spec["kinematics"] == "von_karman":
+        extra["initial_u"] = arrays["initial_u"]
+        if "initial_v" in arrays:
+            extra["initial_v"] = arrays["initial_v"]
+    return Case(plate, loads, ball, spec["dt"], safety=spec["safety"], allow_unstable=spec["allow_unstable"],
+                fracture_mode=spec["fracture_mode"], initial_deflection=arrays["initial_deflection"],
+                initial_velocity=arrays["initial_velocity"], kinematics=spec["kinematics"],
+                element_mass=spec["element_mass"], failed_elements=spec["failed_elements"],
+                twisting=spec["twisting"], **extra)
+
+
+# ---------------------------------------------------------------------- save / load
+def save(ens, path, kind: str = "Ensemble") -> str:
+    """Write the state of an :class:`Ensemble` (all its cases) to ``path`` (.npz, written whole or
+    not at all). Returns the path."""
+    import taichi as ti
+
+    from .backend import current_arch
+
+    path = os.fspath(path)
+    if not path.endswith(".npz"):
+        raise ValueError(f"path = {path!r}: a checkpoint is a NumPy .npz file; give a name ending in .npz")
+    ens._check_open()
+    specs, arrays = [], {}
+    for k, case in enumerate(ens.cases):   # everything refused before anything is written
+        spec, arr = case_spec(case, k)
+        specs.append(spec)
+        arrays.update({f"case{k}/{name}": np.asarray(a, dtype=float) for name, a in arr.items()})
+    for k in range(len(ens.cases)):
+        g, q = ens._where[k]
+        st = g.states[q]
+        specs[k].update(step=st.step_count, run_dt=st.dt, critical_dt=st.critical_dt, started=g.started,
+                        energy_reference=st.e0, energy_scale=st.scale)
+        if g.started:
+            nodes, cstate = g.prog.save_state([g.slots[q]], g.structure.shape)
+            for name, ch, width in g.prog.state_channels():
+                a = nodes[0, ch:ch + width]
+                arrays[f"case{k}/state/{name}"] = a[0] if width == 1 else np.moveaxis(a, 0, -1)
+            arrays[f"case{k}/case_state"] = cstate[0]
+    steppings = [ens._where[k][0].structure.stepping for k in range(len(ens.cases))]
+    real = ti.lang.impl.get_runtime().default_fp
+    header = {"kind": kind, "stepping": steppings, "precision": "f32" if real == ti.f32 else "f64",
+              "arch": current_arch(), "cases": specs}
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".checkpoint-", suffix=".npz", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, format=np.array(FORMAT), version=np.array(VERSION), spec=np.array(json.dumps(header)),
+                     **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return path
+
+
+def load(path, *, stepping: str | None = None):
+    """The :class:`Simulation` or :class:`Ensemble` saved in ``path``, ready to continue where it
+    stopped (bit for bit on the same backend and stepping). stepping: None keeps the one each
+    case ran with where this backend has it (else "auto"), or "auto", "fused", "per_step"."""
+    from .ensemble import Ensemble
+    from .simulation import Simulation
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"checkpoint {path!r} does not exist")
+    with np.load(path, allow_pickle=False) as z:
+        if "format" not in z.files or str(z["format"]) != FORMAT:
+            raise ValueError(f"{path!r} is not a taichi_dem checkpoint (no 'format' entry {FORMAT!r})")
+        version = int(z["version"])
+        if version != VERSION:
+            raise ValueError(f"{path!r} is a checkpoint of format version {version}; this taichi_dem reads "
+                             f"version {VERSION}")
+        header = json.loads(str(z["spec"]))
+        data = {name: z[name] for name in z.files}
+    cases, specs = [], header["cases"]
+    for k, spec in enumerate(specs):
+        arr = {name.split("/", 1)[1]: a for name, a in data.items() if name.startswith(f"case{k}/")
+               and name.count("/") == 1}
+        cases.append(case_from_spec(spec, arr))
+    ens = Ensemble.__new__(Ensemble)
+    ens._build(cases, stepping, kept=header["stepping"])
+    try:
+        for g in ens._groups:
+            idx = [k for k in range(len(cases)) if ens._where[k][0] is g]
+            g.restore([specs[k] for k in idx],
+                      [{name.split("/", 2)[2]: a for name, a in data.items() if name.startswith(f"case{k}/state/")}
+                       for k in idx],
+                      [data.get(f"case{k}/case_state") for k in idx])
+    except BaseException:
+        ens.close()
+        raise
+    if header["kind"] == "Simulation":
+        return Simulation._of_ensemble(ens)
+    return ens

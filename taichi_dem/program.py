@@ -462,7 +462,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     else:
                         f[c, i, j] = ti.cast(nodes[q, o, i, j], f.dtype)
                 else:
-                    for l in ti.static(range(width)):
+                    for l in range(width):   # (a loop, not unrolled: a section field has up to 100 values)
                         if save == 1:
                             nodes[q, o + l, i, j] = ti.cast(f[c, i, j, l], ti.f64)
                         else:

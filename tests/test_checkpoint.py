@@ -1,0 +1,228 @@
+"""Checkpoint and restart: a run split at any step, sampled anywhere, saved and loaded (in this
+process or another), gives the very bits of the run straight through.
+
+The reference is always the same scene run straight through in one call; "bit for bit" means
+np.array_equal on every array of the final snapshot and equality of every ledger entry, not a
+tolerance. The Table 1 impact (plasticity, fracture, Hertz contact) is the hard case: its
+joint law has memory, so a diagnostics-only pass that committed a second return map at the same
+state (not idempotent to round-off) would make a run depend on where it was sampled.
+"""
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem.scenes.ball_impact import table1_case, table1_simulation
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+T_END = 60e-6          # 600 steps of the Table 1 impact at 300 m/s: contact, yielding and fracture
+SPEED = 300.0
+
+
+def assert_same_state(a, b):
+    """Every array of the two snapshots and every ledger entry identical (bit for bit)."""
+    sa, sb = a.snapshot(), b.snapshot()
+    assert sa.keys() == sb.keys()
+    for key in sa:
+        if isinstance(sa[key], np.ndarray):
+            assert np.array_equal(sa[key], sb[key]), f"{key} differs by {np.max(np.abs(sa[key] - sb[key]))}"
+    ea, eb = a.energies(), b.energies()
+    assert ea == eb, {k: (ea[k], eb[k]) for k in ea if ea[k] != eb[k]}
+    assert a.step_count == b.step_count
+
+
+@pytest.fixture(scope="module")
+def straight():
+    sim = table1_simulation(SPEED)
+    res = sim.run(T_END)
+    e = sim.energies()
+    assert e["broken_joints"] > 0 and e["yielded_joints"] > 0 and e["contact_force"] > 0, \
+        "the reference run must yield, break and still be in contact"
+    yield sim, res
+    sim.close()
+
+
+@pytest.mark.parametrize("stepping", ["fused", "per_step"])
+def test_a_run_split_and_sampled_anywhere_is_the_run_straight_through(straight, stepping):
+    ref = straight[0]
+    if stepping == "per_step":
+        ref = table1_simulation(SPEED, stepping="per_step")
+        ref.run(T_END)
+    sim = table1_simulation(SPEED, stepping=stepping)
+    sim.run(0.37 * T_END, samples=7)
+    sim.snapshot()
+    sim.energies()
+    sim.run(0.61 * T_END, samples=3, snapshots_at=[0.5 * T_END])
+    sim.run(T_END)
+    assert_same_state(ref, sim)
+    sim.close()
+    if ref is not straight[0]:
+        ref.close()
+
+
+def test_save_and_load_in_the_same_process_continue_bit_for_bit(straight, tmp_path):
+    sim = table1_simulation(SPEED)
+    first = sim.run(0.43 * T_END, samples=5)
+    path = sim.save(tmp_path / "impact.npz")
+    loaded = td.load(path)
+    assert isinstance(loaded, td.Simulation)
+    assert loaded.step_count == sim.step_count and loaded.dt == sim.dt and loaded.time == sim.time
+    rest = loaded.run(T_END)
+    assert_same_state(straight[0], loaded)
+    # the loaded run's series continue the first part's (its first sample is the state saved)
+    assert rest.t[0] == pytest.approx(first.t[-1], rel=0, abs=1e-15)
+    for name in ("kinetic_energy", "plastic_work", "fracture_energy", "energy_error"):
+        assert rest.series[name][0] == first.series[name][-1], name
+    loaded.close()
+    sim.close()
+
+
+def test_a_checkpoint_continues_in_another_process(straight, tmp_path):
+    sim = table1_simulation(SPEED)
+    sim.run(0.52 * T_END, samples=4)
+    path = sim.save(tmp_path / "impact.npz")
+    sim.close()
+    out = tmp_path / "continued.npz"
+    code = ("import sys, taichi_dem as td\n"
+            "td.init('cpu')\n"
+            "sim = td.load(sys.argv[1])\n"
+            f"sim.run({T_END!r})\n"
+            "sim.save(sys.argv[2])\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", code, str(path), str(out)], capture_output=True, text=True,
+                       env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert_same_state(straight[0], td.load(out))
+
+
+def test_an_ensemble_saves_and_loads_with_each_case_where_it_was(tmp_path):
+    speeds = (150.0, 300.0, 450.0)
+    ref = td.Ensemble([table1_case(v) for v in speeds])
+    ref.run(T_END)
+    ens = td.Ensemble([table1_case(v) for v in speeds])
+    ens.run(0.3 * T_END, samples=3)
+    back = td.load(ens.save(tmp_path / "ensemble.npz"))
+    assert isinstance(back, td.Ensemble) and len(back) == 3
+    np.testing.assert_array_equal(back.time, ens.time)
+    back.run(T_END)
+    for k in range(3):
+        a, b = ref.snapshot(k), back.snapshot(k)
+        for key in a:
+            if isinstance(a[key], np.ndarray):
+                assert np.array_equal(a[key], b[key]), (k, key)
+        assert ref.energies(k) == back.energies(k)
+    for e in (ref, ens, back):
+        e.close()
+
+
+def test_a_checkpoint_holds_the_case_definition_and_documented_arrays(tmp_path):
+    mat = td.Material(young=71.6e9, density=2700.0)
+    plate = td.Plate(size=(0.12, 0.12), shape=(11, 11), thickness=0.006, material=mat,
+                     edges={"x0": "clamped", "x1": "simply_supported", "y0": "free", "y1": "simply_supported"})
+    table = [(0.0, 0.0), (1e-4, 80.0), (1e-3, 20.0)]
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=table), td.PressureLoad(pressure=-3e3)],
+                        initial_velocity=lambda x, y: 0.01 * np.sin(np.pi * x / 0.12) * np.sin(np.pi * y / 0.12))
+    ref = td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=table), td.PressureLoad(pressure=-3e3)],
+                        initial_velocity=sim.case.v0)
+    ref.run(4e-4)
+    sim.run(1.7e-4)
+    path = sim.save(tmp_path / "plate.npz")
+    with np.load(path, allow_pickle=False) as z:   # a plain .npz: nothing pickled
+        assert str(z["format"]) == "taichi_dem checkpoint" and int(z["version"]) == 1
+        spec = json.loads(str(z["spec"]))
+        case = spec["cases"][0]
+        assert case["plate"]["edges"]["x0"] == "clamped" and case["plate"]["material"]["young"] == 71.6e9
+        assert case["loads"][0]["force"] == {"table": [list(r) for r in table]}
+        assert case["loads"][1] == {"type": "PressureLoad", "pressure": -3e3}
+        assert case["step"] == sim.step_count and case["run_dt"] == sim.dt
+        np.testing.assert_array_equal(z["case0/state/w"], sim.snapshot()["w"])
+        np.testing.assert_array_equal(z["case0/initial_velocity"], sim.case.v0)
+    back = td.load(path)
+    assert back.case.plate == plate
+    back.run(4e-4)
+    a, b = ref.snapshot(), back.snapshot()
+    assert np.array_equal(a["w"], b["w"]) and np.array_equal(a["v"], b["v"])
+    assert ref.energies() == back.energies()
+    for s in (sim, ref, back):
+        s.close()
+
+
+def test_a_simulation_saved_before_it_ran_starts_like_a_fresh_one(straight, tmp_path):
+    sim = table1_simulation(SPEED)
+    back = td.load(sim.save(tmp_path / "fresh.npz"))
+    sim.close()
+    assert back.step_count == 0
+    back.run(T_END)
+    assert_same_state(straight[0], back)
+    back.close()
+
+
+def test_bad_checkpoints_are_refused_before_any_work(tmp_path):
+    mat = td.Material(young=71.6e9, density=2700.0)
+    plate = td.Plate(size=(0.12, 0.12), shape=(11, 11), thickness=0.006, material=mat,
+                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=lambda t: 1.0 + t)])
+    target = tmp_path / "callable.npz"
+    with pytest.raises(ValueError, match=r"loads\[0\]\.force is a Python callable.*table of \(t, value\)"):
+        sim.save(target)
+    assert not target.exists() and not list(tmp_path.iterdir()), "a refused save leaves no file"
+    with pytest.raises(ValueError, match=r"path = .*\.npz"):
+        sim.save(tmp_path / "state.bin")
+    sim.close()
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        td.load(tmp_path / "missing.npz")
+    other = tmp_path / "other.npz"
+    np.savez(other, w=np.zeros(3))
+    with pytest.raises(ValueError, match="not a taichi_dem checkpoint"):
+        td.load(other)
+
+
+VULKAN = r'''
+import sys, numpy as np, taichi_dem as td
+from taichi_dem.scenes.ball_impact import table1_simulation
+used = td.init("vulkan")
+if used != "vulkan":
+    print("FELL_BACK"); sys.exit(0)
+T = float(sys.argv[2])
+ref = table1_simulation(300.0, stepping="per_step"); ref.run(T)
+sim = table1_simulation(300.0, stepping="per_step"); sim.run(0.4 * T, samples=3); sim.snapshot()
+back = td.load(sim.save(sys.argv[1])); back.run(T)
+a, b = ref.snapshot(), back.snapshot()
+bad = [k for k in a if isinstance(a[k], np.ndarray) and not np.array_equal(a[k], b[k])]
+print("DIFFER", bad, ref.energies() == back.energies())
+'''
+
+
+def test_split_and_restart_are_bit_for_bit_on_vulkan(tmp_path, gpu_backend_installed):
+    installed = gpu_backend_installed("vulkan")
+    if not installed:
+        pytest.skip("Vulkan is not installed here (conftest.gpu_backend_installed found no driver)")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", VULKAN, str(tmp_path / "vk.npz"), repr(T_END / 4)],
+                       capture_output=True, text=True, env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "FELL_BACK" not in r.stdout, f"Vulkan is installed ({installed}) but td.init fell back to the CPU"
+    assert "DIFFER [] True" in r.stdout, r.stdout[-2000:]
+
+
+def test_von_karman_sections_split_save_and_load_bit_for_bit(tmp_path):
+    """Membrane action with layered sections (fibres' plastic strains, section flags, in-plane
+    motion): a sampled, split and reloaded run is the run straight through."""
+    t_end = 30e-6
+    ref = table1_simulation(400.0, kinematics="von_karman")
+    ref.run(t_end)
+    assert ref.energies()["plastic_work"] > 0
+    sim = table1_simulation(400.0, kinematics="von_karman")
+    sim.run(0.45 * t_end, samples=4)
+    sim.snapshot()
+    back = td.load(sim.save(tmp_path / "vk.npz"))
+    sim.close()
+    back.run(t_end)
+    assert_same_state(ref, back)
+    for s in (ref, back):
+        s.close()

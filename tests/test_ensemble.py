@@ -236,13 +236,11 @@ def test_a_stopped_case_freezes_at_its_stop_time():
         ref = sim.run(times[k], samples=int(round(times[k] / 250e-6 * 50)))
         assert_same_result(res[k], ref)
         a, b = ens.snapshot(k), sim.snapshot()
-        # equal to round-off, not bit for bit: the stopped run ended its launches at every sample
-        # (a diagnostics pass, then the step), the straight run records inside the step's own
-        # pass, and the plastic return map applied twice at one state moves the plastic angle by
-        # an ulp
-        scale = np.abs(b["w"]).max()
-        np.testing.assert_allclose(a["w"], b["w"], rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(a["ball_center"], b["ball_center"], rtol=1e-12)
+        # bit for bit: the stopped run ended its launches at every sample (a diagnostics-only
+        # pass, then the step), the straight run records inside the step's own pass; the
+        # diagnostics-only pass leaves the joints' state as it found it
+        for key in ("w", "v", "ball_center", "ball_velocity", "theta_p_x", "intact_x"):
+            assert np.array_equal(a[key], b[key]), key
         sim.close()
     assert list(ens.time) == times
     ens.close()

@@ -117,9 +117,45 @@ def case_from_spec(spec: dict, arrays: dict):
 
 
 # ---------------------------------------------------------------------- save / load
-def save(ens, path, kind: str = "Ensemble") -> str:
+def _jsonable(v):
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    return str(v)
+
+
+def _result_arrays(k, res) -> tuple:
+    """(JSON-able description, arrays) of a :class:`Result` (its snapshots are not kept)."""
+    arrays = {f"case{k}/result/t": np.asarray(res.t, dtype=float)}
+    for name, a in res.series.items():
+        arrays[f"case{k}/result/series/{name}"] = np.asarray(a, dtype=float)
+    for name, a in res.probes.items():
+        arrays[f"case{k}/result/probes/{name}"] = np.asarray(a, dtype=float)
+    if res.ball_position is not None:
+        arrays[f"case{k}/result/ball_position"] = np.asarray(res.ball_position, dtype=float)
+        arrays[f"case{k}/result/ball_velocity"] = np.asarray(res.ball_velocity, dtype=float)
+    desc = {"series": list(res.series), "probes": list(res.probes), "ball": res.ball_position is not None,
+            "info": {key: _jsonable(v) for key, v in res.info.items()}}
+    return desc, arrays
+
+
+def _result_of(k, desc, data):
+    from .results import Result
+
+    pre = f"case{k}/result/"
+    return Result(t=data[pre + "t"], series={n: data[pre + "series/" + n] for n in desc["series"]},
+                  probes={n: data[pre + "probes/" + n] for n in desc["probes"]},
+                  ball_position=data[pre + "ball_position"] if desc["ball"] else None,
+                  ball_velocity=data[pre + "ball_velocity"] if desc["ball"] else None, info=dict(desc["info"]))
+
+
+def save(ens, path, kind: str = "Ensemble", results=None, extra=None) -> str:
     """Write the state of an :class:`Ensemble` (all its cases) to ``path`` (.npz, written whole or
-    not at all). Returns the path."""
+    not at all). results: the cases' :class:`Result` so far (kept with the state, without their
+    snapshots; None: none); extra: JSON-able facts of the caller's (a sweep's). Returns the path."""
     import taichi as ti
 
     from .backend import current_arch
@@ -144,10 +180,13 @@ def save(ens, path, kind: str = "Ensemble") -> str:
                 a = nodes[0, ch:ch + width]
                 arrays[f"case{k}/state/{name}"] = a[0] if width == 1 else np.moveaxis(a, 0, -1)
             arrays[f"case{k}/case_state"] = cstate[0]
+        if results is not None and results[k] is not None:
+            specs[k]["result"], arr = _result_arrays(k, results[k])
+            arrays.update(arr)
     steppings = [ens._where[k][0].structure.stepping for k in range(len(ens.cases))]
     real = ti.lang.impl.get_runtime().default_fp
     header = {"kind": kind, "stepping": steppings, "precision": "f32" if real == ti.f32 else "f64",
-              "arch": current_arch(), "cases": specs}
+              "arch": current_arch(), "cases": specs, "extra": extra}
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".checkpoint-", suffix=".npz", dir=folder)
@@ -167,9 +206,17 @@ def load(path, *, stepping: str | None = None):
     """The :class:`Simulation` or :class:`Ensemble` saved in ``path``, ready to continue where it
     stopped (bit for bit on the same backend and stepping). stepping: None keeps the one each
     case ran with where this backend has it (else "auto"), or "auto", "fused", "per_step"."""
+    return load_run(path, stepping=stepping)[0]
+
+
+def load_run(path, *, stepping: str | None = None, ensemble_cls=None) -> tuple:
+    """(the Simulation or Ensemble, the cases' Results saved with it (None where none), the
+    caller's extra facts) of a checkpoint. ensemble_cls: the Ensemble (sub)class to build."""
     from .ensemble import Ensemble
     from .simulation import Simulation
 
+    if stepping not in (None, "auto", "fused", "per_step"):
+        raise ValueError(f"stepping = {stepping!r}; allowed: None (as saved), 'auto', 'fused', 'per_step'")
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise FileNotFoundError(f"checkpoint {path!r} does not exist")
@@ -187,7 +234,7 @@ def load(path, *, stepping: str | None = None):
         arr = {name.split("/", 1)[1]: a for name, a in data.items() if name.startswith(f"case{k}/")
                and name.count("/") == 1}
         cases.append(case_from_spec(spec, arr))
-    ens = Ensemble.__new__(Ensemble)
+    ens = Ensemble.__new__(ensemble_cls or Ensemble)
     ens._build(cases, stepping, kept=header["stepping"])
     try:
         for g in ens._groups:
@@ -199,6 +246,6 @@ def load(path, *, stepping: str | None = None):
     except BaseException:
         ens.close()
         raise
-    if header["kind"] == "Simulation":
-        return Simulation._of_ensemble(ens)
-    return ens
+    results = [_result_of(k, spec["result"], data) if "result" in spec else None for k, spec in enumerate(specs)]
+    obj = Simulation._of_ensemble(ens) if header["kind"] == "Simulation" else ens
+    return obj, results, header.get("extra")

@@ -357,13 +357,17 @@ def _joined(a, b):
                   snapshots={**a.snapshots, **b.snapshots}, info=info)
 
 
-def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides) -> list:
+def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=None, todo=None,
+              saved=None) -> list:
     """Continue the cases that ``stop`` has not ended by t_end (and that ``decides(case)``: have
     something to decide), from where they are, in windows that double the time reached (2, 4, 8
     t_end, ...) up to ``max_t_end``, each recorded as densely as the first window; a case decided
-    in a window stops there. The others in the ensemble stop at their first sample of a window."""
-    todo = [k for k, (c, r) in enumerate(zip(cases, results)) if decides(c) and not _decided(r, c, stop)]
-    t = t_end
+    in a window stops there. The others in the ensemble stop at their first sample of a window.
+    t, todo: where a resumed batch stands (the time reached, the cases still going); saved(t,
+    todo, results): called after each window (the batch's checkpoint)."""
+    if todo is None:
+        todo = [k for k, (c, r) in enumerate(zip(cases, results)) if decides(c) and not _decided(r, c, stop)]
+    t = t_end if t is None else t
     while todo and t < max_t_end:
         t_next = min(2.0 * t, max_t_end)
         m = None if samples is None else max(1, int(round(samples * (t_next - t) / t_end)))
@@ -377,24 +381,86 @@ def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides) -> 
             results[k] = _joined(results[k], more[k])
         todo = [k for k in todo if not _decided(more[k], cases[k], stop)]
         t = t_next
+        if saved is not None:
+            saved(t, todo, results)
     return results
 
 
-def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None) -> list:
+def _first_run(ens, t_end, stop, samples, every, t, results, saved):
+    """The run to t_end, in windows of ``every`` [s] of simulated time when checkpointing (each
+    recorded with its share of ``samples``), from time t (a resumed batch's)."""
+    while t < t_end:
+        t_next = t_end if every is None or t + every >= t_end * (1.0 - 1e-9) else t + every
+        m = samples
+        if every is not None and samples is not None:
+            m = max(1, int(round(samples * (t_next - t) / t_end)))
+        more = list(ens.run(t_next, samples=m, stop=stop))
+        results = more if results is None else [_joined(a, b) for a, b in zip(results, more)]
+        t = t_next
+        if saved is not None:
+            saved(t, None, results)
+    return results
+
+
+def _resume(ensemble_cls, cases, checkpoint, key):
+    """(ensemble, results, t, todo) of a batch's checkpoint of this ``key``, or None."""
+    from .checkpoint import load_run
+
+    if checkpoint is None or not os.path.isfile(checkpoint):
+        return None
+    try:
+        ens, results, extra = load_run(checkpoint, ensemble_cls=ensemble_cls)
+    except (ValueError, KeyError, OSError) as exc:
+        log.warning("sweep: the checkpoint %s cannot be read (%s); the batch starts again", checkpoint, exc)
+        return None
+    if not extra or extra.get("batch") != key or len(ens) != len(cases):
+        log.warning("sweep: the checkpoint %s is of another batch; the batch starts again", checkpoint)
+        ens.close()
+        return None
+    # the cases as make_case builds them now (the same definitions; the stop conditions tell
+    # cases apart by identity)
+    ens.cases = list(cases)
+    for k, case in enumerate(cases):
+        g, q = ens._where[k]
+        g.cases[q] = g.states[q].case = case
+    log.info("sweep: batch resumed from %s at t = %.6g s", checkpoint, extra["t"])
+    return ens, results, float(extra["t"]), extra["todo"]
+
+
+def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None, checkpoint=None,
+               every=None, key=None) -> list:
     """Results (or the error of each failing case) for ``cases`` run as one ensemble to t_end,
     the cases still undecided there continued up to ``max_t_end`` (see :func:`_continue`; None:
-    none is); a failing ensemble is split up so that one bad case does not take the others with it."""
+    none is); a failing ensemble is split up so that one bad case does not take the others with it.
+    checkpoint: a file the batch's state is saved to after each window (and every ``every`` s of
+    simulated time up to t_end), from which a batch run again (its worker died) resumes."""
+    from .checkpoint import save
+
     ens = None
+    saved = None
+    if checkpoint is not None:
+        def saved(t, todo, results):
+            save(ens, checkpoint, "Ensemble", results=results, extra={"batch": key, "t": t, "todo": todo})
     try:
-        ens = ensemble_cls(cases)
-        results = list(ens.run(t_end, samples=samples, stop=stop))
+        back = _resume(ensemble_cls, cases, checkpoint, key)
+        t, todo, results = 0.0, None, None
+        if back is not None:
+            ens, results, t, todo = back
+        else:
+            ens = ensemble_cls(cases)
+        if todo is None:
+            results = _first_run(ens, t_end, stop, samples, every, t, results, saved)
         if stop is not None and max_t_end is not None and max_t_end > t_end:
             results = _continue(ens, cases, results, t_end, stop, samples, max_t_end,
-                                decides or (lambda case: True))
+                                decides or (lambda case: True), t=max(t, t_end), todo=todo, saved=saved)
+        if checkpoint is not None and os.path.exists(checkpoint):
+            os.remove(checkpoint)   # the batch is done: its records go to the caller
         return results
     except Exception as exc:  # noqa: BLE001 - sorted below
         if not _case_error(exc):
             raise
+        if checkpoint is not None and os.path.exists(checkpoint):
+            os.remove(checkpoint)   # the cases run one by one from the start
         if len(cases) == 1:
             return [exc]
         log.info("a batch of %d cases failed (%s); running them one by one", len(cases), _error_text(exc))
@@ -407,12 +473,21 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
     return out
 
 
+def batch_checkpoint(rows, t_end, max_t_end, samples, checkpoint_dir, checkpoint_every) -> tuple:
+    """(path, key) of the checkpoint of a batch of rows in ``checkpoint_dir``: the key hashes the
+    rows' keys, t_end, max_t_end, samples and the checkpoint interval."""
+    payload = json.dumps([[row_key(r, t_end, max_t_end) for r in rows], samples, checkpoint_every])
+    key = hashlib.sha256(payload.encode()).hexdigest()
+    return os.path.join(os.fspath(checkpoint_dir), f"batch-{key[:20]}.npz"), key
+
+
 def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ensemble=None,
-              max_t_end=None) -> list[dict]:
+              max_t_end=None, checkpoint_dir=None, checkpoint_every=None) -> list[dict]:
     """Run one batch of rows as one ensemble to ``t_end``, the cases still undecided there
     continued up to ``max_t_end`` (None: 10 t_end; see :func:`run`); return the rows with their
     measures (or errors). This is the task a Dask worker runs, the continuation included; it
-    needs nothing from the calling process."""
+    needs nothing from the calling process. With ``checkpoint_dir`` the batch saves its state
+    there (see :func:`run`) and, run again after its worker died, resumes from it."""
     from .case import Case
 
     if ensemble is None:
@@ -436,7 +511,13 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
             raise TypeError(f"make_case(**{row!r}) returned {case!r}; it must return a taichi_dem.Case")
         todo.append((i, case))
     if todo:
-        results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples, max_t_end, decides)
+        checkpoint = key = None
+        if checkpoint_dir is not None:
+            os.makedirs(os.fspath(checkpoint_dir), exist_ok=True)
+            checkpoint, key = batch_checkpoint([rows[i] for i, _ in todo], t_end, max_t_end, samples,
+                                               checkpoint_dir, checkpoint_every)
+        results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples, max_t_end, decides,
+                             checkpoint, checkpoint_every, key)
         for (i, case), res in zip(todo, results):
             row = rows[i]
             if isinstance(res, BaseException):
@@ -730,7 +811,8 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
         stop: Optional[Callable] = None, out=None, executor: str = "local", scheduler=None,
         batch: Optional[int] = None, progress=None, samples: Optional[int] = 200, ensemble=None,
         retries: int = 2, connect_timeout: float = CONNECT_TIMEOUT,
-        max_t_end: Optional[float] = None) -> list[dict]:
+        max_t_end: Optional[float] = None, checkpoint_dir=None,
+        checkpoint_every: Optional[float] = None) -> list[dict]:
     """Run ``make_case(**row)`` for every row to ``t_end`` [s] (and on, up to ``max_t_end``, while
     undecided); return one dict per row, in order: the row, what ``measure(result, case)`` returns
     (default :func:`default_measure`) and ``"error"`` (None; or "ValueError: ..." for a row whose
@@ -755,6 +837,14 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
     ensemble: the class that runs a batch (default :class:`taichi_dem.Ensemble`; same interface).
     retries:  times a Dask task that raised is tried again (a task whose worker died is always
               rescheduled, up to Dask's ``distributed.scheduler.allowed-failures``).
+    checkpoint_dir: a folder every batch saves its state to (a taichi_dem checkpoint, one
+              file per batch, named after a hash of its rows) after each window of its run, so
+              that a batch run again because its worker died (or the sweep was interrupted)
+              resumes from there instead of from t = 0, and continues bit for bit. The file is
+              removed when the batch is done. On Dask the folder must be one the workers share.
+    checkpoint_every: with checkpoint_dir, also save every this many seconds of simulated time
+              up to t_end (None: only after t_end and after each continuation window); each
+              window is then recorded with its share of ``samples``.
     """
     if not callable(make_case):
         raise TypeError(f"make_case must be a callable make_case(**row) -> taichi_dem.Case, got {make_case!r}")
@@ -774,6 +864,19 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
     retries = require_int("retries", retries, low=0)
     cap = check_max_t_end(max_t_end, t_end)
     connect_timeout = require_real("connect_timeout", connect_timeout, positive=True)
+    if checkpoint_every is not None:
+        checkpoint_every = require_real("checkpoint_every", checkpoint_every, positive=True)
+        if checkpoint_dir is None:
+            raise ValueError(f"checkpoint_every = {checkpoint_every!r} needs checkpoint_dir (the folder the "
+                             f"checkpoints go to)")
+    if checkpoint_dir is not None:
+        from .ensemble import Ensemble
+
+        if not isinstance(checkpoint_dir, (str, os.PathLike)):
+            raise TypeError(f"checkpoint_dir must be a folder path or None, got {checkpoint_dir!r}")
+        if ensemble is not None and not (isinstance(ensemble, type) and issubclass(ensemble, Ensemble)):
+            raise ValueError(f"checkpoint_dir needs ensemble=None or a subclass of taichi_dem.Ensemble (a "
+                             f"checkpoint loads into one), got ensemble={ensemble!r}")
     if progress is not None and not isinstance(progress, bool) and not callable(progress):
         raise TypeError(f"progress must be None, True, False or a callable progress(done, total), got {progress!r}")
     if executor == "dask" and scheduler is None and _in_worker_import():
@@ -811,7 +914,7 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
             bar = _Bar(progress, n_unique, len(results))
             try:
                 for got in _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries,
-                                    cap):
+                                    cap, checkpoint_dir, checkpoint_every):
                     if file is not None:
                         file.append(got, t_end)
                     for rec in got:
@@ -842,19 +945,21 @@ def _keyed(batch, got):
     return got
 
 
-def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries, max_t_end):
+def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries, max_t_end,
+             checkpoint_dir=None, checkpoint_every=None):
     """Yield each finished batch's records (with "_key"), locally in order or from Dask as done."""
+    ckpt = None if checkpoint_dir is None else os.path.abspath(os.fspath(checkpoint_dir))
     if client is None:
         for b in batches:
             yield _keyed(b, run_batch(make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
-                                      max_t_end))
+                                      max_t_end, ckpt, checkpoint_every))
         return
     import distributed
 
     futures = {}
     for b in batches:
         fut = client.submit(run_batch, make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
-                            max_t_end, pure=False, retries=retries)
+                            max_t_end, ckpt, checkpoint_every, pure=False, retries=retries)
         futures[fut] = b
     try:
         for fut in distributed.as_completed(list(futures)):

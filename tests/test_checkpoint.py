@@ -226,3 +226,56 @@ def test_von_karman_sections_split_save_and_load_bit_for_bit(tmp_path):
     assert_same_state(ref, back)
     for s in (ref, back):
         s.close()
+
+
+# ---------------------------------------------------------------------------- a sweep's batches
+class DiesAfter(td.Ensemble):
+    """td.Ensemble whose process "dies" (raises) at its run number ``limit`` + 1; counts runs."""
+
+    runs, limit = 0, None
+
+    def run(self, *args, **kw):
+        type(self).runs += 1
+        if type(self).limit is not None and type(self).runs > type(self).limit:
+            raise RuntimeError("the worker died")
+        return super().run(*args, **kw)
+
+
+@pytest.mark.parametrize("dies_at", [2, 4])   # in the run to t_end; in the continuation windows
+def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, dies_at):
+    """Two Table 1 impacts still undecided at t_end = 50 us (150 m/s stops at ~105 us, 320 m/s
+    goes through at ~285 us), checkpointed every 20 us and after each continuation window: a
+    batch that dies and is run again (as Dask reschedules it) gives the very records of the batch
+    that never died, running only the windows it had not saved."""
+    from taichi_dem import sweep
+    from taichi_dem.ballistic import table1_row
+
+    rows = [{"speed": 150.0}, {"speed": 320.0}]
+    kw = dict(t_end=50e-6, samples=25, ensemble=DiesAfter, checkpoint_every=20e-6)
+    DiesAfter.runs, DiesAfter.limit = 0, None
+    whole = sweep.run_batch(table1_row, rows, checkpoint_dir=tmp_path / "whole", **kw)
+    n_runs = DiesAfter.runs
+    assert n_runs >= 5 and [r["outcome"] for r in whole] == ["stopped", "perforation"]
+    assert not list((tmp_path / "whole").iterdir()), "a finished batch removes its checkpoint"
+
+    DiesAfter.runs, DiesAfter.limit = 0, dies_at
+    with pytest.raises(RuntimeError, match="the worker died"):
+        sweep.run_batch(table1_row, rows, checkpoint_dir=tmp_path / "died", **kw)
+    assert len(list((tmp_path / "died").iterdir())) == 1
+    DiesAfter.runs, DiesAfter.limit = 0, None
+    again = sweep.run_batch(table1_row, rows, checkpoint_dir=tmp_path / "died", **kw)
+    assert DiesAfter.runs == n_runs - dies_at, "the resumed batch runs only the windows not saved"
+    assert again == whole
+    assert not list((tmp_path / "died").iterdir())
+
+
+def test_sweep_checkpoint_options_are_checked(tmp_path):
+    from taichi_dem import sweep
+    from taichi_dem.ballistic import table1_row
+
+    with pytest.raises(ValueError, match="checkpoint_every = 1e-05 needs checkpoint_dir"):
+        sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_every=1e-5)
+    with pytest.raises(ValueError, match="checkpoint_every"):
+        sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_dir=tmp_path, checkpoint_every=-1.0)
+    with pytest.raises(ValueError, match="subclass of taichi_dem.Ensemble"):
+        sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_dir=tmp_path, ensemble=lambda cases: None)

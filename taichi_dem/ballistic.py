@@ -120,7 +120,7 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
           per_round: Optional[int] = None, max_rounds: int = 40, speed_key: str = "speed",
           measure: Optional[Callable] = None, stop: Optional[Callable] = None, out=None,
           executor: str = "local", scheduler=None, progress=None, samples: Optional[int] = 200,
-          ensemble=None, max_t_end: Optional[float] = None, **fixed_row) -> dict:
+          ensemble=None, max_t_end: Optional[float] = None, checkpoint_dir=None, **fixed_row) -> dict:
     """The ballistic limit v_bl of ``make_case(speed=v, **fixed_row)`` between ``speeds = (lo, hi)``.
 
     A coarse batch of ``per_round`` speeds from lo to hi brackets it; then each round runs one
@@ -136,7 +136,7 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
                t_end; t_end: no continuation). One still embedded at max_t_end is undecided: its
                row's ``t`` is max_t_end, it bounds nothing, and ``note`` counts it.
     The remaining keywords are sweep.run's (``out`` makes the search resumable: a rerun finds its
-    runs there).
+    runs there; ``checkpoint_dir`` lets a batch whose worker died resume from its last window).
     """
     if not isinstance(speeds, (tuple, list)) or len(speeds) != 2:
         raise ValueError(f"speeds = {speeds!r}: give (lo, hi), the speeds [m/s] that bracket the search")
@@ -154,7 +154,8 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     if speed_key in fixed_row:
         raise ValueError(f"{speed_key}={fixed_row[speed_key]!r} is given as a fixed value; limit() varies it")
     opts = dict(t_end=t_end, measure=measure, stop=stop, out=out, executor=executor, scheduler=scheduler,
-                batch=per_round, progress=progress, samples=samples, ensemble=ensemble, max_t_end=cap)
+                batch=per_round, progress=progress, samples=samples, ensemble=ensemble, max_t_end=cap,
+                checkpoint_dir=checkpoint_dir)
 
     def batch(vs):
         rows = [{**fixed_row, speed_key: float(v)} for v in vs]
@@ -514,11 +515,12 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
           scatter: Optional[Mapping] = None, seed: int = 0, executor: str = "local", scheduler=None,
           speeds=(50.0, 800.0), tol: float = 2.0, per_round: Optional[int] = None, t_end: float = 800e-6,
           spread: float = 0.15, progress=None, samples: int = 200, ensemble=None,
-          make_case: Callable = table1_row, max_t_end: Optional[float] = None) -> dict:
+          make_case: Callable = table1_row, max_t_end: Optional[float] = None, checkpoint_dir=None) -> dict:
     """The ballistic limit of the Table 1 plate per modelling option and, with ``scatter``, V50 from
     ``runs`` randomised impacts per option. Writes into ``out``: runs.csv (every run; a rerun with the
     same ``out`` resumes from it), ballistic_limit.json, ballistic_limit.png and test_report.txt.
-    A run undecided at ``t_end`` continues up to ``max_t_end`` (None: 10 t_end), see :func:`limit`."""
+    A run undecided at ``t_end`` continues up to ``max_t_end`` (None: 10 t_end), see :func:`limit`.
+    checkpoint_dir: the batches' checkpoints (see :func:`taichi_dem.sweep.run`)."""
     from .export import atomic_write, prepare_out_dir, register_output, write_json
 
     grid = require_int("grid", grid, low=3)
@@ -551,7 +553,7 @@ def study(out=DEFAULT_OUT, options=(("joint", "hertz"),), grid: int = 21, runs: 
         raise
     csv_path = folder / "runs.csv"
     common = dict(t_end=t_end, out=csv_path, executor=executor, scheduler=client, progress=progress,
-                  samples=samples, ensemble=ensemble, max_t_end=max_t_end)
+                  samples=samples, ensemble=ensemble, max_t_end=max_t_end, checkpoint_dir=checkpoint_dir)
     summary, entries = {"grid": grid, "t_end": t_end, "max_t_end": max_t_end, "speeds": list(speeds), "tol": tol,
                         "scatter": scatter,
                         "runs": runs, "seed": seed, "options": {}}, {}
@@ -665,6 +667,9 @@ def parser():
                         "up to --max-t-end")
     p.add_argument("--max-t-end", type=float, default=None,
                    help="longest simulated time of a run still undecided at --t-end [s] (default 10 x --t-end)")
+    p.add_argument("--checkpoint-dir", default=None,
+                   help="folder for the batches' checkpoints: a batch whose worker died, or a study killed and "
+                        "run again, resumes from its last window (on Dask a folder the workers share)")
     p.add_argument("--arch", default="cpu", help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -685,6 +690,6 @@ def main(argv=None) -> dict:
     summary = study(args.out, args.options, grid=args.grid, runs=args.runs, scatter=args.scatter, seed=args.seed,
                     executor=args.executor, scheduler=args.scheduler, speeds=tuple(args.speeds), tol=args.tol,
                     per_round=args.per_round, t_end=args.t_end, progress=False if args.no_progress else None,
-                    max_t_end=args.max_t_end)
+                    max_t_end=args.max_t_end, checkpoint_dir=args.checkpoint_dir)
     print(report(summary))
     return summary

@@ -279,3 +279,17 @@ def test_sweep_checkpoint_options_are_checked(tmp_path):
         sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_dir=tmp_path, checkpoint_every=-1.0)
     with pytest.raises(ValueError, match="subclass of taichi_dem.Ensemble"):
         sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_dir=tmp_path, ensemble=lambda cases: None)
+
+
+def test_a_ballistic_limit_with_checkpoints_is_the_limit_without(tmp_path):
+    from taichi_dem import ballistic
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from _sweep_cases import tiny_case
+
+    kw = dict(speeds=(20.0, 400.0), tol=10.0, t_end=200e-6, samples=40)
+    plain = ballistic.limit(tiny_case, **kw)
+    kept = ballistic.limit(tiny_case, checkpoint_dir=tmp_path / "ckpt", **kw)
+    assert kept["bracket"] == plain["bracket"] and kept["v_bl"] == plain["v_bl"]
+    assert [r["t"] for r in kept["runs"]] == [r["t"] for r in plain["runs"]]
+    assert not list((tmp_path / "ckpt").iterdir())

@@ -216,13 +216,23 @@ def _cell(twisting="plastic", loads=(), dt=None, size=(0.02, 0.02), h=0.002):
 
 def _drive(sim, c_path):
     """Impose the cross difference c on the cell (w = c/4 (+1, -1, -1, +1) at its corners) and
-    evaluate the solver's own stage functions there (a diagnostics pass): T, ledger per point."""
-    prog, slot = sim.program, sim._group.slots[0]
+    evaluate the solver's own stage functions there: T, ledger per point. The pass is the
+    program's diagnostics pass, which commits the joint law's state as a step does (the public
+    energies() holds and restores that state, so it could not drive a loading path)."""
+    from taichi_dem.stages.ledger import N_DIAG
+
+    g = sim._group
+    prog, slot = sim.program, g.slots[0]
+    g._start()
     out = {"T": [], "plastic_work": [], "elastic_energy": [], "yielded": []}
     for c in c_path:
         for (i, j), s in {(0, 0): 1, (1, 0): -1, (0, 1): -1, (1, 1): 1}.items():
             prog.w[slot, i, j] = 0.25 * s * c
-        e = sim.energies()
+        prog.activate([slot])
+        prog.diagnose(0)
+        d = np.zeros((1, N_DIAG))
+        prog.read_diag(d)
+        e = g.ledger(0, d[0])
         out["T"].append(prog.mt[slot, 0, 0])
         out["plastic_work"].append(e["plastic_work"])
         out["elastic_energy"].append(e["elastic_energy"])

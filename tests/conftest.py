@@ -35,7 +35,8 @@ os.environ.setdefault("TAICHI_DEM_CACHE", str(ROOT / ".taichi_cache"))
 def pytest_sessionstart(session):
     from taichi_dem import stability
 
-    stability.forget_spectral_radii(disk=True)   # no estimate of an earlier run (see the docstring)
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:   # once per run: in the controller (pytest-xdist)
+        stability.forget_spectral_radii(disk=True)   # no estimate of an earlier run (see the docstring)
 
 
 # ---------------------------------------------------------------------- is a GPU backend installed?

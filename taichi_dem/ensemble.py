@@ -310,14 +310,15 @@ class _Group:
             yield
             return
         self._start()   # the start's own pass is part of the run, not of the diagnostics
-        slots = [self.slots[k] for k in idx]
-        kept = self.prog.save_state(slots, self.structure.shape, whole=False)
+        self._activate(idx)
+        self.prog.hold(0)
         self._holding = True
         try:
             yield
         finally:
             self._holding = False
-            self.prog.load_state(slots, *kept, whole=False)
+            self._activate(idx)
+            self.prog.hold(1)
 
     def diagnostics(self, k: int) -> np.ndarray:
         """The diagnostics vector of case k at its current state (the state is left as it was)."""

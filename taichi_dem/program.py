@@ -91,7 +91,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self._compile_options()
 
     # ------------------------------------------------------------------ compile options
-    KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag", "_move_state",
+    KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag", "_move_state", "hold",
                "start", "advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness",
                "contact_forces", "joint_angles")
     HOT = ("advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness")
@@ -243,6 +243,21 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         fbi.dense(ti.i, C).place(self.act)
         self.n_act = ti.field(ti.i32)
         fbi.place(self.n_act)
+        # a copy of what a diagnostics-only pass may change (hold / restore): the joint law's
+        # memory, the moments last applied, the ledger's sums; not the motion, not the outputs
+        self._shadows = []
+        if self.history:
+            for name in STATE_NODE_FIELDS + STATE_LINK_FIELDS:
+                f = getattr(self, name, None)
+                if f is None or name in MOTION + OUTPUTS:
+                    continue
+                if len(f.shape) == 4:
+                    g = ti.field(f.dtype)
+                    case_block(f.dtype).dense(ti.jkl, (nx, ny, f.shape[3])).place(g)
+                else:
+                    g = node_field(f.dtype)
+                self._shadows.append((f, g))
+            self._diag_kept = case_field(ti.f64, N_DIAG)
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
         # template arguments of the joint law; a scene without the physics passes w, never read
@@ -423,33 +438,26 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ the state of a case
     def _state_channels(self):
-        """Channels of the packed state: (field, first channel, values per node), for the whole
-        state (``self._all_state``) and for what a diagnostics-only pass may change
-        (``self._held_state``: no motion, no outputs); the case-level part follows N_CASE_STATE."""
-        def channels(names):
-            out, ch = [], 0
-            for name in names:
-                f = getattr(self, name, None)
-                if f is None:
-                    continue
-                width = f.shape[3] if len(f.shape) == 4 else 1
-                out.append((name, f, ch, width))
-                ch += width
-            return out, ch
-
-        names = STATE_NODE_FIELDS + STATE_LINK_FIELDS
-        self._all_state, self.state_width = channels(names)
-        self._held_state, self.held_width = channels([n for n in names if n not in MOTION + OUTPUTS])
+        """Channels of the packed state (a checkpoint): (field name, field, first channel, values
+        per node); the case-level part follows N_CASE_STATE."""
+        self._all_state, ch = [], 0
+        for name in STATE_NODE_FIELDS + STATE_LINK_FIELDS:
+            f = getattr(self, name, None)
+            if f is None:
+                continue
+            width = f.shape[3] if len(f.shape) == 4 else 1
+            self._all_state.append((name, f, ch, width))
+            ch += width
+        self.state_width = ch
 
     N_CASE_STATE = N_DIAG + 11   # diag, ball centre, velocity, force, the step count, the first bad step
 
     @ti.kernel
     def _move_state(self, slots: ti.types.ndarray(), nodes: ti.types.ndarray(), case: ti.types.ndarray(),
-                    save: ti.i32, whole: ti.template()):
+                    save: ti.i32):
         """save 1: the state of the cases slots[q] into nodes[q, channel, i, j] (f64; i32 flags
-        exactly) and case[q, :]; save 0: back. whole: the whole state (a checkpoint) or only what a
-        diagnostics-only pass changes (hold / restore). Over the grid nodes.shape[2:] only."""
-        chans = ti.static(self._all_state if whole else self._held_state)
+        exactly) and case[q, :]; save 0: back. Over the grid nodes.shape[2:] only."""
+        chans = ti.static(self._all_state)
         for q, i, j in ti.ndrange(slots.shape[0], nodes.shape[2], nodes.shape[3]):
             c = slots[q]
             for m in ti.static(range(len(chans))):
@@ -477,42 +485,67 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             if ti.static(self.with_ball):
                 for k in ti.static(range(3)):
                     if save == 1:
+                        case[q, N_DIAG + k] = ti.cast(self.ball_x[c][k], ti.f64)
+                        case[q, N_DIAG + 3 + k] = ti.cast(self.ball_v[c][k], ti.f64)
                         case[q, N_DIAG + 6 + k] = ti.cast(self.ball_f[c][k], ti.f64)
                     else:
+                        self.ball_x[c][k] = case[q, N_DIAG + k]
+                        self.ball_v[c][k] = case[q, N_DIAG + 3 + k]
                         self.ball_f[c][k] = case[q, N_DIAG + 6 + k]
-            if ti.static(whole):
-                if ti.static(self.with_ball):
-                    for k in ti.static(range(3)):
-                        if save == 1:
-                            case[q, N_DIAG + k] = ti.cast(self.ball_x[c][k], ti.f64)
-                            case[q, N_DIAG + 3 + k] = ti.cast(self.ball_v[c][k], ti.f64)
-                        else:
-                            self.ball_x[c][k] = case[q, N_DIAG + k]
-                            self.ball_v[c][k] = case[q, N_DIAG + 3 + k]
-                if save == 1:
-                    case[q, N_DIAG + 9] = ti.cast(self.step_n[c], ti.f64)
-                    case[q, N_DIAG + 10] = ti.cast(self.bad_step[c], ti.f64)
-                else:
-                    self.step_n[c] = ti.cast(case[q, N_DIAG + 9], ti.i32)
-                    self.bad_step[c] = ti.cast(case[q, N_DIAG + 10], ti.i32)
+            if save == 1:
+                case[q, N_DIAG + 9] = ti.cast(self.step_n[c], ti.f64)
+                case[q, N_DIAG + 10] = ti.cast(self.bad_step[c], ti.f64)
+            else:
+                self.step_n[c] = ti.cast(case[q, N_DIAG + 9], ti.i32)
+                self.bad_step[c] = ti.cast(case[q, N_DIAG + 10], ti.i32)
 
-    def save_state(self, slots, shape, whole: bool = True):
+    def save_state(self, slots, shape):
         """The state of the cases in ``slots`` (one grid ``shape``): (nodes (n, channels, nx, ny),
-        case (n, N_CASE_STATE)) as float64 arrays; channel names in ``state_channels(whole)``."""
-        width = self.state_width if whole else self.held_width
-        nodes = np.zeros((len(slots), width, int(shape[0]), int(shape[1])))
+        case (n, N_CASE_STATE)) as float64 arrays; channel names in ``state_channels()``."""
+        nodes = np.zeros((len(slots), self.state_width, int(shape[0]), int(shape[1])))
         case = np.zeros((len(slots), self.N_CASE_STATE))
-        self._move_state(np.asarray(slots, dtype=np.int32), nodes, case, 1, bool(whole))
+        self._move_state(np.asarray(slots, dtype=np.int32), nodes, case, 1)
         return nodes, case
 
-    def load_state(self, slots, nodes, case, whole: bool = True):
+    def load_state(self, slots, nodes, case):
         """Write states taken by :meth:`save_state` back into the cases in ``slots``."""
         self._move_state(np.asarray(slots, dtype=np.int32), np.ascontiguousarray(nodes, dtype=np.float64),
-                         np.ascontiguousarray(case, dtype=np.float64), 0, bool(whole))
+                         np.ascontiguousarray(case, dtype=np.float64), 0)
 
-    def state_channels(self, whole: bool = True) -> list:
+    def state_channels(self) -> list:
         """(field name, first channel, values per node) of the packed state."""
-        return [(name, ch, width) for name, _, ch, width in (self._all_state if whole else self._held_state)]
+        return [(name, ch, width) for name, _, ch, width in self._all_state]
+
+    @ti.kernel
+    def hold(self, back: ti.i32):
+        """back 0: keep a copy of what a diagnostics-only pass may change, for the active cases
+        (the joint law's memory, the moments last applied, the ledger); back 1: put it back.
+        Only with a joint law that has memory (Program.history)."""
+        for q, i, j in ti.ndrange(self.capacity, self.NXB, self.NYB):
+            c = self._slot(q)
+            if c >= 0:
+                for m in ti.static(range(len(self._shadows))):
+                    f = ti.static(self._shadows[m][0])
+                    g = ti.static(self._shadows[m][1])
+                    if ti.static(len(f.shape) == 3):
+                        if back == 0:
+                            g[c, i, j] = f[c, i, j]
+                        else:
+                            f[c, i, j] = g[c, i, j]
+                    else:
+                        for l in range(f.shape[3]):
+                            if back == 0:
+                                g[c, i, j, l] = f[c, i, j, l]
+                            else:
+                                f[c, i, j, l] = g[c, i, j, l]
+        for q in range(self.capacity):
+            c = self._slot(q)
+            if c >= 0:
+                for k in range(N_DIAG):
+                    if back == 0:
+                        self._diag_kept[c, k] = self.diag[c, k]
+                    else:
+                        self.diag[c, k] = self._diag_kept[c, k]
 
     # ------------------------------------------------------------------ helpers of the drivers
     @ti.func

@@ -33,7 +33,7 @@ from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP,
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
-from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, TH0T, TH0X, TH0Y
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -521,23 +521,24 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         """back 0: keep a copy of what a diagnostics-only pass may change, for the active cases
         (the joint law's memory, the moments last applied, the ledger); back 1: put it back.
         Only with a joint law that has memory (Program.history)."""
-        for q, i, j in ti.ndrange(self.capacity, self.NXB, self.NYB):
-            c = self._slot(q)
+        for q, i in ti.ndrange(self.capacity, self.NXB):   # the rows of each active case's grid
+            c = self._row_case(q, i, 0, False)
             if c >= 0:
-                for m in ti.static(range(len(self._shadows))):
-                    f = ti.static(self._shadows[m][0])
-                    g = ti.static(self._shadows[m][1])
-                    if ti.static(len(f.shape) == 3):
-                        if back == 0:
-                            g[c, i, j] = f[c, i, j]
-                        else:
-                            f[c, i, j] = g[c, i, j]
-                    else:
-                        for l in range(f.shape[3]):
+                for j in range(ti.cast(self.par[c, NY], ti.i32)):
+                    for m in ti.static(range(len(self._shadows))):
+                        f = ti.static(self._shadows[m][0])
+                        g = ti.static(self._shadows[m][1])
+                        if ti.static(len(f.shape) == 3):
                             if back == 0:
-                                g[c, i, j, l] = f[c, i, j, l]
+                                g[c, i, j] = f[c, i, j]
                             else:
-                                f[c, i, j, l] = g[c, i, j, l]
+                                f[c, i, j] = g[c, i, j]
+                        else:
+                            for l in range(f.shape[3]):
+                                if back == 0:
+                                    g[c, i, j, l] = f[c, i, j, l]
+                                else:
+                                    f[c, i, j, l] = g[c, i, j, l]
         for q in range(self.capacity):
             c = self._slot(q)
             if c >= 0:

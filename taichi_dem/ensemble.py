@@ -126,7 +126,7 @@ class _Group:
         self.prog = self.lease.program
         self.slots = self.lease.slots
         self.started = False
-        self._holding = False       # inside _held
+        self._holding = False       # inside _state_kept
         self._provisional = False   # parameters (with dt = 1) uploaded for a Lanczos estimate
         try:
             self.states = []
@@ -301,7 +301,7 @@ class _Group:
         self.prog.set_loads(np.array([self.slots[k] for k, _ in todo], dtype=np.int32), table, t0)
 
     @contextlib.contextmanager
-    def _held(self, idx):
+    def _state_kept(self, idx):
         """Diagnostics-only passes inside leave the state of the cases idx as they found it: with
         a joint law that has memory (plasticity, fracture), a second return map at the same state
         is not idempotent to round-off and the moments last applied would change, so a run would
@@ -326,7 +326,7 @@ class _Group:
 
         self._start()
         self._upload_loads([k])
-        with self._held([k]):
+        with self._state_kept([k]):
             self._activate([k])
             self.prog.diagnose(0)
             out = np.zeros((1, N_DIAG))
@@ -494,7 +494,7 @@ class _Group:
                 prog.advance_fused(0)
                 if prog.history and any(rec_n[q] and rec_steps[q, rec_n[q] - 1] == targets[q]
                                         for q in range(len(active))):
-                    with self._held(active):   # the sample at the target: a diagnostics-only pass
+                    with self._state_kept(active):   # the sample at the target: a diagnostics-only pass
                         prog.advance_fused(1)
             else:
                 self._advance_per_step(active, targets, rec_steps, rec_n)
@@ -609,18 +609,18 @@ class _Group:
             for r in range(rec_n[q]):
                 due.add(int(rec_steps[q, r] - cur[q]))
         if 0 in due:
-            with self._held(active):
+            with self._state_kept(active):
                 prog.diagnose(1)
         for s in range(n_steps):
             prog.advance_one()
             if s + 1 in due:
-                with self._held(active):
+                with self._state_kept(active):
                     prog.diagnose(1)
 
     # ------------------------------------------------------------------ state of one case
     def snapshot(self, k: int) -> dict:
         """Current state of case k as NumPy arrays (see Simulation.snapshot)."""
-        with self._held([k]):   # the state after the diagnostics pass, then as it was
+        with self._state_kept([k]):   # the state after the diagnostics pass, then as it was
             return self._snapshot(k)
 
     def _snapshot(self, k: int) -> dict:

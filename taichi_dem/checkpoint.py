@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import warnings
 
 import numpy as np
 
@@ -229,6 +230,16 @@ def load_run(path, *, stepping: str | None = None, ensemble_cls=None) -> tuple:
                              f"version {VERSION}")
         header = json.loads(str(z["spec"]))
         data = {name: z[name] for name in z.files}
+    import taichi as ti
+
+    from .backend import ensure_initialized
+
+    ensure_initialized()
+    here = "f32" if ti.lang.impl.get_runtime().default_fp == ti.f32 else "f64"
+    if header.get("precision", "f64") != here:
+        warnings.warn(f"{path!r} was written by a run in {header['precision']}; this process runs in {here}, so "
+                      f"the run continues from the saved state but not bit for bit (td.init(default_fp=ti.f32) "
+                      f"runs in f32)", RuntimeWarning, stacklevel=2)
     cases, specs = [], header["cases"]
     for k, spec in enumerate(specs):
         arr = {name.split("/", 1)[1]: a for name, a in data.items() if name.startswith(f"case{k}/")

@@ -293,3 +293,31 @@ def test_a_ballistic_limit_with_checkpoints_is_the_limit_without(tmp_path):
     assert kept["bracket"] == plain["bracket"] and kept["v_bl"] == plain["v_bl"]
     assert [r["t"] for r in kept["runs"]] == [r["t"] for r in plain["runs"]]
     assert not list((tmp_path / "ckpt").iterdir())
+
+
+def test_loading_in_another_precision_warns_and_continues(tmp_path):
+    mat = td.Material(young=71.6e9, density=2700.0)
+    plate = td.Plate(size=(0.12, 0.12), shape=(11, 11), thickness=0.006, material=mat,
+                     edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+    sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=100.0)])
+    sim.run(50 * sim.dt)
+    path = sim.save(tmp_path / "f64.npz")
+    w64 = sim.snapshot()["w"]
+    sim.close()
+    code = ("import sys, warnings, numpy as np, taichi as ti, taichi_dem as td\n"
+            "td.init('cpu', default_fp=ti.f32)\n"
+            "with warnings.catch_warnings(record=True) as caught:\n"
+            "    warnings.simplefilter('always')\n"
+            "    sim = td.load(sys.argv[1])\n"
+            "print('WARNED' if any('written by a run in f64' in str(w.message) for w in caught) else 'SILENT')\n"
+            "np.save(sys.argv[2], sim.snapshot()['w'])\n"
+            "sim.run(sim.time + 10 * sim.dt)\n"
+            "print('STEPS', sim.step_count)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", code, str(path), str(tmp_path / "w.npy")], capture_output=True,
+                       text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "WARNED" in r.stdout and "STEPS 60" in r.stdout, r.stdout
+    w32 = np.load(tmp_path / "w.npy")
+    # the state loaded is the saved one, to float32's rounding
+    np.testing.assert_allclose(w32, w64, rtol=0, atol=1e-6 * np.abs(w64).max())

@@ -33,7 +33,7 @@ from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP,
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
-from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NODE_MASS, NX, NY, RHO_H, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -92,7 +92,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
 
     # ------------------------------------------------------------------ compile options
     KERNELS = ("_set_active", "reset_slots", "set_loads", "prepare", "read_records", "read_diag", "_move_state", "hold",
-               "start", "advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness",
+               "_elastic_moments", "_kick", "advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness",
                "contact_forces", "joint_angles")
     HOT = ("advance_fused", "advance_one", "diagnose_per_step", "apply_stiffness")
 
@@ -797,26 +797,53 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self.part[c] = 1
 
     # ------------------------------------------------------------------ kernels
+    def start(self) -> None:
+        """Half kick v_{-1/2} = v_0 - dt/2 F_0 / m that starts the leapfrog, for the active cases:
+        the diagnostics pass of the state at t_0 (the step's own compiled stages; it commits the
+        joint law at t_0 as the first step's pass would) computes F_0 into the force fields, then
+        a small kernel kicks. (A start kernel with its own copy of the stages cost 1.5-3.8 s of
+        compile, 0.6-1.7 s of loading from the cache.)"""
+        if self.breakable:
+            self._elastic_moments()
+        self.diagnose(0)
+        self._kick()
+
     @ti.kernel
-    def start(self):
-        """Half kick v_{-1/2} = v_0 - dt/2 a_0 that starts the leapfrog, for the active cases: the
-        step's stages with the kick flag alone. A kernel of its own: inside the advance kernel the
-        same code compiled 2x slower (Taichi's passes grow faster than the kernel)."""
+    def _elastic_moments(self):
+        """The elastic moments of the initial state into mx, my, mt: a joint that breaks right
+        away releases the energy it holds (_bending_joint reads the moment last applied)."""
         if ti.static(self.fused):
             for qq in range(self.n_act[None] * BLOCK):
                 if qq % BLOCK == 0:
                     c = self.act[qq // BLOCK]
                     prm = self._params(c)
-                    if ti.static(self.breakable):
-                        # the elastic moments of the initial state first: a joint that breaks right
-                        # away releases the energy it holds (_bending_joint reads the moment last applied)
-                        self._case_moments(c, prm, 0, True, False)
-                    self._case_stages(c, prm, START, 0, 0, 1)
+                    self._case_moments(c, prm, 0, True, False)
         else:
             self._all_take_part()
-            if ti.static(self.breakable):
-                self._parallel_moments(True)
-            self._parallel_stages(START)
+            self._parallel_moments(True)
+
+    @ti.kernel
+    def _kick(self):
+        """v -= dt/2 F / m for the nodes (w, and u, v in von Karman mode) and the ball of the active
+        cases, F the forces of the last diagnostics pass (the same expression as the step's)."""
+        for q, i in ti.ndrange(self.capacity, self.NXB):
+            c = self._row_case(q, i, 0, False)
+            if c >= 0:
+                prm = self._params(c)
+                dt = prm[DT]
+                a = self._a(prm, i)
+                for j in range(ti.cast(self.par[c, NY], ti.i32)):
+                    m = ti.select(prm[NODE_MASS] > 0.0, prm[NODE_MASS], prm[RHO_H] * a * self._b(prm, j))
+                    self.v[c, i, j] -= 0.5 * (self.force[c, i, j] * (dt / m))
+                    if ti.static(self.von_karman):
+                        self.vux[c, i, j] -= 0.5 * (self.fux[c, i, j] * (dt / m))
+                        if ti.static(not self.beam):
+                            self.vuy[c, i, j] -= 0.5 * (self.fuy[c, i, j] * (dt / m))
+        if ti.static(self.with_ball):
+            for q in range(self.capacity):
+                c = self._slot(q)
+                if c >= 0:
+                    self.ball_v[c] -= 0.5 * (self.par[c, DT] * self.ball_f[c] / self.par[c, BALL_M])
 
     @ti.kernel
     def advance_fused(self, task: ti.i32):

@@ -29,7 +29,7 @@ from .stages.bending import BendingJoints
 from .stages.contact import BallContact
 from .stages.geometry import Geometry
 from .stages.membrane import MembraneJoints
-from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, START, STEP)
+from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
@@ -642,13 +642,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 self._twisting_row(c, prm, i, record, False)
 
     @ti.func
-    def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv, kick):
-        """All stages of case c in ``mode`` (STEP, START or OPERATOR, compile time; START is STEP's
-        code with the general loops only, for the one pass it runs); in STEP mode with the
-        run-time flags rec (the diagnostics of the state at t_n into the ledger), adv (the leapfrog
-        update to t_n+1) and kick (the half kick that starts the leapfrog): the time step, the
-        diagnostics, both at once and the start are the same compiled code. Returns 1 if a new
-        deflection is not finite."""
+    def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
+        """All stages of case c in ``mode`` (STEP or OPERATOR, compile time); in STEP mode with the
+        run-time flags rec (the diagnostics of the state at t_n into the ledger) and adv (the
+        leapfrog update to t_n+1): the time step, the diagnostics and both at once are the same
+        compiled code (the start too: Program.start). Returns 1 if a new deflection is not
+        finite."""
         lin = ti.static(mode == OPERATOR)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
         # default run records every step up to 1000 samples: the general loop alone made its
@@ -662,22 +661,21 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for i in range(self._nx(prm)):
                 self._membrane_row(c, prm, i, rec)
         if ti.static(self.with_ball and not lin):
-            self._ball_contact(c, prm, rec, adv, kick)
+            self._ball_contact(c, prm, rec, adv)
         k = self._load_row(c)
         bad = 0
         for i in range(self._nx(prm)):
-            bad |= self._shear_row(c, prm, i, mode, k, rec, adv, kick)
+            bad |= self._shear_row(c, prm, i, mode, k, rec, adv)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
     @ti.func
     def _parallel_stages(self, mode: ti.template()):
         """All stages of the active cases with part[c] == 1, parallel over (case, row). The loops
-        run over the box's rows; a row past a case's grid does nothing. ``mode``: START, STEP,
-        DIAGNOSE (the STEP stages with rec and without adv) or OPERATOR."""
+        run over the box's rows; a row past a case's grid does nothing. ``mode``: STEP, DIAGNOSE
+        (the STEP stages with rec and without adv) or OPERATOR."""
         rec = ti.static(int(mode == DIAGNOSE))
         adv = ti.static(int(mode == STEP))
-        kick = ti.static(int(mode == START))
         lin = ti.static(mode == OPERATOR)
         stage = ti.static(mode)   # (DIAGNOSE: STEP's code, rec 1 and adv 0 constant)
         # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
@@ -739,13 +737,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     prm = self._params(c)
-                    self._ball_contact(c, prm, rec, adv, kick)
+                    self._ball_contact(c, prm, rec, adv)
         for q, i in ti.ndrange(self.capacity, self.NXB):
             c = self._row_case(q, i, 0, True)
             if c >= 0:
                 k = self._load_row(c)
                 prm = self._params(c)
-                bad = self._shear_row(c, prm, i, stage, k, rec, adv, kick)
+                bad = self._shear_row(c, prm, i, stage, k, rec, adv)
                 if bad != 0:
                     # a plain min-store, not ti.atomic_min: every writer of one launch stores the
                     # same value, and an i32 atomic next to the f64 atomic add above cuts this
@@ -874,7 +872,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     self._reset_diag(c)   # the entries the pass recomputes
                 if due == 1:
                     self._record_state(c)
-                bad = self._case_stages(c, prm, STEP, rec, adv, 0)
+                bad = self._case_stages(c, prm, STEP, rec, adv)
                 if due == 1:
                     self._record_diag(c, prm)
                 if adv == 1:
@@ -933,7 +931,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             for _ in range(1):
                 c = self.act[0]
                 prm = self._params(c)
-                self._case_stages(c, prm, OPERATOR, 0, 0, 0)
+                self._case_stages(c, prm, OPERATOR, 0, 0)
         else:
             self._all_take_part()
             self._parallel_stages(OPERATOR)

@@ -87,9 +87,9 @@ class BallContact:
         return hit, f, n, e
 
     @ti.func
-    def _ball_contact(self, c, prm: ti.template(), rec, adv, kick):
+    def _ball_contact(self, c, prm: ti.template(), rec, adv):
         """Contact forces of case c: fc on the nodes, ball_f on the ball; the energies when rec (run
-        time); then the ball's leapfrog when adv, or its half kick when kick (run time)."""
+        time); then the ball's leapfrog when adv (run time)."""
         fb = ti.Vector([0.0, 0.0, 0.0])
         xb = self.ball_x[c]
         win = int(prm[WIN])
@@ -124,8 +124,6 @@ class BallContact:
             vn = vb + 0.5 * dvb
             self.diag[c, BALL_KE] = 0.5 * mb * vn.dot(vn)
             self.diag[c, BALL_KE_MOD] = 0.5 * mb * vb.dot(vb + dvb)
-        if kick:
-            self.ball_v[c] -= 0.5 * dvb
         if adv:
             self.ball_v[c] += dvb
             self.ball_x[c] += dt * self.ball_v[c]

@@ -5,7 +5,7 @@ KE, KE_MOD, ELASTIC, PLASTIC_WORK, FRACTURE, CONTACT_E, EXT_WORK, BALL_KE, BALL_
 # MEMBRANE: the membrane part of ELASTIC (von Karman kinematics; ELASTIC includes it)
 CUMULATIVE = (PLASTIC_WORK, FRACTURE, EXT_WORK)   # summed over the run; the others are recomputed
 
-# modes of the stages: the half kick that starts the leapfrog, a time step, the diagnostics at
-# the current state (the state is not advanced), the linear elastic operator (force = -K w)
-START, STEP, DIAGNOSE, OPERATOR = range(4)
+# modes of the stages: a time step, the diagnostics at the current state (the state is not
+# advanced), the linear elastic operator (force = -K w)
+STEP, DIAGNOSE, OPERATOR = 1, 2, 3
 NO_BAD_STEP = 2**31 - 1

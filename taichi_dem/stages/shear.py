@@ -15,17 +15,15 @@ def _kinetic(m, vh, dv):
 
 
 @ti.func
-def _leapfrog(vel: ti.template(), pos: ti.template(), force: ti.template(), c, i, j, f, m, dt, rec, adv, kick):
+def _leapfrog(vel: ti.template(), pos: ti.template(), force: ti.template(), c, i, j, f, m, dt, rec, adv):
     """The leapfrog of one displacement of node (c, i, j) (w, or the in-plane u, v) under force f
-    on mass m, with the run-time flags of a step: kick, the half kick v_{-1/2} = v_0 - dt/2 f/m
-    that starts the leapfrog; rec, the kinetic energies at t_n (see _kinetic) and f into force (the
-    diagnostics of the state); adv, v_{n+1/2} = v_{n-1/2} + dt f/m, x_{n+1} = x_n + dt v_{n+1/2}.
+    on mass m, with the run-time flags of a step: rec, the kinetic energies at t_n (see _kinetic)
+    and f into force (the diagnostics of the state); adv, v_{n+1/2} = v_{n-1/2} + dt f/m,
+    x_{n+1} = x_n + dt v_{n+1/2}. (The start's half kick, Program._kick, uses the same dv.)
     One kick dv serves the diagnostics and the update: with fast math the compiler may otherwise
     round two forms of it differently, and a step would then depend on whether it records.
     Returns (kinetic energy, modified kinetic energy, velocity, displacement) after the pass."""
     dv = f * (dt / m)
-    if kick:
-        vel[c, i, j] -= 0.5 * dv
     e = ti.Vector([0.0, 0.0])
     if rec:   # before the update: the energies of the state at t_n
         e = _kinetic(m, vel[c, i, j], dv)
@@ -66,19 +64,16 @@ class EquivalentShear:
         return s, t
 
     @ti.func
-    def _node_update(self, c, prm: ti.template(), i, j, s_y, t, interior: ti.template(), mode: ti.template(), k, rec, adv,
-                     kick):
+    def _node_update(self, c, prm: ti.template(), i, j, s_y, t, interior: ti.template(), mode: ti.template(), k, rec, adv):
         """Force on node (i, j) from the joint moments (s_y, t: its y-bending and twist parts), loads
         and contact, then the leapfrog update. Returns (1 if the new deflection is not finite else
         0, kinetic energy, modified kinetic energy) (the energies when rec; the row adds them to
         the ledger once).
 
-        mode (compile time): STEP, DIAGNOSE (STEP's code with rec 1, adv 0), START (STEP's code,
-        the general loops only: see _shear_row) or OPERATOR (force = -K w into force). In STEP and
-        START mode three run-time
-        flags: rec, the kinetic energy at t_n and the force into force (the diagnostics of the
-        state); adv, the leapfrog update (without it the state stays); kick, the half kick
-        v_{-1/2} = v_0 - dt/2 F/m that starts the leapfrog.
+        mode (compile time): STEP, DIAGNOSE (STEP's code with rec 1, adv 0) or OPERATOR (force =
+        -K w into force). In STEP mode two run-time flags: rec, the kinetic energy at t_n and the
+        force into force (the diagnostics of the state); adv, the leapfrog update (without it the
+        state stays).
 
         interior (compile time): 1 < i < nx-2, 1 < j < ny-2 (no edge and no clamped-edge factor
         of a neighbour) and no point load on row i.
@@ -144,11 +139,11 @@ class EquivalentShear:
         ke = 0.0
         ke_mod = 0.0
         if ti.static(self.von_karman and mode != OPERATOR):
-            ke_m = self._inplane_update(c, i, j, fu, fv, m, dt, mode, rec, adv, kick)
+            ke_m = self._inplane_update(c, i, j, fu, fv, m, dt, mode, rec, adv)
             ke += ke_m[0]
             ke_mod += ke_m[1]
         if ti.static(mode != OPERATOR):
-            r = _leapfrog(self.v, self.w, self.force, c, i, j, f, m, dt, rec, adv, kick)
+            r = _leapfrog(self.v, self.w, self.force, c, i, j, f, m, dt, rec, adv)
             ke += r[0]
             ke_mod += r[1]
             if adv:
@@ -168,15 +163,15 @@ class EquivalentShear:
         return ti.Vector([float(bad), ke, ke_mod])
 
     @ti.func
-    def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template(), rec, adv, kick):
+    def _inplane_update(self, c, i, j, fu, fv, m, dt, mode: ti.template(), rec, adv):
         """The leapfrog of the in-plane displacements u, v (von Karman; same lumped mass as w).
         Returns (kinetic energy, modified kinetic energy) of u, v when rec (STEP mode)."""
         e = ti.Vector([0.0, 0.0])
         if ti.static(mode != OPERATOR):
-            r = _leapfrog(self.vux, self.ux, self.fux, c, i, j, fu, m, dt, rec, adv, kick)
+            r = _leapfrog(self.vux, self.ux, self.fux, c, i, j, fu, m, dt, rec, adv)
             e += ti.Vector([r[0], r[1]])
             if ti.static(not self.beam):
-                r = _leapfrog(self.vuy, self.uy, self.fuy, c, i, j, fv, m, dt, rec, adv, kick)
+                r = _leapfrog(self.vuy, self.uy, self.fuy, c, i, j, fv, m, dt, rec, adv)
                 e += ti.Vector([r[0], r[1]])
         return e
 
@@ -192,17 +187,17 @@ class EquivalentShear:
         return plain
 
     @ti.func
-    def _shear_inner(self, c, prm: ti.template(), i, last, mode: ti.template(), k, rec, adv, kick):
+    def _shear_inner(self, c, prm: ti.template(), i, last, mode: ti.template(), k, rec, adv):
         """Nodes 2 .. last - 2 of a plain row i (no edge tests); (non-finite count, energies)."""
         acc = ti.Vector([0.0, 0.0, 0.0])
         for j in range(2, last - 1):
             s_y = -2.0 * self.my[c, i, j] + self.my[c, i, j - 1] + self.my[c, i, j + 1]
             t = self.mt[c, i - 1, j - 1] + self.mt[c, i, j] - self.mt[c, i - 1, j] - self.mt[c, i, j - 1]
-            acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k, rec, adv, kick)
+            acc += self._node_update(c, prm, i, j, s_y, t, True, mode, k, rec, adv)
         return acc
 
     @ti.func
-    def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k, rec, adv, kick):
+    def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k, rec, adv):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 
         In the time step and the diagnostics the inner nodes of a plain row run through a loop
@@ -218,34 +213,34 @@ class EquivalentShear:
             if self._plain_row(c, prm, i) == 1:
                 if ti.static(mode == DIAGNOSE):
                     fast = 3
-                elif kick == 0 and adv == 1:
+                elif adv == 1:
                     fast = 1 + rec
             if fast > 0:
                 last = self._ny(prm) - 1
                 for e in range(2):   # the edge node and its neighbour (a clamped edge's factor)
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, e)
-                    acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k, rec, adv, kick)
+                    acc += self._node_update(c, prm, i, e, s_y, t, False, mode, k, rec, adv)
                 # inner nodes: no edge tests (LLVM vectorises this loop)
                 if ti.static(mode == DIAGNOSE):
-                    acc += self._shear_inner(c, prm, i, last, mode, k, 1, 0, 0)
+                    acc += self._shear_inner(c, prm, i, last, mode, k, 1, 0)
                 else:
                     if fast == 1:
-                        acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1, 0)
+                        acc += self._shear_inner(c, prm, i, last, mode, k, 0, 1)
                     else:
-                        acc += self._shear_inner(c, prm, i, last, mode, k, 1, 1, 0)
+                        acc += self._shear_inner(c, prm, i, last, mode, k, 1, 1)
                 for e in range(2):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, last - 1 + e)
-                    acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k, rec, adv, kick)
+                    acc += self._node_update(c, prm, i, last - 1 + e, s_y, t, False, mode, k, rec, adv)
             else:
                 for j in range(self._ny(prm)):
                     s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
-                    acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv, kick)
+                    acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv)
         elif ti.static(not self.beam):
             for j in range(self._ny(prm)):
                 s_y, t = self._y_bending_and_twist_sums(c, prm, i, j)
-                acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv, kick)
+                acc += self._node_update(c, prm, i, j, s_y, t, False, mode, k, rec, adv)
         else:
-            acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k, rec, adv, kick)
+            acc += self._node_update(c, prm, i, 0, 0.0, 0.0, False, mode, k, rec, adv)
         if rec:
             self.diag[c, KE] += acc[1]
             self.diag[c, KE_MOD] += acc[2]

@@ -736,8 +736,6 @@ class _Group:
                 nodes[r, ch:ch + width] = a[None] if width == 1 else np.moveaxis(a, -1, 0)
             case[r] = case_states[q]
         self.prog.load_state([self.slots[q] for q in started], nodes, case)
-        for q in started:
-            self.states[q].step_count = int(specs[q]["step"])
 
     def close(self):
         self.lease.release()

@@ -33,7 +33,7 @@ from .stages.ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP,
 from .stages.shear import EquivalentShear
 from .stages.twisting import TwistingJoints
 from .section import LAYERS
-from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NODE_MASS, NX, NY, RHO_H, TH0T, TH0X, TH0Y
+from .structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -247,9 +247,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         # memory, the moments last applied, the ledger's sums; not the motion, not the outputs
         self._shadows = []
         if self.history:
-            for name in STATE_NODE_FIELDS + STATE_LINK_FIELDS:
-                f = getattr(self, name, None)
-                if f is None or name in MOTION + OUTPUTS:
+            for name, f in self._state_fields():
+                if name in MOTION + OUTPUTS:
                     continue
                 if len(f.shape) == 4:
                     g = ti.field(f.dtype)
@@ -437,14 +436,16 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     out[q, k] = self.diag[c, k]
 
     # ------------------------------------------------------------------ the state of a case
+    def _state_fields(self) -> list:
+        """(name, field) of the state fields this physics allocates, in STATE_*_FIELDS order."""
+        names = STATE_NODE_FIELDS + STATE_LINK_FIELDS
+        return [(name, getattr(self, name)) for name in names if getattr(self, name, None) is not None]
+
     def _state_channels(self):
         """Channels of the packed state (a checkpoint): (field name, field, first channel, values
         per node); the case-level part follows N_CASE_STATE."""
         self._all_state, ch = [], 0
-        for name in STATE_NODE_FIELDS + STATE_LINK_FIELDS:
-            f = getattr(self, name, None)
-            if f is None:
-                continue
+        for name, f in self._state_fields():
             width = f.shape[3] if len(f.shape) == 4 else 1
             self._all_state.append((name, f, ch, width))
             ch += width
@@ -464,7 +465,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 f = ti.static(chans[m][1])
                 o = ti.static(chans[m][2])
                 width = ti.static(chans[m][3])
-                if ti.static(width == 1 and len(f.shape) == 3):
+                if ti.static(len(f.shape) == 3):
                     if save == 1:
                         nodes[q, o, i, j] = ti.cast(f[c, i, j], ti.f64)
                     else:
@@ -831,7 +832,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                 dt = prm[DT]
                 a = self._a(prm, i)
                 for j in range(ti.cast(self.par[c, NY], ti.i32)):
-                    m = ti.select(prm[NODE_MASS] > 0.0, prm[NODE_MASS], prm[RHO_H] * a * self._b(prm, j))
+                    m = self._node_mass(prm, a, self._b(prm, j))
                     self.v[c, i, j] -= 0.5 * (self.force[c, i, j] * (dt / m))
                     if ti.static(self.von_karman):
                         self.vux[c, i, j] -= 0.5 * (self.fux[c, i, j] * (dt / m))

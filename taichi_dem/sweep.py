@@ -357,6 +357,12 @@ def _joined(a, b):
                   snapshots={**a.snapshots, **b.snapshots}, info=info)
 
 
+def _window_samples(samples, t, t_next, t_end):
+    """Samples of a window from t to t_next: its share of ``samples`` per t_end (None: the run's
+    default)."""
+    return None if samples is None else max(1, int(round(samples * (t_next - t) / t_end)))
+
+
 def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=None, todo=None,
               saved=None) -> list:
     """Continue the cases that ``stop`` has not ended by t_end (and that ``decides(case)``: have
@@ -370,7 +376,7 @@ def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=N
     t = t_end if t is None else t
     while todo and t < max_t_end:
         t_next = min(2.0 * t, max_t_end)
-        m = None if samples is None else max(1, int(round(samples * (t_next - t) / t_end)))
+        m = _window_samples(samples, t, t_next, t_end)
         going = {id(cases[k]) for k in todo}
 
         def window_stop(state, going=going):
@@ -391,9 +397,7 @@ def _first_run(ens, t_end, stop, samples, every, t, results, saved):
     recorded with its share of ``samples``), from time t (a resumed batch's)."""
     while t < t_end:
         t_next = t_end if every is None or t + every >= t_end * (1.0 - 1e-9) else t + every
-        m = samples
-        if every is not None and samples is not None:
-            m = max(1, int(round(samples * (t_next - t) / t_end)))
+        m = samples if every is None else _window_samples(samples, t, t_next, t_end)
         more = list(ens.run(t_next, samples=m, stop=stop))
         results = more if results is None else [_joined(a, b) for a, b in zip(results, more)]
         t = t_next

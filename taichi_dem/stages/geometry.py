@@ -3,7 +3,7 @@ angles. The grid and its edges are run-time data of the case's parameter row (st
 CLAMP, FIXED, HELD), so one compiled program serves every grid and every set of edges."""
 import taichi as ti
 
-from ..structure import CLAMP, DX, DY, FIXED, NX, NY
+from ..structure import CLAMP, DX, DY, FIXED, NODE_MASS, NX, NY, RHO_H
 
 
 class Geometry:
@@ -24,6 +24,12 @@ class Geometry:
         if i == 0 or i == self._nx(prm) - 1:
             a = 0.5 * prm[DX]
         return a
+
+    @ti.func
+    def _node_mass(self, prm: ti.template(), a, b):
+        """Mass of a node with tributary lengths a, b [kg]: rho h a b, or (element_mass="sphere")
+        the element sphere's, the same at every node (NODE_MASS > 0)."""
+        return ti.select(prm[NODE_MASS] > 0.0, prm[NODE_MASS], prm[RHO_H] * a * b)
 
     @ti.func
     def _b(self, prm: ti.template(), j):  # tributary width along y [m] (a beam's width ly = dy)

@@ -2,7 +2,7 @@
 contact, then v_{n+1/2} = v_{n-1/2} + dt F / m, w_{n+1} = w_n + dt v_{n+1/2}."""
 import taichi as ti
 
-from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY, NODE_MASS, RHO_H
+from ..structure import CLAMP, DT, DX, DY, INV_DX, INV_DY
 from .ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, STEP
 
 
@@ -131,9 +131,7 @@ class EquivalentShear:
             f += self.load_values[c, k, self.load_slots] * a * b    # p a_i b_j
         if fixed == 1:
             f = 0.0
-        # the node's mass: its tributary area's rho h a_i b_j, or (element_mass="sphere") the
-        # element sphere's, the same at every node (NODE_MASS > 0)
-        m = ti.select(prm[NODE_MASS] > 0.0, prm[NODE_MASS], prm[RHO_H] * a * b)
+        m = self._node_mass(prm, a, b)
         dt = prm[DT]
         bad = 0
         ke = 0.0

@@ -4,7 +4,7 @@ against the exact solutions, versus wall time, for two linear problems of the pa
     python scenarios/accuracy_vs_cost.py            # 11 ... 161 points a side (a few minutes)
     python scenarios/accuracy_vs_cost.py --quick    # 11, 21, 41 points (< 1 minute)
 
-Problems (the scenes of taichi_dem.scenes.cantilever_step / plate_step):
+Problems (the scenes of taichi_dem.studies.scenes.cantilever_step / plate_step):
 
 * cantilever, unit step load at the free tip: aluminium strip L = 1 m, 10 x 10 mm, shape (n, 1),
   clamped-free; two first-mode periods; exact: ``exact.cantilever_tip_step`` (modal series);
@@ -37,9 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scenarios"))
 
-from taichi_dem import exact  # noqa: E402  (pure NumPy, no Taichi)
-from taichi_dem.scenes import cantilever_step as CS  # noqa: E402
-from taichi_dem.scenes import plate_step as PS  # noqa: E402
+from taichi_dem.model import exact  # noqa: E402  (pure NumPy, no Taichi)
+from taichi_dem.studies.scenes import cantilever_step as CS  # noqa: E402
+from taichi_dem.studies.scenes import plate_step as PS  # noqa: E402
 
 SAMPLES = 200
 FULL = (11, 21, 41, 81, 161)
@@ -193,7 +193,7 @@ def charts(results, folder):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import save_figure
+    from taichi_dem.io.export import save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     for ax, prob in zip(axes, ("cantilever", "plate")):
@@ -250,7 +250,7 @@ def main(argv=None):
         print(json.dumps(taichi_worker(args.worker, problems, resolutions)))
         return None
 
-    from taichi_dem.export import prepare_out_dir, write_json
+    from taichi_dem.io.export import prepare_out_dir, write_json
 
     t_start = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)

@@ -1,4 +1,4 @@
-"""The ballistic-limit studies of the Table 1 plate, on taichi_dem.sweep / taichi_dem.ballistic:
+"""The ballistic-limit studies of the Table 1 plate, on taichi_dem.studies.sweep / taichi_dem.studies.ballistic:
 
   options  21 x 21: v_bl per modelling option (fracture joint/element x contact Hertz/linear) by
            batched bisection to +-1 m/s, and V50 with its 95 % likelihood-ratio interval from runs
@@ -31,7 +31,7 @@ import numpy as np
 
 import taichi_dem as td
 from taichi_dem import ballistic
-from taichi_dem.scenes.ball_impact import TABLE1, table1_case
+from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
 OPTIONS = (("joint", "hertz"), ("element", "hertz"), ("joint", "linear"), ("element", "linear"))
 SCATTER = {"offset": 1.0, "yield": 0.05, "fracture": 0.1}
@@ -207,7 +207,7 @@ def _line(s):
 
 
 def grids_chart(res, folder):
-    from taichi_dem.scenes._common import pyplot, save_figure
+    from taichi_dem.studies.scenes._common import pyplot, save_figure
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -238,7 +238,7 @@ def grids_chart(res, folder):
 
 
 def readings_chart(res, folder):
-    from taichi_dem.scenes._common import pyplot, save_figure
+    from taichi_dem.studies.scenes._common import pyplot, save_figure
 
     plt = pyplot()
     rows = res["readings"]
@@ -311,7 +311,7 @@ def main(argv=None):
         print(f"== {name}: {time.perf_counter() - t0:.0f} s", flush=True)
         picture = st.folder / f"ballistic_{name}.png"
         if args.reference and picture.exists():       # the sources part draws no picture
-            from taichi_dem.scenes._common import copy_to_reference
+            from taichi_dem.studies.scenes._common import copy_to_reference
 
             copy_to_reference([picture], Path(__file__).resolve().parents[1] / "outputs" / "reference")
     return out

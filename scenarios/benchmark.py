@@ -392,7 +392,7 @@ def setup_cost(td, tp21, repeats, cases):
 
 # ----------------------------------------------------------------------------- impact (Table 1)
 def impact(td, repeats, steps=4000):
-    from taichi_dem.scenes.ball_impact import table1_case
+    from taichi_dem.studies.scenes.ball_impact import table1_case
 
     out = {}
     for stepping in ("fused", "per_step"):
@@ -422,8 +422,8 @@ def _speeds(b):
 def ensembles(td, sizes, repeats, t_one_s, steps=4000, samples=40):
     """B Table 1 impacts (speeds 150-300 m/s) as one Ensemble (wall time with set-up: building the
     Ensemble + run), against the same B impacts as B separate Simulations one after the other."""
-    from taichi_dem import program as P
-    from taichi_dem.scenes.ball_impact import table1_case
+    from taichi_dem.sim import program as P
+    from taichi_dem.studies.scenes.ball_impact import table1_case
 
     t_end = steps * 1e-7
     rows = []
@@ -624,7 +624,7 @@ def chart(res, folder):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import save_figure
+    from taichi_dem.io.export import save_figure
 
     rows = res["plate"]
     x = np.arange(len(rows))
@@ -683,7 +683,7 @@ def main(argv=None):
     target_s = 0.04 if quick else 0.25
     t_start = time.perf_counter()
 
-    from taichi_dem.export import atomic_write, prepare_out_dir, register_output, write_json
+    from taichi_dem.io.export import atomic_write, prepare_out_dir, register_output, write_json
 
     out = prepare_out_dir(args.out, overwrite=True)
     print("start-up (fresh processes) ...", flush=True)
@@ -731,7 +731,7 @@ def main(argv=None):
     imp = impact(td, 2 if quick else 3)
     print(f"  done at {time.perf_counter() - t_start:.0f} s", flush=True)
 
-    from taichi_dem.scenes.ball_impact import table1_case
+    from taichi_dem.studies.scenes.ball_impact import table1_case
 
     def elastic(n):
         plate = _plate(td, n)

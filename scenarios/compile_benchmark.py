@@ -39,7 +39,7 @@ FIRST_RESULT = r'''
 import json, sys, time
 t0 = time.perf_counter()
 import taichi_dem as td
-from taichi_dem.scenes.ball_impact import table1_simulation
+from taichi_dem.studies.scenes.ball_impact import table1_simulation
 td.init("cpu", cache_dir=sys.argv[2])
 scene = sys.argv[1]
 if scene == "elastic plate 21 x 21":
@@ -88,7 +88,7 @@ def first_results(scenes, baseline=None):
 
 def _timed(make, t_end):
     """(build + run [s], the same run again on the built object [s], programs built, object)."""
-    from taichi_dem import program
+    from taichi_dem.sim import program
 
     built = program.BUILT["programs"]
     t0 = time.perf_counter()
@@ -103,7 +103,7 @@ def _timed(make, t_end):
 
 def in_process(quick):
     import taichi_dem as td
-    from taichi_dem.scenes.ball_impact import table1_case
+    from taichi_dem.studies.scenes.ball_impact import table1_case
 
     mat = td.Material(young=71.6e9, density=2700.0)
     ss = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
@@ -138,7 +138,7 @@ def in_process(quick):
 
 def rates():
     """Warm node-update rate of one Table 1 impact, small mode and von Karman, side by side."""
-    from taichi_dem.scenes.ball_impact import table1_simulation
+    from taichi_dem.studies.scenes.ball_impact import table1_simulation
 
     out = {}
     for kin in ("small", "von_karman"):
@@ -241,7 +241,7 @@ def main(argv=None):
         res["baseline"] = _describe(Path(args.baseline))
     res.update(study(args.quick))
     OUT.mkdir(parents=True, exist_ok=True)
-    from taichi_dem.export import atomic_write
+    from taichi_dem.io.export import atomic_write
 
     with atomic_write(OUT / "compile_benchmark.json") as f:
         json.dump(res, f, indent=2)

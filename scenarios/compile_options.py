@@ -7,7 +7,7 @@ Each scene runs in a fresh process with the offline kernel cache off, three time
 defaults, cfg_optimization off (the store forwarding and dead-store passes), and
 advanced_optimization off (most of Taichi's own IR optimisations). It records the first run's wall time (the
 compile of every kernel the run needs, plus a few steps) and the best of three timed runs.
-taichi_dem.program switches cfg_optimization off for every kernel; this is the measurement
+taichi_dem.sim.program switches cfg_optimization off for every kernel; this is the measurement
 behind that (advanced_optimization off is faster still on these grids but makes LLVM take over ten
 minutes on a 7 x 7 grid, so it is not used).
 
@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, {root!r})
 import taichi as ti
 import taichi_dem as td
-from taichi_dem import program
+from taichi_dem.sim import program
 program.Program._compile_options = lambda self: None        # Taichi's default for every kernel
 td.init(offline_cache=False)
 for _k, _v in {options!r}.items():
@@ -40,7 +40,7 @@ if scene == "elastic_21":
     sim = td.Simulation(plate, loads=[td.PointLoad(at=(0.5, 0.5), force=100.0)])
     steps = 20000
 else:
-    from taichi_dem.scenes.ball_impact import table1_simulation
+    from taichi_dem.studies.scenes.ball_impact import table1_simulation
     sim = table1_simulation(200.0, dt=None, kinematics="von_karman" if scene == "impact_von_karman" else "small")
     steps = int(320e-6 / sim.dt)
 t0 = time.perf_counter()

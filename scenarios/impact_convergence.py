@@ -32,7 +32,7 @@ def impact_runs(specs, t_end=T_END):
     import types
 
     import taichi_dem as td
-    from taichi_dem.scenes.ball_impact import outcome, table1_case
+    from taichi_dem.studies.scenes.ball_impact import outcome, table1_case
 
     cases = [table1_case(speed, dt=dt, shape=(n, n)) for speed, dt, n in specs]
     ens = td.Ensemble(cases)
@@ -65,7 +65,7 @@ def chart(res, folder):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import save_figure
+    from taichi_dem.io.export import save_figure
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
     for row, (study, key, xlab) in enumerate((("time_step", "dt", "dt [s] (21 x 21)"),
@@ -103,7 +103,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     import taichi_dem as td
-    from taichi_dem.export import prepare_out_dir, write_json
+    from taichi_dem.io.export import prepare_out_dir, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -131,7 +131,7 @@ def main(argv=None):
     write_json(folder, "impact_convergence.json", res)
     chart(res, folder)
     if args.reference:
-        from taichi_dem.scenes._common import copy_to_reference
+        from taichi_dem.studies.scenes._common import copy_to_reference
 
         copy_to_reference([folder / "impact_convergence.png"], ROOT / "outputs" / "reference")
     print(f"wrote {folder}/impact_convergence.png, impact_convergence.json in {res['wall_time_s']:.0f} s")

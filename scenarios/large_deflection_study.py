@@ -8,7 +8,7 @@ impact   Table 1 at 200 m/s, kinematics "small" (the paper's) and "von_karman" s
          centre deflection, the energy split (bending / membrane stored, plastic work, fracture),
          the plastic zone and the broken joints at 160 us, the outcome.
 limits   the ballistic limit v_bl of both on 21, 41 and 81 points a side (batched bisection with
-         taichi_dem.ballistic.limit, runs kept in a resumable runs.csv): does membrane action make
+         taichi_dem.studies.ballistic.limit, runs kept in a resumable runs.csv): does membrane action make
          v_bl settle with the grid?
 
 Writes ``large_deflection.png``, ``ballistic_kinematics.png`` and ``large_deflection.json`` to
@@ -34,14 +34,14 @@ T_END = 800e-6
 
 def make_case(speed, grid=21, kinematics="small"):
     """Table 1 on ``grid`` points a side, time step DT[grid], the given kinematics."""
-    from taichi_dem.scenes.ball_impact import table1_case
+    from taichi_dem.studies.scenes.ball_impact import table1_case
 
     return table1_case(speed, shape=(grid, grid), dt=DT[grid], kinematics=kinematics)
 
 
 def impact(grid=21, t_end=320e-6):
     import taichi_dem as td
-    from taichi_dem.scenes.ball_impact import outcome
+    from taichi_dem.studies.scenes.ball_impact import outcome
 
     out = {}
     for kin in KINEMATICS:
@@ -136,7 +136,7 @@ def _save(fig, path):
     """Save atomically (a killed run leaves no half-written picture), legends outside included."""
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import atomic_path
+    from taichi_dem.io.export import atomic_path
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, bbox_inches="tight")
@@ -190,7 +190,7 @@ def main(argv=None):
     tmp.write_text(json.dumps(summary))
     tmp.replace(summary_path)
     if args.reference:      # only the pictures of the parts run now
-        from taichi_dem.scenes._common import copy_to_reference
+        from taichi_dem.studies.scenes._common import copy_to_reference
 
         names = (["large_deflection.png"] if "impact" in parts else []) + \
                 (["ballistic_kinematics.png"] if "limits" in parts else [])

@@ -1,5 +1,5 @@
 """Run the paper's plate_step scene on the CPU backend: `python scenarios/plate_step.py --help`."""
-from taichi_dem.scenes import plate_step
+from taichi_dem.studies.scenes import plate_step
 
 if __name__ == "__main__":
     plate_step.main()

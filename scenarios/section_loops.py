@@ -3,8 +3,8 @@
     python scenarios/section_loops.py
 
 (a) Cyclic bending with growing amplitude (2, 4, 8 kappa_0), no axial force: the layered section
-    of von Karman mode (taichi_dem.section, 16 fibres) against the isotropic reading of small mode
-    (taichi_dem.plasticity, the joint law of eq. 12 with the grown yield moment). Both follow
+    of von Karman mode (taichi_dem.sim.forces.section, 16 fibres) against the isotropic reading of small mode
+    (taichi_dem.sim.forces.plasticity, the joint law of eq. 12 with the grown yield moment). Both follow
     eq. 12 on the first loading; on reversal the fibres yield back after a change of about 2 M0
     (Bauschinger), the isotropic joint only after 2 M_bb(theta_B).
 (b) Fully plastic states of proportional (eps, kappa) paths against M/M_p + (N/N_p)^2 = 1.
@@ -29,8 +29,8 @@ E, S0, H, B = 71.6e9, 505e6, 0.006, 1.0     # Table 1's aluminium, per metre of 
 
 
 def loops(td):
-    from taichi_dem.plasticity import moment_angle_path
-    from taichi_dem.section import section_path
+    from taichi_dem.sim.forces.plasticity import moment_angle_path
+    from taichi_dem.sim.forces.section import section_path
 
     ei = E * B * H**3 / 12
     m0 = B * S0 * H**2 / 6
@@ -51,7 +51,7 @@ def loops(td):
 
 
 def interaction(td):
-    from taichi_dem.section import section_path
+    from taichi_dem.sim.forces.section import section_path
 
     mp, np_ = 1.5 * B * S0 * H**2 / 6, S0 * B * H
     e0, k0 = S0 / E, 2 * S0 / (E * H)
@@ -102,7 +102,7 @@ def chart(res, out):
     ax[2].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax[2].grid(alpha=0.3)
     fig.tight_layout()
-    from taichi_dem.export import atomic_path
+    from taichi_dem.io.export import atomic_path
 
     with atomic_path(out) as tmp:       # the legends sit below the plots, outside the data
         fig.savefig(tmp, dpi=110, bbox_inches="tight")
@@ -125,7 +125,7 @@ def main(argv=None):
     tmp.replace(out / "section_loops.json")
     chart(res, out / "section_loops.png")
     if args.reference:
-        from taichi_dem.scenes._common import copy_to_reference
+        from taichi_dem.studies.scenes._common import copy_to_reference
 
         copy_to_reference([out / "section_loops.png"], ROOT / "outputs" / "reference")
     L = res["loops"]

@@ -6,7 +6,7 @@
 (a) Time step: a simply supported 15 x 15 plate vibrating freely from a random initial deflection
     (every mode excited), run N steps at dt = r * critical_dt for r = 0.5 ... 1.2. Stable below
     r = 1, the energy explodes above it; the automatic step is r = safety = 0.9.
-(b) Thinness: the simply supported plate of taichi_dem.scenes.plate_step (21 x 21, centre step
+(b) Thinness: the simply supported plate of taichi_dem.studies.scenes.plate_step (21 x 21, centre step
     load, t* = 2/pi) with h/dx from 1 down to 1e-3, automatic step: every run is stable and its
     dimensionless error against the Navier series is the same (the discrete problem only depends
     on h through the time scale).
@@ -66,7 +66,7 @@ def time_step_run(td, ratio, steps, n=15):
 
 def thin_plate_run(td, h_over_dx, n=21, tstar_end=2.0 / np.pi):
     """Plate-step scene with thickness h = h_over_dx * dx and the automatic step: dimensionless error."""
-    from taichi_dem import exact
+    from taichi_dem.model import exact
 
     a = 1.0
     dx = a / (n - 1)
@@ -148,7 +148,7 @@ def chart(res, folder):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_dem.export import save_figure
+    from taichi_dem.io.export import save_figure
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 10.4))   # the legends sit under the plots, outside the data
     # (a)
@@ -234,7 +234,7 @@ def main(argv=None):
     quick = args.quick
 
     import taichi_dem as td
-    from taichi_dem.export import prepare_out_dir, write_json
+    from taichi_dem.io.export import prepare_out_dir, write_json
 
     t0 = time.perf_counter()
     folder = prepare_out_dir(args.out, overwrite=True)
@@ -269,7 +269,7 @@ def main(argv=None):
     write_json(folder, "stability_map.json", res)
     png = chart(res, folder)
     if args.reference:
-        from taichi_dem.scenes._common import copy_to_reference
+        from taichi_dem.studies.scenes._common import copy_to_reference
 
         copy_to_reference([png], ROOT / "outputs" / "reference")
     print(f"wrote {folder}/stability_map.png, stability_map.json in {res['wall_time_s']:.0f} s")

@@ -28,7 +28,7 @@ import numpy as np
 
 import taichi_dem as td
 from taichi_dem import ballistic, sweep
-from taichi_dem.scenes.ball_impact import table1_case
+from taichi_dem.studies.scenes.ball_impact import table1_case
 
 td.init()
 

@@ -5,17 +5,19 @@ Importing has no side effects: Taichi is initialised by :func:`init` (or by the 
 :class:`Simulation`, on the CPU).
 """
 from .backend import init
-from . import stop
-from .ball import RigidBall
-from .case import Case
-from .checkpoint import load
-from .ensemble import Ensemble
-from .loads import PointLoad, PressureLoad
-from .material import Material
-from .plate import Plate
-from .results import Result
-from .simulation import InstabilityError, Simulation
+from .run import stop
+from .studies import ballistic, scenes, sweep
+from .model.ball import RigidBall
+from .model.case import Case
+from .io.checkpoint import load
+from .run.ensemble import Ensemble
+from .model.loads import PointLoad, PressureLoad
+from .model.material import Material
+from .model.plate import Plate
+from .io.results import Result
+from .run.simulation import InstabilityError, Simulation
 
 __version__ = "0.1.0"
 __all__ = ["init", "Material", "Plate", "PointLoad", "PressureLoad", "RigidBall", "Simulation", "Result",
-           "InstabilityError", "Case", "Ensemble", "load", "stop", "__version__"]
+           "InstabilityError", "Case", "Ensemble", "load", "stop", "sweep", "ballistic",
+           "scenes", "__version__"]

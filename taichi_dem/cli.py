@@ -71,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 #: the studies of ``taichi-dem sweep``: name -> module with main(argv)
-STUDIES = {"ballistic-limit": "taichi_dem.ballistic"}
+STUDIES = {"ballistic-limit": "taichi_dem.studies.ballistic"}
 
 
 def _split_verbosity(args):
@@ -108,7 +108,7 @@ def configure_logging(verbosity: int) -> None:
 
 
 def _scene_names():
-    from .scenes import SCENES
+    from .studies.scenes import SCENES
 
     return SCENES
 
@@ -127,7 +127,7 @@ def scenario_scripts(folder=None):
     import ast
     from pathlib import Path
 
-    from .scenes import SCENES
+    from .studies.scenes import SCENES
 
     if folder is None:
         here = Path(__file__).resolve().parents[1] / "scenarios"
@@ -149,7 +149,7 @@ def scenario_scripts(folder=None):
 def cmd_list() -> int:
     from importlib import import_module
 
-    from .scenes import get
+    from .studies.scenes import get
 
     names = _scene_names()
     scripts, folder = scenario_scripts()
@@ -183,7 +183,7 @@ def cmd_run(parser, scene, scene_args, verbosity) -> int:
     if scene not in names:
         hint = "run needs a SCENE; " if scene is None else f"unknown scene {scene!r}; "
         parser.error(f"{hint}choose one of: {', '.join(names)} (`{PROG} list` describes them)")
-    from .scenes import get
+    from .studies.scenes import get
 
     return _call(get(scene), scene, scene_args, verbosity)
 
@@ -217,7 +217,7 @@ def _call(module, scene, scene_args, verbosity) -> int:
         log.error("%s: %s", scene, exc)
         return 1
     except Exception as exc:
-        from .simulation import InstabilityError
+        from .run.simulation import InstabilityError
 
         if not isinstance(exc, InstabilityError):
             raise

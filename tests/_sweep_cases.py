@@ -6,7 +6,7 @@ import time
 import numpy as np
 
 import taichi_dem as td
-from taichi_dem.results import Result
+from taichi_dem.io.results import Result
 
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 

@@ -9,7 +9,7 @@ What persists between test runs, and why no test compares against a value an ear
   a fresh compile would, so every number a test checks is still computed in its own run. (Tests
   that time a compile point the cache at a fresh folder.)
 - The same folder holds taichi_dem_spectral_radius.json, the dimensionless spectral radius of each
-  structure (taichi_dem.stability), a *computed value* from which the critical step follows.
+  structure (taichi_dem.run.stability), a *computed value* from which the critical step follows.
   Read back from an earlier run (e.g. before the operator changed) it would let a critical-step
   test pass against a stale estimate, so it is deleted below when the session starts: every
   estimate used in a session (subprocesses included, they read the file) is made in that session.
@@ -33,7 +33,7 @@ os.environ.setdefault("TAICHI_DEM_CACHE", str(ROOT / ".taichi_cache"))
 
 
 def pytest_sessionstart(session):
-    from taichi_dem import stability
+    from taichi_dem.run import stability
 
     if os.environ.get("PYTEST_XDIST_WORKER") is None:   # once per run: in the controller (pytest-xdist)
         stability.forget_spectral_radii(disk=True)   # no estimate of an earlier run (see the docstring)

@@ -58,8 +58,8 @@ def init_and_step(arch, patch="", env_extra=None):
 def test_import_has_no_side_effects():
     proc = run_py("""
         import sys
-        import taichi_dem, taichi_dem.cli, taichi_dem.export, taichi_dem.scenes
-        from taichi_dem.scenes import SCENES, get
+        import taichi_dem, taichi_dem.cli, taichi_dem.io.export, taichi_dem.studies.scenes
+        from taichi_dem.studies.scenes import SCENES, get
         for name in SCENES:
             get(name)
         assert "taichi" not in sys.modules, "importing taichi_dem imported taichi"

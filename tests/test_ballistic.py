@@ -1,4 +1,4 @@
-"""taichi_dem.ballistic: the limit by batched bisection (a synthetic step at a known speed, and a
+"""taichi_dem.studies.ballistic: the limit by batched bisection (a synthetic step at a known speed, and a
 real tiny impact confirmed by single Simulations), V50 from seeded probit data, the study and its
 command line (on the synthetic ensemble)."""
 import json
@@ -138,9 +138,9 @@ def test_v50_refuses_runs_that_cannot_give_it():
 @pytest.fixture
 def synthetic_ensemble(monkeypatch):
     """td.Ensemble replaced by the synthetic one (threshold scaled by sqrt(yield / 505 MPa))."""
-    import taichi_dem.ensemble
+    import taichi_dem.run.ensemble
 
-    monkeypatch.setattr(taichi_dem.ensemble, "Ensemble", S.SyntheticEnsemble)
+    monkeypatch.setattr(taichi_dem.run.ensemble, "Ensemble", S.SyntheticEnsemble)
     monkeypatch.setattr(S.SyntheticEnsemble, "YS_REF", 505e6)
     S.SyntheticEnsemble.launched.clear()
     return S.SyntheticEnsemble

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.scenes.ball_impact import table1_case, table1_simulation
+from taichi_dem.studies.scenes.ball_impact import table1_case, table1_simulation
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 T_END = 60e-6          # 600 steps of the Table 1 impact at 300 m/s: contact, yielding and fracture
@@ -184,7 +184,7 @@ def test_bad_checkpoints_are_refused_before_any_work(tmp_path):
 
 VULKAN = r'''
 import sys, numpy as np, taichi_dem as td
-from taichi_dem.scenes.ball_impact import table1_simulation
+from taichi_dem.studies.scenes.ball_impact import table1_simulation
 used = td.init("vulkan")
 if used != "vulkan":
     print("FELL_BACK"); sys.exit(0)
@@ -248,7 +248,7 @@ def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, d
     batch that dies and is run again (as Dask reschedules it) gives the very records of the batch
     that never died, running only the windows it had not saved."""
     from taichi_dem import sweep
-    from taichi_dem.ballistic import table1_row
+    from taichi_dem.studies.ballistic import table1_row
 
     rows = [{"speed": 150.0}, {"speed": 320.0}]
     kw = dict(t_end=50e-6, samples=25, ensemble=DiesAfter, checkpoint_every=20e-6)
@@ -271,7 +271,7 @@ def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, d
 
 def test_sweep_checkpoint_options_are_checked(tmp_path):
     from taichi_dem import sweep
-    from taichi_dem.ballistic import table1_row
+    from taichi_dem.studies.ballistic import table1_row
 
     with pytest.raises(ValueError, match="checkpoint_every = 1e-05 needs checkpoint_dir"):
         sweep.run(table1_row, [{"speed": 100.0}], t_end=1e-5, checkpoint_every=1e-5)

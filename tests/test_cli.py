@@ -16,7 +16,7 @@ import pytest
 
 import taichi_dem as td
 from taichi_dem import cli
-from taichi_dem.scenes import SCENES, cantilever_step
+from taichi_dem.studies.scenes import SCENES, cantilever_step
 
 
 @pytest.fixture(autouse=True)
@@ -66,7 +66,7 @@ def test_list_names_every_scene_with_its_description(capsys):
     lines = out[1:1 + len(SCENES)]           # then the studies and the study scripts (tests/test_cli_listing.py)
     assert [ln.split()[0] for ln in lines] == list(SCENES)
     for name, line in zip(SCENES, lines):
-        from taichi_dem.scenes import get
+        from taichi_dem.studies.scenes import get
 
         assert get(name).DESCRIPTION in line
 

@@ -16,7 +16,7 @@ def test_list_shows_the_studies_and_every_study_script(capsys, monkeypatch):
     assert "studies (taichi-dem sweep STUDY" in out and "\n  ballistic-limit " in out
     assert "study scripts (python scenarios/NAME.py" in out
     scripts = sorted(p.stem for p in (ROOT / "scenarios").glob("*.py"))
-    from taichi_dem.scenes import SCENES
+    from taichi_dem.studies.scenes import SCENES
 
     for name in scripts:
         if name not in SCENES:                  # the scenes' thin wrappers are listed as scenes

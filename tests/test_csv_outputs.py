@@ -9,7 +9,7 @@ import pytest
 
 import _sweep_cases as S
 from taichi_dem import sweep
-from taichi_dem.results import COLUMNS, UNITS, Result
+from taichi_dem.io.results import COLUMNS, UNITS, Result
 
 T_END = 1e-4
 

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem import program as P
-from taichi_dem.scenes.ball_impact import TABLE1, table1_simulation
+from taichi_dem.sim import program as P
+from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_simulation
 
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 T_IMPACT = 300 * TABLE1["dt"]      # 30 us: contact, yield and the first broken joints
@@ -280,7 +280,7 @@ def two_plates_of_one_structure():
 
 
 def test_scaled_critical_step_equals_a_fresh_estimate(monkeypatch):
-    from taichi_dem import stability
+    from taichi_dem.run import stability
 
     base, other = two_plates_of_one_structure()
     monkeypatch.setattr(stability, "_disk_path", lambda: None)   # the process cache only
@@ -296,7 +296,7 @@ def test_scaled_critical_step_equals_a_fresh_estimate(monkeypatch):
 
 
 def test_the_spectral_radius_is_cached_on_disk(tmp_path, monkeypatch):
-    from taichi_dem import stability
+    from taichi_dem.run import stability
 
     monkeypatch.setenv("TAICHI_DEM_CACHE", str(tmp_path))
     plate = td.Plate(size=(0.3, 0.3), shape=(10, 10), thickness=0.005, material=td.Material(70e9, 2700.0),

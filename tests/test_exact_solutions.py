@@ -1,4 +1,4 @@
-"""Internal-consistency tests of the closed-form references in taichi_dem.exact.
+"""Internal-consistency tests of the closed-form references in taichi_dem.model.exact.
 
 Each reference is checked against an independent route to the same number: the defining
 equation, a textbook closed form, a different series, SciPy root finding / quadrature /
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from taichi_dem import exact as ex
+from taichi_dem.model import exact as ex
 
 EXACT_PY = pathlib.Path(__file__).resolve().parents[1] / "taichi_dem" / "exact.py"
 

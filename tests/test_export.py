@@ -1,4 +1,4 @@
-"""Tests of taichi_dem.export (NumPy/meshio only; one optional ParaView check)."""
+"""Tests of taichi_dem.io.export (NumPy/meshio only; one optional ParaView check)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import meshio
 import numpy as np
 import pytest
 
-from taichi_dem import export
-from taichi_dem.export import (
+from taichi_dem.io import export
+from taichi_dem.io.export import (
     MARKER_NAME,
     PvdSeries,
     SimulationWriter,

@@ -54,8 +54,8 @@ if arch != "cpu" and used == "cpu":
     json.dump(info, open(out + ".json", "w"))
     sys.exit(0)
 
-from taichi_dem.scenes import ball_impact as B
-from taichi_dem.scenes import plate_step as P
+from taichi_dem.studies.scenes import ball_impact as B
+from taichi_dem.studies.scenes import plate_step as P
 
 # (a) linear plate: simply supported 21 x 21, centre step load
 c = (0.5 * P.A, 0.5 * P.A)

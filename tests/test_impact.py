@@ -7,8 +7,8 @@ reads it; each check is against physics (conservation, symmetry) or against the 
 import numpy as np
 import pytest
 
-from taichi_dem.scenes import ball_impact
-from taichi_dem.scenes.ball_impact import TABLE1, table1_simulation
+from taichi_dem.studies.scenes import ball_impact
+from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_simulation
 
 V0 = TABLE1["speed"]                       # 200 m/s
 C = TABLE1["shape"][0] // 2                # the centre node (10, 10) of the 21 x 21 grid

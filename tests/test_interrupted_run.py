@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem import export
-from taichi_dem.export import MARKER_NAME, register_output
+from taichi_dem.io import export
+from taichi_dem.io.export import MARKER_NAME, register_output
 
 AL = td.Material(young=71.6e9, density=2700.0)
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}

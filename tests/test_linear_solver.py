@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem import exact
-from taichi_dem.scenes import cantilever_step as cs
-from taichi_dem.scenes import plate_step as ps
+from taichi_dem.model import exact
+from taichi_dem.studies.scenes import cantilever_step as cs
+from taichi_dem.studies.scenes import plate_step as ps
 
 AL = td.Material(young=71.6e9, density=2700.0)
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
@@ -198,7 +198,7 @@ def test_large_grid_critical_dt_matches_the_closed_form(sim_factory, nu):
     lambda_max = D/(rho h) (s_x/dx^2 + s_y/dy^2)^2, s = 4 sin^2((n-2) pi / (2 (n-1))) (the bending,
     Poisson and twisting terms of the discrete operator add up to the square). Lanczos approaches
     lambda_max from below, so the estimated step is never below the exact one."""
-    from taichi_dem import stability
+    from taichi_dem.run import stability
 
     nx, ny = 251, 231
     assert (nx - 2) * (ny - 2) > stability.REORTHOGONALISE_MAX

@@ -1,12 +1,12 @@
 """The elastic-perfectly plastic moment-angle law of a joint (eqs. 8-12) and fracture (eq. 14),
-driven through the solver's own ti.func (taichi_dem.plasticity.return_map); and the first yield
+driven through the solver's own ti.func (taichi_dem.sim.forces.plasticity.return_map); and the first yield
 (M0, theta_0) inside a Simulation, at rest and during the steps of both stepping paths."""
 import numpy as np
 import pytest
 
 import taichi_dem as td
 
-from taichi_dem.plasticity import moment_angle_path
+from taichi_dem.sim.forces.plasticity import moment_angle_path
 
 K, M0 = 2.0e3, 1.5   # joint stiffness [N m/rad], first-yield moment [N m]
 TH0 = M0 / K

@@ -1,11 +1,11 @@
-"""taichi_dem.progress: a bar that starts after the first launch in a terminal; start and periodic
+"""taichi_dem.run.progress: a bar that starts after the first launch in a terminal; start and periodic
 lines when stderr is a pipe, a file or CI; nothing when switched off or when -q asks for errors only."""
 import io
 import logging
 
 import pytest
 
-from taichi_dem.progress import Progress
+from taichi_dem.run.progress import Progress
 
 
 class Terminal(io.StringIO):

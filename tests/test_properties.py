@@ -207,7 +207,7 @@ def test_safety_0_3_closes_the_ledger_of_the_single_node_plastic_plate(sim_facto
 FUSED_SMALL = """
     import json, time
     import taichi_dem as td
-    from taichi_dem import program
+    from taichi_dem.sim import program
     td.init("cpu")
     mat = td.Material(young=70e9, density=2700.0)
     out = {}

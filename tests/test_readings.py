@@ -14,8 +14,8 @@ import pytest
 from scipy import integrate
 
 import taichi_dem as td
-from taichi_dem import program as P
-from taichi_dem.scenes.ball_impact import TABLE1, table1_case
+from taichi_dem.sim import program as P
+from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 from test_ensemble import assert_same_result, two_plates_of_one_structure
 
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
@@ -81,7 +81,7 @@ def test_sphere_critical_step_equals_the_dense_eigenvalue_and_a_fresh_estimate(m
     """With equal masses m_s, omega_max^2 = lambda_max(K) / m_s. The structure's number is kept under
     its own key: a tributary estimate of the same grid is not reused for the sphere masses, and a
     scaled value equals a fresh Lanczos run on another plate of the structure."""
-    from taichi_dem import stability
+    from taichi_dem.run import stability
 
     base, other = two_plates_of_one_structure()
     monkeypatch.setattr(stability, "_disk_path", lambda: None)   # the process cache only
@@ -219,7 +219,7 @@ def _drive(sim, c_path):
     evaluate the solver's own stage functions there: T, ledger per point. The pass is the
     program's diagnostics pass, which commits the joint law's state as a step does (the public
     energies() holds and restores that state, so it could not drive a loading path)."""
-    from taichi_dem.stages.ledger import N_DIAG
+    from taichi_dem.sim.ledger import N_DIAG
 
     g = sim._group
     prog, slot = sim.program, g.slots[0]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from taichi_dem.scenes import ball_impact
+from taichi_dem.studies.scenes import ball_impact
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scenarios" / "render_paraview.py"
 

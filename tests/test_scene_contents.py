@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem import exact
+from taichi_dem.model import exact
 
 SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 BEAM_EDGES = {"x0": "clamped", "x1": "free"}

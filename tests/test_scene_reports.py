@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from taichi_dem import cli
-from taichi_dem.results import Result
-from taichi_dem.scenes import _common as C
-from taichi_dem.scenes import ball_impact
+from taichi_dem.io.results import Result
+from taichi_dem.studies.scenes import _common as C
+from taichi_dem.studies.scenes import ball_impact
 
 
 @pytest.fixture(autouse=True)

@@ -6,7 +6,7 @@ import meshio
 import numpy as np
 import pytest
 
-from taichi_dem.scenes import ball_impact, ballistic_limit, cantilever_step, get, plate_step, SCENES
+from taichi_dem.studies.scenes import ball_impact, ballistic_limit, cantilever_step, get, plate_step, SCENES
 
 
 def test_every_registered_scene_has_the_scene_interface():

@@ -1,4 +1,4 @@
-"""The layered elastic-plastic section of von Karman mode (taichi_dem.section), against closed forms.
+"""The layered elastic-plastic section of von Karman mode (taichi_dem.sim.forces.section), against closed forms.
 
 A rectangular section of elastic-perfectly plastic fibres has, in closed form:
 - pure bending: M = EI kappa up to M0 = b sigma_0 h^2/6, then the paper's eq. 12,
@@ -12,8 +12,8 @@ A rectangular section of elastic-perfectly plastic fibres has, in closed form:
 import numpy as np
 import pytest
 
-from taichi_dem.plasticity import moment_angle_path
-from taichi_dem.section import LAYERS, Z_MAX, section_path
+from taichi_dem.sim.forces.plasticity import moment_angle_path
+from taichi_dem.sim.forces.section import LAYERS, Z_MAX, section_path
 
 E, S0, H, B = 70e9, 300e6, 0.006, 0.01
 EI, EA = E * B * H**3 / 12, E * B * H

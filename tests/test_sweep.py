@@ -1,4 +1,4 @@
-"""taichi_dem.sweep: rows as data, batches, the resumable CSV, local and Dask executors.
+"""taichi_dem.studies.sweep: rows as data, batches, the resumable CSV, local and Dask executors.
 
 The machinery runs on cheap real Cases with a synthetic ensemble (tests/_sweep_cases.py, no
 Taichi; perforation above a known speed); real Taichi impacts (tiny 7 x 7 plates) run where the

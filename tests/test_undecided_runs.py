@@ -6,7 +6,7 @@ import pytest
 
 import taichi_dem as td
 from taichi_dem import ballistic, sweep
-from taichi_dem.ballistic import table1_row
+from taichi_dem.studies.ballistic import table1_row
 
 DT = 1e-7                  # Table 1's time step
 SAMPLES = 25               # per first window: a sample every 20 steps (2 us)

@@ -396,7 +396,7 @@ def test_vulkan_agrees_in_von_karman_mode(tmp_path, gpu_backend_installed):
 def test_kernel_inplane_force_is_the_stability_operator(sim_factory):
     """At w = 0 the kernel's in-plane forces are -K (u, v) with the K that the critical step's
     in-plane estimate uses (stability.inplane_stiffness): one energy, two implementations."""
-    from taichi_dem.stability import inplane_stiffness
+    from taichi_dem.run.stability import inplane_stiffness
 
     plate = _vk_plate()
     rng = np.random.default_rng(1)

@@ -1,5 +1,5 @@
 """Von Karman mode with plasticity, fracture and the ball (issue 10, items 2-5): the links' layered
-section points (stages.membrane), fracture on the surface strain, 3D contact, stability.
+section points (sim.forces.membrane), fracture on the surface strain, 3D contact, stability.
 
 - While no fibre yields and nothing breaks, the section points are exactly the elastic joints of
   von Karman mode (same motion to round-off): the assembly of moments and axial forces is right.
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.scenes.ball_impact import outcome, table1_simulation
+from taichi_dem.studies.scenes.ball_impact import outcome, table1_simulation
 
 E, RHO = 70e9, 2700.0
 SS = "simply_supported"

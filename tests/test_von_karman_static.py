@@ -356,7 +356,7 @@ def test_the_newton_model_is_the_kernels_energy(sim_factory):
     kernel's own nodal forces at a random state, the probed bending matrix is that operator, and the
     membrane tangent is the derivative of its gradient (central differences): what makes Newton
     converge quadratically on the kernel's residual."""
-    from taichi_dem.statics import bending_matrix, membrane_gradient_and_tangent
+    from taichi_dem.run.statics import bending_matrix, membrane_gradient_and_tangent
 
     plate = ss_plate(11)
     rng = np.random.default_rng(3)

@@ -1,0 +1,52 @@
+"""Material of the plate: elastic constants, optional yield stress and fracture strain."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from .._checks import require_real
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic plate material.
+
+    young:           E, Young's modulus [Pa], > 0.
+    density:         rho [kg/m^3], > 0.
+    poisson:         nu, Poisson's ratio, -1 < nu < 0.5 (the paper uses 0). Plates use
+                     D = E h^3 / (12 (1 - nu^2)); beams ignore nu.
+    yield_stress:    sigma_0 [Pa] or None (elastic). Switches on the elastic-perfectly plastic
+                     moment-angle law of eqs. (8)-(12).
+    fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None (no fracture).
+    """
+
+    young: float
+    density: float
+    poisson: float = 0.0
+    yield_stress: Optional[float] = None
+    fracture_strain: Optional[float] = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "young", require_real("Material.young", self.young, positive=True))
+        object.__setattr__(self, "density", require_real("Material.density", self.density, positive=True))
+        object.__setattr__(self, "poisson", require_real("Material.poisson (Poisson's ratio, allowed -1 < nu < 0.5)",
+                                                         self.poisson, low=-1.0, high=0.5,
+                                                         low_open=True, high_open=True))
+        if self.yield_stress is not None:
+            object.__setattr__(self, "yield_stress",
+                               require_real("Material.yield_stress", self.yield_stress, positive=True))
+            if self.poisson != 0.0:
+                raise ValueError(
+                    f"Material.poisson must be 0 when yield_stress is given (the paper's moment-angle "
+                    f"law, eqs. 8-12, is derived for nu = 0), got poisson={self.poisson!r}")
+        if self.fracture_strain is not None:
+            object.__setattr__(self, "fracture_strain",
+                               require_real("Material.fracture_strain", self.fracture_strain, positive=True))
+
+    @property
+    def plastic(self) -> bool:
+        return self.yield_stress is not None
+
+    @property
+    def breakable(self) -> bool:
+        return self.fracture_strain is not None

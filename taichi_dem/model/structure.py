@@ -1,0 +1,225 @@
+"""What decides the generated code (Physics) and what only sets numbers in it (parameters).
+
+The modelling options that studies compare side by side (what fails, a joint or its element; the
+contact law; the node masses, tributary or element sphere; whether a failed element still meets
+the ball) are parameters too, so that one launch steps all of them. Plastic twisting joints are
+compiled (they need plastic state per twist cell, allocated only then).
+
+Plain Python/NumPy, no Taichi. A :class:`Physics` is frozen and hashable: it is the key of the
+compiled-program cache (taichi_dem.sim.program), so every case of the same physics runs on one
+compiled program, whatever its grid, edges or number of cases. A :class:`Structure` adds the grid
+and edges: the cases of one structure step together in one group. The per-case parameter table
+(grid, edges, time step, stiffnesses, masses, yield moments, fracture angles, contact constants)
+is computed here, in one place, by :func:`parameters`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exact import hertz_stiffness
+from .plate import CLAMPED, FREE
+
+MAX_CHUNK = 4096      # steps per launch at most (the length of a case's load table)
+MAX_PROBES = 32       # probes recorded inside a launch
+
+# columns of the per-case parameter table (the field Program.par)
+(DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
+ BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
+ NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(35), 38, 42, 46)
+# The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
+# CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
+# w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
+# NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
+# VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
+# twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D: thickness h [m], yield stress
+# sigma_0 [Pa] and fracture surface strain eps_d of the layered sections (von Karman, Structure.sections)
+
+
+def load_slots(n_loads: int) -> int:
+    """Point-load slots compiled for n_loads loads: 0 without loads, else a power of two >= 4, so
+    that scenes with one to four loads share one program."""
+    return 0 if n_loads == 0 else max(4, 1 << (int(n_loads) - 1).bit_length())
+
+
+@dataclass(frozen=True)
+class Physics:
+    """What decides the generated code: the key of the compiled-program cache (taichi_dem.sim.program).
+
+    beam: one row of points (no y joints, no twist cells); plastic, breakable: which joint law is
+    compiled; poisson: the Poisson coupling of the bending joints (nu != 0); ball: a rigid ball;
+    load_slots: point-load slots (0: none; see :func:`load_slots`); stepping: "fused" (many steps
+    per launch, serial per case) or "per_step" (one parallel launch per step); precision: "f64" or
+    "f32"; kinematics: "small" (w only) or "von_karman" (in-plane u, v and membrane joints);
+    pressure: a uniform pressure (one more load-table column); plastic_twist: twisting joints
+    follow the moment law (Case twisting="plastic").
+
+    The grid size, the edges, the number of cases and every parameter are run-time data: one
+    program serves every grid that fits its box of fields (Program.box), every set of edges and
+    any number of cases up to its capacity.
+    """
+
+    beam: bool
+    plastic: bool
+    breakable: bool
+    poisson: bool
+    ball: bool
+    load_slots: int
+    stepping: str
+    precision: str = "f64"
+    kinematics: str = "small"
+    pressure: bool = False
+    plastic_twist: bool = False
+
+    @property
+    def von_karman(self) -> bool:
+        return self.kinematics == "von_karman"
+
+    @property
+    def sections(self) -> bool:
+        """von Karman kinematics with plasticity or fracture: the links between the points are
+        section-integrated (sim.forces.membrane, taichi_dem.sim.forces.section), not the joints of small mode."""
+        return self.von_karman and (self.plastic or self.breakable)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """A group of cases that step together: their :class:`Physics` and their grid.
+
+    shape: (nx, ny); edges: codes of x0, x1, y0, y1 (plate.FREE, SIMPLY_SUPPORTED, CLAMPED; a
+    beam's y edges are FREE); held: which edges are held in-plane (von_karman; all False in small
+    mode); n_loads: number of point loads. Only ``physics`` is compiled; the rest is data.
+    """
+
+    shape: tuple
+    edges: tuple
+    plastic: bool
+    breakable: bool
+    poisson: bool
+    ball: bool
+    n_loads: int
+    stepping: str
+    precision: str = "f64"
+    kinematics: str = "small"
+    held: tuple = (False, False, False, False)
+    pressure: bool = False
+    plastic_twist: bool = False
+
+    @property
+    def physics(self) -> Physics:
+        return Physics(beam=self.beam, plastic=self.plastic, breakable=self.breakable, poisson=self.poisson,
+                       ball=self.ball, load_slots=load_slots(self.n_loads), stepping=self.stepping,
+                       precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
+                       plastic_twist=self.plastic_twist)
+
+    @property
+    def von_karman(self) -> bool:
+        return self.kinematics == "von_karman"
+
+    @property
+    def sections(self) -> bool:
+        return self.physics.sections
+
+    @property
+    def nx(self) -> int:
+        return self.shape[0]
+
+    @property
+    def ny(self) -> int:
+        return self.shape[1]
+
+    @property
+    def beam(self) -> bool:
+        return self.shape[1] == 1
+
+    @property
+    def nodes(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+
+def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
+    """The :class:`Structure` of a :class:`~taichi_dem.Case`."""
+    p = case.plate
+    mat = p.material
+    beam = p.is_beam
+    edges = (p.edge_code("x0"), p.edge_code("x1"),
+             FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
+    ball = case.ball is not None
+    vk = case.kinematics == "von_karman"
+    held = tuple(vk and p.inplane[e] == "held" for e in ("x0", "x1", "y0", "y1"))
+    return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
+                     poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
+                     stepping=stepping, precision=precision, kinematics=case.kinematics, held=held,
+                     pressure=case.pressure is not None, plastic_twist=case.plastic_twisting)
+
+
+def contact_constant(case) -> float:
+    """K of F = K delta^(3/2) (Hertz: 4/3 E* sqrt(R*)) or k of F = k delta (linear) [N/m^1.5 or N/m]."""
+    ball, p = case.ball, case.plate
+    if ball.contact_law != "hertz":
+        return float(ball.contact_stiffness)
+    nu = 0.0 if p.is_beam else p.material.poisson
+    e_star = ball.contact_modulus if ball.contact_modulus is not None else p.material.young / (1.0 - nu**2)
+    r_e = case.element_radius
+    r_star = ball.radius * r_e / (ball.radius + r_e)
+    return float(hertz_stiffness(e_star, r_star))
+
+
+def parameters(case, dt: float) -> np.ndarray:
+    """The parameter row of one case (N_PARAMS floats; see the column names above)."""
+    p = case.plate
+    mat = p.material
+    beam = p.is_beam
+    dx, dy, h, D = float(p.dx), float(p.dy), float(p.thickness), float(p.rigidity)
+    nu = 0.0 if beam else float(mat.poisson)
+    row = np.zeros(N_PARAMS)
+    row[DX], row[DY] = dx, dy
+    row[INV_DX], row[INV_DY] = 1.0 / dx, 1.0 / dy
+    row[D_DX], row[D_DY] = D / dx, D / dy
+    row[NU_D_DXDY] = nu * D / (dx * dy)
+    row[KT] = 2.0 * (1.0 - nu) * D / (dx * dy)      # twist: T = kt * c [N]
+    row[RHO_H] = mat.density * h
+    row[NODE_MASS] = case.sphere_mass if case.element_mass == "sphere" else 0.0   # 0: rho h a_i b_j
+    row[LY] = float(p.size[1])
+    row[DT] = float(dt)
+    row[NX], row[NY] = p.shape
+    edges = ("x0", "x1") if beam else ("x0", "x1", "y0", "y1")
+    for k, e in enumerate(edges):
+        code = p.edge_code(e)
+        row[CLAMP + k] = float(code == CLAMPED)
+        row[FIXED + k] = float(code != FREE)
+        row[HELD + k] = float(case.kinematics == "von_karman" and p.inplane[e] == "held")
+    if case.kinematics == "von_karman":
+        # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
+        row[EH] = mat.young * h
+        row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
+        row[THICK] = h
+        row[SIG0] = mat.yield_stress if mat.plastic else 0.0
+        row[EPS_D] = mat.fracture_strain if mat.breakable else 0.0
+    if mat.plastic:
+        # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
+        row[M0W] = mat.yield_stress * h**2 / 6.0
+        row[TH0X] = row[M0W] * dx / D
+        row[TH0Y] = row[M0W] * dy / D
+        # twist cell in (c, T): T = kt c = 2 m_xy, capped by the same M0 per unit width: first
+        # yield at T = 2 M0W, i.e. c_0 = 2 M0W / kt (used with twisting="plastic")
+        if not beam:
+            row[TH0T] = 2.0 * row[M0W] / row[KT]
+    if mat.breakable:
+        # theta_d = 2 eps_d d_e / h   (eq. 14)
+        row[THDX] = 2.0 * mat.fracture_strain * dx / h
+        row[THDY] = 2.0 * mat.fracture_strain * dy / h
+        row[ELEMENT_MODE] = float(case.breaks_elements)   # what fails: a joint (0) or its element (1)
+        # a failed element no longer meets the ball (1) or keeps its contact sphere (0)
+        row[VANISH] = float(case.breaks_elements and case.failed_elements == "vanish")
+    if case.ball is not None:
+        b = case.ball
+        row[BALL_R], row[BALL_M], row[R_E] = b.radius, b.mass, case.element_radius
+        row[K_C] = contact_constant(case)
+        row[HERTZ] = float(b.contact_law == "hertz")       # F = K delta^(3/2) (1) or k delta (0)
+        reach = b.radius + case.element_radius
+        row[WIN] = math.ceil(reach / dx) + 1
+        row[WIN_Y] = 0 if beam else math.ceil(reach / dy) + 1
+    return row

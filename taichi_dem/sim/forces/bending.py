@@ -1,0 +1,236 @@
+"""Bending joints: theta from w, M = k theta or the plastic return map, fracture (eqs. 1, 3, 8-14)."""
+import taichi as ti
+
+from .plasticity import return_map
+from ...model.structure import D_DX, D_DY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X, TH0Y, THDX, THDY
+from ..ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
+
+
+class BendingJoints:
+    @ti.func
+    def _bending_joint(self, c, theta, cw, k, i, j, tp: ti.template(), tb: ti.template(),
+                       intact: ti.template(), mom: ti.template(), breaks, theta0, m0, linear: ti.template()):
+        """Moment of one bending joint (weight excluded) and its energy bookkeeping.
+
+        breaks: 1 when the joint breaks now (eq. 14: its angle reached theta_d, or in element mode
+        a neighbouring element failed). A broken joint carries no moment and its plastic state is
+        frozen. The energy it releases is what it held at the previous step plus the work done on
+        it since, by the leapfrog's own (trapezoidal) rule: 1/2 M_n (theta_{n+1} - theta_p), with
+        M_n the moment it last applied (still in mom). This closes the energy ledger of the
+        discrete scheme; 1/2 M_{n+1}^2 / k would count energy that was never put into the joint.
+        Returns (M, plastic work of this update, weight included) [N m, J].
+        """
+        m = k * theta
+        dwp = 0.0
+        live = 1
+        if ti.static(self.breakable and not linear):
+            live = intact[c, i, j]
+        if live == 1:
+            if ti.static(self.breakable and not linear):
+                if breaks == 1:
+                    intact[c, i, j] = 0
+                    if ti.static(not self.poisson):
+                        tpv = 0.0
+                        if ti.static(self.plastic):
+                            tpv = tp[c, i, j]
+                        self.diag[c, FRACTURE] += 0.5 * mom[c, i, j] * (theta - tpv)   # mom holds c M_n
+                    else:   # Poisson coupling: the joint's energy is not separable; its elastic part
+                        self.diag[c, FRACTURE] += cw * 0.5 * m * theta
+                    m = 0.0
+            if ti.static(self.plastic and not linear):
+                if breaks == 0:
+                    r = return_map(theta, tp[c, i, j], tb[c, i, j], k, theta0, m0)
+                    m = r[0]
+                    tp[c, i, j] = r[1]
+                    tb[c, i, j] = r[2]
+                    dwp = cw * r[3]
+        else:
+            m = 0.0
+        return m, dwp
+
+    @ti.func
+    def _breaks_now(self, c, prm: ti.template(), theta, theta_d, i, j, axis: ti.template(), linear: ti.template()):
+        """1 if the joint (axis 0: x, 1: y) at node (i, j) breaks at this step (see _bending_joint)."""
+        b = 0
+        if ti.static(self.breakable and not linear):
+            if prm[ELEMENT_MODE] > 0.5:
+                b = self.failed[c, i, j]
+                if ti.static(axis == 0):
+                    if i > 0:
+                        b |= self.failed[c, i - 1, j]
+                    if i < self._nx(prm) - 1:
+                        b |= self.failed[c, i + 1, j]
+                else:
+                    if j > 0:
+                        b |= self.failed[c, i, j - 1]
+                    if j < self._ny(prm) - 1:
+                        b |= self.failed[c, i, j + 1]
+            elif ti.abs(theta) >= theta_d:
+                b = 1
+        return b
+
+    @ti.func
+    def _bending_joints_at(self, c, prm: ti.template(), i, j, tx, ty, interior: ti.template(), record,
+                           linear: ti.template()):
+        """The x and y bending joints of node (i, j) from their angles [rad]: moments into mx, my.
+
+        interior (compile time): 0 < i < nx-1 and 0 < j < ny-1, full joints and tributary lengths.
+        Returns (elastic energy [J] if record, plastic work [J], yielded joints if record), which
+        the row sums and adds to the ledger once (a global add per joint would cost more than
+        the joint).
+        """
+        e_el = 0.0
+        w_p = 0.0
+        n_y = 0.0
+        cx = 1.0
+        a = prm[DX]
+        b = prm[DY]
+        if ti.static(not interior):
+            cx = self._cx(prm, i)
+            a = self._a(prm, i)
+            b = self._b(prm, j)
+        kx = prm[D_DX] * b   # D b_j / dx
+        mx = 0.0
+        if cx > 0.0:
+            if ti.static(self.plastic or self.breakable):
+                bx = self._breaks_now(c, prm, tx, prm[THDX], i, j, 0, linear)
+                mx, dw = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
+                                             self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
+                w_p += dw
+            else:
+                mx = kx * tx
+        if ti.static(not self.beam):
+            cy = 1.0
+            if ti.static(not interior):
+                cy = self._cy(prm, j)
+            ky = prm[D_DY] * a   # D a_i / dy
+            my = 0.0
+            if cy > 0.0:
+                if ti.static(self.plastic or self.breakable):
+                    by = self._breaks_now(c, prm, ty, prm[THDY], i, j, 1, linear)
+                    my, dw = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
+                                                 self.my, by, prm[TH0Y], prm[M0W] * a, linear)
+                    w_p += dw
+                else:
+                    my = ky * ty
+            if ti.static(self.poisson):  # Poisson coupling (elastic plates only)
+                if cx > 0.0 and cy > 0.0:
+                    cpl = prm[NU_D_DXDY] * a * b   # nu D a_i b_j / (dx dy)
+                    mx += cpl * ty * (1.0 / cx)
+                    my += cpl * tx * (1.0 / cy)
+            self.my[c, i, j] = cy * my
+            if record:
+                if cy > 0.0:
+                    if ti.static(self.plastic or self.breakable):
+                        e_el += 0.5 * cy * my * my / ky   # M = k (theta - theta_p), or 0 when broken
+                    else:
+                        e_el += 0.5 * cy * my * ty        # M = k theta (+ the Poisson coupling)
+        self.mx[c, i, j] = cx * mx
+        if record:
+            if cx > 0.0:
+                if ti.static(self.plastic or self.breakable):
+                    e_el += 0.5 * cx * mx * mx / kx
+                else:
+                    e_el += 0.5 * cx * mx * tx
+            if ti.static(self.plastic_joints):   # (layered sections count theirs in _section_joints_row)
+                if self.thb_x[c, i, j] > prm[TH0X]:
+                    n_y += 1.0
+                if ti.static(not self.beam):
+                    if self.thb_y[c, i, j] > prm[TH0Y]:
+                        n_y += 1.0
+        return ti.Vector([e_el, w_p, n_y])
+
+    @ti.func
+    def _bending_row(self, c, prm: ti.template(), i, record, linear: ti.template(), inner: ti.template()):
+        """The bending joints of row i (eqs. 1, 3, 8-14).
+
+        inner (compile time; the time step of an elastic plate): the inner nodes of a row run
+        through a loop without edge tests, which LLVM vectorises; the other modes, and the joint
+        law with plasticity or fracture, compile the general loop only (less to compile).
+        """
+        acc = ti.Vector([0.0, 0.0, 0.0])   # elastic energy, plastic work, yielded joints of the row
+        if ti.static(not self.beam and inner):
+            if 0 < i and i < self._nx(prm) - 1:
+                last = self._ny(prm) - 1
+                inv_dx = prm[INV_DX]
+                inv_dy = prm[INV_DY]
+                acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), self._theta_y(c, prm, i, 0),
+                                        False, record, linear)
+                # inner nodes: no edge tests (LLVM vectorises this loop); a step that records
+                # takes a copy with the flag at run time, the others one without it
+                if record == 0:
+                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 0, linear)
+                else:
+                    acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 1, linear)
+                acc += self._bending_joints_at(c, prm, i, last, self._theta_x(c, prm, i, last),
+                                        self._theta_y(c, prm, i, last), False, record, linear)
+            else:
+                for j in range(self._ny(prm)):
+                    acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                                            False, record, linear)
+        elif ti.static(not self.beam):
+            for j in range(self._ny(prm)):
+                acc += self._bending_joints_at(c, prm, i, j, self._theta_x(c, prm, i, j), self._theta_y(c, prm, i, j),
+                                        False, record, linear)
+        else:
+            acc += self._bending_joints_at(c, prm, i, 0, self._theta_x(c, prm, i, 0), 0.0, False, record, linear)
+        self._add_to_ledger(c, acc, record)
+
+    @ti.func
+    def _bending_inner(self, c, prm: ti.template(), i, last, inv_dx, inv_dy, record, linear: ti.template()):
+        """The joints of nodes 1 .. last - 1 of an inner row i (no edge tests); their energies."""
+        acc = ti.Vector([0.0, 0.0, 0.0])
+        for j in range(1, last):
+            w_c = self.w[c, i, j]
+            tx = (self.w[c, i + 1, j] - 2.0 * w_c + self.w[c, i - 1, j]) * inv_dx
+            ty = (self.w[c, i, j + 1] - 2.0 * w_c + self.w[c, i, j - 1]) * inv_dy
+            acc += self._bending_joints_at(c, prm, i, j, tx, ty, True, record, linear)
+        return acc
+
+    @ti.func
+    def _add_to_ledger(self, c, acc, record):
+        if record:
+            self.diag[c, ELASTIC] += acc[0]
+            if ti.static(self.plastic):
+                self.diag[c, YIELDED] += acc[2]
+        if ti.static(self.plastic):
+            self.diag[c, PLASTIC_WORK] += acc[1]
+
+    @ti.func
+    def _count_broken_row(self, c, prm: ti.template(), i):
+        """Broken bending joints of row i into the BROKEN counter."""
+        n = 0.0
+        for j in range(self._ny(prm)):
+            if self._cx(prm, i) > 0.0 and self.intact_x[c, i, j] == 0:
+                n += 1.0
+            if ti.static(not self.beam):
+                if self._cy(prm, j) > 0.0 and self.intact_y[c, i, j] == 0:
+                    n += 1.0
+        self.diag[c, BROKEN] += n
+
+    @ti.func
+    def _mark_failed_row(self, c, prm: ti.template(), i):
+        """Element mode: an element (node) fails when one of its intact joints reaches theta_d;
+        every joint that involves a failed element then breaks (_breaks_now). Nothing in joint mode.
+        With failed_elements="vanish" the element also stops meeting the ball, and the energy its
+        contact held is released into FRACTURE (sim.forces.contact._released_contact)."""
+        if prm[ELEMENT_MODE] > 0.5:
+            self._mark_failed_elements_of_row(c, prm, i)
+
+    @ti.func
+    def _mark_failed_elements_of_row(self, c, prm: ti.template(), i):
+        for j in range(self._ny(prm)):
+            was = self.failed[c, i, j]
+            f = was
+            if self._cx(prm, i) > 0.0 and self.intact_x[c, i, j] == 1:
+                if ti.abs(self._theta_x(c, prm, i, j)) >= prm[THDX]:
+                    f = 1
+            if ti.static(not self.beam):
+                if self._cy(prm, j) > 0.0 and self.intact_y[c, i, j] == 1:
+                    if ti.abs(self._theta_y(c, prm, i, j)) >= prm[THDY]:
+                        f = 1
+            if ti.static(self.with_ball):
+                if f == 1 and was == 0:
+                    # failed_elements="vanish": the contact it held goes with it (0 otherwise)
+                    self.diag[c, FRACTURE] += self._released_contact(c, prm, i, j)
+            self.failed[c, i, j] = f

@@ -1,0 +1,380 @@
+"""Membrane joints of von Karman kinematics (kinematics="von_karman"): axial joints between x
+neighbours (and y neighbours of a plate) and one in-plane shear joint per cell.
+
+Strains (u, v the in-plane displacements, w the deflection):
+
+    x joint (i, j)-(i+1, j):  eps_x = (u[i+1,j] - u[i,j]) / dx + ((w[i+1,j] - w[i,j]) / dx)^2 / 2
+    y joint (i, j)-(i, j+1):  eps_y = (v[i,j+1] - v[i,j]) / dy + ((w[i,j+1] - w[i,j]) / dy)^2 / 2
+    cell (i..i+1, j..j+1):    gamma = u_y + v_x + w_x w_y, each a cell-centred difference
+                              (the mean of the cell's two edge differences)
+
+Stored energy: 1/2 E h b_j dx eps_x^2 per x joint (b_j the tributary width of row j, a beam's
+ly), 1/2 E h a_i dy eps_y^2 per y joint, 1/2 G h dx dy gamma^2 per cell; with nu = 0 (the only
+case allowed on a plate) this is the plane-stress membrane energy, G = E/2. The forces on w, u, v
+are the exact gradient of this energy: each joint stores its axial force N = E h b eps and N times
+its slope, each cell T = G h dx dy gamma and T w_x, T w_y; the node gathers them in
+:meth:`_membrane_forces` (called from the node update, after all joints of the step are known).
+
+With plasticity or fracture (Structure.sections) the links carry layered sections instead of the
+elastic axial joints and the bending joints of small mode. Each link (i, j)-(i+1, j) is a
+segment with one strain eps and two section points, one at each end: the end at node n has
+(eps, kappa_n), kappa_n = theta_n / dx the curvature of the bending joint at n (0 where there is
+none: a simply supported or free edge). Each section point is a layered elastic-plastic section
+(taichi_dem.sim.forces.section) of weight dx / 2, so the stored energy is
+U = sum over links and ends of dx / 2 u(eps, kappa_n), and its exact gradient gives
+
+    link axial force  N = (N_end0 + N_end1) / 2,
+    bending moment    M_n = (M of the section points at n) / 2   (one point on a clamped edge: the
+                      edge joint counts half, as in small mode).
+
+Elastic, this is exactly the axial + bending joints of the elastic mode (no hourglass: eps is the
+link's own, kappa the node's own). Fracture (eq. 14 on the surface strain): a section point breaks
+when |eps| + h/2 |kappa| reaches eps_d (with eps = 0, |theta| = 2 eps_d dx / h: eq. 14); from then
+on it carries neither moment nor axial force. It releases what it held plus the leapfrog's last-step
+work, u_n dx/2 + dx/4 (N_n (eps - eps_n) + M_n (kappa - kappa_n)) (as a bending joint does in small
+mode). A bending joint is intact while both its section points are; a twist cell (and its in-plane
+shear cell) breaks when a crack reaches one of its corners. Element mode: an element fails when one
+of its section points reaches eps_d, and every section point of the bending joints that involve it
+breaks (so the links next to it carry nothing).
+"""
+import taichi as ti
+
+from .section import LAYERS, section_energy, section_update
+from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, GH, HELD, INV_DX, INV_DY, SIG0, THICK
+from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
+
+BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
+
+
+class MembraneJoints:
+    @ti.func
+    def _membrane_row(self, c, prm: ti.template(), i, record):
+        """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints
+        (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record."""
+        e = 0.0
+        inv_dx = prm[INV_DX]
+        inv_dy = prm[INV_DY]
+        for j in range(self._ny(prm)):
+            if ti.static(not self.sections):   # (sections: the links are in _section_row)
+                if i < self._nx(prm) - 1:
+                    s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx
+                    eps = (self.ux[c, i + 1, j] - self.ux[c, i, j]) * inv_dx + 0.5 * s * s
+                    n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
+                    self.nax[c, i, j] = n
+                    self.qax[c, i, j] = n * s
+                    if record:
+                        e += 0.5 * n * eps * prm[DX]
+            if ti.static(not self.beam):
+                if ti.static(not self.sections):
+                    if j < self._ny(prm) - 1:
+                        s = (self.w[c, i, j + 1] - self.w[c, i, j]) * inv_dy
+                        eps = (self.uy[c, i, j + 1] - self.uy[c, i, j]) * inv_dy + 0.5 * s * s
+                        n = prm[EH] * self._a(prm, i) * eps
+                        self.nay[c, i, j] = n
+                        self.qay[c, i, j] = n * s
+                        if record:
+                            e += 0.5 * n * eps * prm[DY]
+                if j < self._ny(prm) - 1:
+                    if i < self._nx(prm) - 1:
+                        w00 = self.w[c, i, j]
+                        w10 = self.w[c, i + 1, j]
+                        w01 = self.w[c, i, j + 1]
+                        w11 = self.w[c, i + 1, j + 1]
+                        wx = 0.5 * (w10 + w11 - w00 - w01) * inv_dx
+                        wy = 0.5 * (w01 + w11 - w00 - w10) * inv_dy
+                        uy_ = 0.5 * (self.ux[c, i, j + 1] + self.ux[c, i + 1, j + 1]
+                                     - self.ux[c, i, j] - self.ux[c, i + 1, j]) * inv_dy
+                        vx_ = 0.5 * (self.uy[c, i + 1, j] + self.uy[c, i + 1, j + 1]
+                                     - self.uy[c, i, j] - self.uy[c, i, j + 1]) * inv_dx
+                        g = uy_ + vx_ + wx * wy
+                        t = prm[GH] * prm[DX] * prm[DY] * g       # T = dU/dgamma [N m]
+                        if ti.static(self.breakable):
+                            # the shear cell breaks with its twist cell (_cell_cracked), releasing
+                            # what it held plus the last step's work, 1/2 T_n gamma (as a twist cell)
+                            if self.intact_t[c, i, j] == 0:
+                                if self.tsh[c, i, j] != 0.0:
+                                    self.diag[c, FRACTURE] += 0.5 * self.tsh[c, i, j] * g
+                                t = 0.0
+                                g = 0.0
+                        self.tsh[c, i, j] = t
+                        self.pwx[c, i, j] = t * wx
+                        self.pwy[c, i, j] = t * wy
+                        if record:
+                            e += 0.5 * t * g
+        if record:
+            self.diag[c, ELASTIC] += e
+            self.diag[c, MEMBRANE] += e
+
+    @ti.func
+    def _membrane_forces(self, c, prm: ti.template(), i, j):
+        """-dU_membrane/d(w, u, v) at node (i, j) from the joint forces of this step [N]."""
+        fw = 0.0
+        fu = 0.0
+        fv = 0.0
+        if i > 0:
+            fu -= self.nax[c, i - 1, j]
+            fw -= self.qax[c, i - 1, j]
+        if i < self._nx(prm) - 1:
+            fu += self.nax[c, i, j]
+            fw += self.qax[c, i, j]
+        if ti.static(not self.beam):
+            if j > 0:
+                fv -= self.nay[c, i, j - 1]
+                fw -= self.qay[c, i, j - 1]
+            if j < self._ny(prm) - 1:
+                fv += self.nay[c, i, j]
+                fw += self.qay[c, i, j]
+            hx = 0.5 * prm[INV_DX]
+            hy = 0.5 * prm[INV_DY]
+            # the node is a corner of up to four cells; (sx, sy) = +-1: which corner it is
+            for di, dj in ti.static(ti.ndrange(2, 2)):
+                ci = i - 1 + di
+                cj = j - 1 + dj
+                if 0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj and cj < self._ny(prm) - 1:
+                    sx = 1.0 - 2.0 * di     # +1: the node is the cell's i+1 corner
+                    sy = 1.0 - 2.0 * dj
+                    t = self.tsh[c, ci, cj]
+                    fu -= sy * hy * t
+                    fv -= sx * hx * t
+                    fw -= sx * hx * self.pwy[c, ci, cj] + sy * hy * self.pwx[c, ci, cj]
+        return fw, fu, fv
+
+    @ti.func
+    def _held(self, prm: ti.template(), i, j):
+        """1 where the node lies on an edge held in-plane (u = v = 0)."""
+        f = int(i == 0 and prm[HELD + 0] > 0.5) | int(i == self._nx(prm) - 1 and prm[HELD + 1] > 0.5)
+        if ti.static(not self.beam):
+            f |= int(j == 0 and prm[HELD + 2] > 0.5) | int(j == self._ny(prm) - 1 and prm[HELD + 3] > 0.5)
+        return f
+
+    # ------------------------------------------------------------------ layered sections (Structure.sections)
+    @ti.func
+    def _link_x(self, c, prm: ti.template(), i, j):
+        """(eps, slope) of the x link (i, j)-(i+1, j)."""
+        s = (self.w[c, i + 1, j] - self.w[c, i, j]) * prm[INV_DX]
+        return (self.ux[c, i + 1, j] - self.ux[c, i, j]) * prm[INV_DX] + 0.5 * s * s, s
+
+    @ti.func
+    def _link_y(self, c, prm: ti.template(), i, j):
+        """(eps, slope) of the y link (i, j)-(i, j+1)."""
+        s = (self.w[c, i, j + 1] - self.w[c, i, j]) * prm[INV_DY]
+        return (self.uy[c, i, j + 1] - self.uy[c, i, j]) * prm[INV_DY] + 0.5 * s * s, s
+
+    @ti.func
+    def _reaches_eps_d(self, prm: ti.template(), eps, kappa):
+        """1 if the surface strain |eps| + h/2 |kappa| of a section point has reached eps_d."""
+        b = 0
+        if ti.static(self.breakable):
+            b = int(ti.abs(eps) + 0.5 * prm[THICK] * ti.abs(kappa) >= prm[EPS_D])
+        return b
+
+    @ti.func
+    def _section_point(self, c, prm: ti.template(), i, j, q, eps, kappa, b, d, brk):
+        """Section point q = 2 * direction + end (direction 0: x link, 1: y link; end 0 at the
+        link's first node, 1 at its second) of the link stored at (i, j), at strain eps and
+        curvature kappa, width b, link length d [m]. brk = 1: it breaks now whatever its strain
+        (element mode). Returns Vector([N [N], M [N m], plastic work [J], stored energy [J],
+        membrane part N^2 / (2 E h b) of it [J]]), the energies the point's, weight d/2 included.
+        A point that breaks adds its release to FRACTURE. (One call site for the four points of a
+        node: the layered law is compiled once, not four times.)"""
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+        f = self.hf[c, i, j, q]
+        if (f & BROKEN_BIT) == 0:
+            young = prm[EH] / prm[THICK]
+            h = prm[THICK]
+            virgin = int((f & PLASTIC_BIT) == 0)
+            if ti.static(self.breakable):
+                if brk == 1 or self._reaches_eps_d(prm, eps, kappa) == 1:
+                    e_n = self.hs[c, i, j, 4 * q + 2]
+                    k_n = self.hs[c, i, j, 4 * q + 3]
+                    work = 0.25 * d * (self.hs[c, i, j, 4 * q] * (eps - e_n) + self.hs[c, i, j, 4 * q + 1] * (kappa - k_n))
+                    if self.step_n[c] == 0:   # no step before: it holds its energy at this state
+                        e_n = eps
+                        k_n = kappa
+                        work = 0.0
+                    u_n = 0.0
+                    if ti.static(self.plastic):
+                        u_n = section_energy(self.ep, c, i, j, LAYERS * q, e_n, k_n, young, h, b, virgin)
+                    else:
+                        u_n = 0.5 * b * young * h * (e_n * e_n + h * h / 12.0 * k_n * k_n)
+                    self.diag[c, FRACTURE] += 0.5 * d * u_n + work
+                    f = f | BROKEN_BIT
+                    self.hf[c, i, j, q] = f
+                    for k in ti.static(range(4)):
+                        self.hs[c, i, j, 4 * q + k] = 0.0
+            if (f & BROKEN_BIT) == 0:
+                r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+                if ti.static(self.plastic):
+                    r = section_update(self.ep, c, i, j, LAYERS * q, eps, kappa, young, prm[SIG0], h, b, virgin)
+                    if virgin == 1 and r[4] > 0.5:
+                        self.hf[c, i, j, q] = f | PLASTIC_BIT
+                else:
+                    ei = young * h * h * h / 12.0
+                    r = ti.Vector([b * young * h * eps, b * ei * kappa, 0.0,
+                                   0.5 * b * (young * h * eps * eps + ei * kappa * kappa), 0.0])
+                self.hs[c, i, j, 4 * q] = r[0]
+                self.hs[c, i, j, 4 * q + 1] = r[1]
+                self.hs[c, i, j, 4 * q + 2] = eps
+                self.hs[c, i, j, 4 * q + 3] = kappa
+                half = 0.5 * d
+                out = ti.Vector([r[0], r[1], half * r[2], half * r[3], half * r[0] * r[0] / (2.0 * young * h * b)])
+        return out
+
+    @ti.func
+    def _hinge_failed_x(self, c, prm: ti.template(), i, j):
+        """Element mode: 1 if the x bending joint at (i, j) involves a failed element."""
+        b = 0
+        if ti.static(self.breakable):
+            if prm[ELEMENT_MODE] > 0.5:
+                b = self.failed[c, i, j]
+                if i > 0:
+                    b |= self.failed[c, i - 1, j]
+                if i < self._nx(prm) - 1:
+                    b |= self.failed[c, i + 1, j]
+        return b
+
+    @ti.func
+    def _hinge_failed_y(self, c, prm: ti.template(), i, j):
+        b = 0
+        if ti.static(self.breakable):
+            if prm[ELEMENT_MODE] > 0.5:
+                b = self.failed[c, i, j]
+                if j > 0:
+                    b |= self.failed[c, i, j - 1]
+                if j < self._ny(prm) - 1:
+                    b |= self.failed[c, i, j + 1]
+        return b
+
+    @ti.func
+    def _section_row(self, c, prm: ti.template(), i, record):
+        """The links of row i with their section points: x links (i, j)-(i+1, j), y links
+        (i, j)-(i, j+1). Their axial forces into nax/qax, nay/qay; the section points' moments stay
+        in hs for _section_joints_row. Plastic work into the ledger, energies when record."""
+        acc = ti.Vector([0.0, 0.0, 0.0])   # plastic work, stored energy, membrane part
+        nd = ti.static(1 if self.beam else 2)
+        for j in range(self._ny(prm)):
+            ex, sx = 0.0, 0.0
+            ey, sy = 0.0, 0.0
+            kx0, kx1, ky0, ky1 = 0.0, 0.0, 0.0, 0.0
+            bx0, bx1, by0, by1 = 0, 0, 0, 0
+            has_x = i < self._nx(prm) - 1
+            has_y = False
+            if has_x:
+                ex, sx = self._link_x(c, prm, i, j)
+                kx0 = self._theta_x(c, prm, i, j) * prm[INV_DX]
+                kx1 = self._theta_x(c, prm, i + 1, j) * prm[INV_DX]
+                bx0 = self._hinge_failed_x(c, prm, i, j)
+                bx1 = self._hinge_failed_x(c, prm, i + 1, j)
+            if ti.static(not self.beam):
+                has_y = j < self._ny(prm) - 1
+                if has_y:
+                    ey, sy = self._link_y(c, prm, i, j)
+                    ky0 = self._theta_y(c, prm, i, j) * prm[INV_DY]
+                    ky1 = self._theta_y(c, prm, i, j + 1) * prm[INV_DY]
+                    by0 = self._hinge_failed_y(c, prm, i, j)
+                    by1 = self._hinge_failed_y(c, prm, i, j + 1)
+            nx_ = 0.0
+            ny_ = 0.0
+            for q in range(2 * nd):
+                y = q >= 2
+                end = q % 2
+                if ti.select(y, has_y, has_x):
+                    eps = ti.select(y, ey, ex)
+                    kappa = ti.select(y, ti.select(end == 1, ky1, ky0), ti.select(end == 1, kx1, kx0))
+                    brk = ti.select(y, ti.select(end == 1, by1, by0), ti.select(end == 1, bx1, bx0))
+                    b = ti.select(y, self._a(prm, i), self._b(prm, j))
+                    d = ti.select(y, prm[DY], prm[DX])
+                    r = self._section_point(c, prm, i, j, q, eps, kappa, b, d, brk)
+                    if y:
+                        ny_ += 0.5 * r[0]
+                    else:
+                        nx_ += 0.5 * r[0]
+                    acc += ti.Vector([r[2], r[3], r[4]])
+            if has_x:
+                self.nax[c, i, j] = nx_
+                self.qax[c, i, j] = nx_ * sx
+            if ti.static(not self.beam):
+                if has_y:
+                    self.nay[c, i, j] = ny_
+                    self.qay[c, i, j] = ny_ * sy
+        if ti.static(self.plastic):
+            self.diag[c, PLASTIC_WORK] += acc[0]
+        if record:
+            self.diag[c, ELASTIC] += acc[1]
+            self.diag[c, MEMBRANE] += acc[2]
+
+    @ti.func
+    def _section_joints_row(self, c, prm: ti.template(), i, record):
+        """The bending joints of row i from the section points at their node: M = half the sum of
+        their moments (mx, my; none where the node has no joint), intact while all its points are;
+        yielded joints counted when record."""
+        n_y = 0.0
+        for j in range(self._ny(prm)):
+            m = 0.0
+            f = 0
+            if i > 0:
+                m += self.hs[c, i - 1, j, 5]
+                f |= self.hf[c, i - 1, j, 1]
+            if i < self._nx(prm) - 1:
+                m += self.hs[c, i, j, 1]
+                f |= self.hf[c, i, j, 0]
+            has = self._cx(prm, i) > 0.0
+            self.mx[c, i, j] = ti.select(has, 0.5 * m, 0.0)
+            if ti.static(self.breakable):
+                if (f & BROKEN_BIT) != 0:
+                    self.intact_x[c, i, j] = 0
+            if ti.static(self.plastic):
+                if record and has and (f & PLASTIC_BIT) != 0:
+                    n_y += 1.0
+            if ti.static(not self.beam):
+                m = 0.0
+                f = 0
+                if j > 0:
+                    m += self.hs[c, i, j - 1, 13]
+                    f |= self.hf[c, i, j - 1, 3]
+                if j < self._ny(prm) - 1:
+                    m += self.hs[c, i, j, 9]
+                    f |= self.hf[c, i, j, 2]
+                has = self._cy(prm, j) > 0.0
+                self.my[c, i, j] = ti.select(has, 0.5 * m, 0.0)
+                if ti.static(self.breakable):
+                    if (f & BROKEN_BIT) != 0:
+                        self.intact_y[c, i, j] = 0
+                if ti.static(self.plastic):
+                    if record and has and (f & PLASTIC_BIT) != 0:
+                        n_y += 1.0
+        if ti.static(self.plastic):
+            if record:
+                self.diag[c, YIELDED] += n_y
+
+    @ti.func
+    def _mark_failed_sections_row(self, c, prm: ti.template(), i):
+        """Element mode: an element fails when one of the intact section points at its node
+        reaches eps_d (then every point of the joints that involve it breaks, _hinge_failed_x/y)."""
+        if prm[ELEMENT_MODE] > 0.5:
+            for j in range(self._ny(prm)):
+                was = self.failed[c, i, j]
+                f = was
+                kx = self._theta_x(c, prm, i, j) * prm[INV_DX]
+                if i > 0:
+                    if (self.hf[c, i - 1, j, 1] & BROKEN_BIT) == 0:
+                        eps, s = self._link_x(c, prm, i - 1, j)
+                        f |= self._reaches_eps_d(prm, eps, kx)
+                if i < self._nx(prm) - 1:
+                    if (self.hf[c, i, j, 0] & BROKEN_BIT) == 0:
+                        eps, s = self._link_x(c, prm, i, j)
+                        f |= self._reaches_eps_d(prm, eps, kx)
+                if ti.static(not self.beam):
+                    ky = self._theta_y(c, prm, i, j) * prm[INV_DY]
+                    if j > 0:
+                        if (self.hf[c, i, j - 1, 3] & BROKEN_BIT) == 0:
+                            eps, s = self._link_y(c, prm, i, j - 1)
+                            f |= self._reaches_eps_d(prm, eps, ky)
+                    if j < self._ny(prm) - 1:
+                        if (self.hf[c, i, j, 2] & BROKEN_BIT) == 0:
+                            eps, s = self._link_y(c, prm, i, j)
+                            f |= self._reaches_eps_d(prm, eps, ky)
+                if ti.static(self.with_ball):
+                    if f == 1 and was == 0:
+                        self.diag[c, FRACTURE] += self._released_contact(c, prm, i, j)
+                self.failed[c, i, j] = f

@@ -1,0 +1,150 @@
+"""Layered elastic-perfectly plastic section (kinematics="von_karman" with a yield stress).
+
+A section of width b and thickness h is cut into LAYERS fibres of equal weight h / LAYERS through
+the thickness. Fibre k sits at z_k = s h (-1/2 + (k + 1/2) / LAYERS), the midpoints of equal layers
+scaled by s = 1 / sqrt(1 - 1/LAYERS^2) so that the fibres reproduce the exact elastic section:
+
+    sum_k w_k = h,   sum_k w_k z_k = 0,   sum_k w_k z_k^2 = h^3 / 12   (w_k = h / LAYERS).
+
+Its strain is eps(z) = eps_m + z kappa (eps_m the membrane strain, kappa = theta / d_e the
+curvature); each fibre keeps a plastic strain eps_p,k, its stress is sigma_k = E (eps - eps_p,k)
+returned to |sigma_k| <= sigma_0 (perfect plasticity, elastic unloading), and the section carries
+
+    N = b sum_k w_k sigma_k,   M = b sum_k w_k sigma_k z_k.
+
+Limits (tests/test_section.py): pure bending follows the paper's eq. 12 (M0 = b sigma_0 h^2/6 at
+first yield, 1.5 M0 fully plastic) to 0.6 % of M0 at LAYERS = 16 with the exact elastic slope (the
+fully plastic moment comes out s = 1.002 times 1.5 M0); pure tension yields at N_p = sigma_0 b h
+exactly; fully plastic combinations lie on M / M_p + (N / N_p)^2 = 1 to the layers' resolution.
+
+Hysteresis: a fibre model has no single yield moment. Unloading from a plastic state is elastic
+with the exact slope; reversed yield starts after the moment has changed by 2 M0 (each fibre
+reverses on its own: the Bauschinger effect of a section, a kinematic-like reading), and the
+reversed branch tends to -1.5 M0 again. The isotropic reading of "small" mode
+(taichi_dem.sim.forces.plasticity) instead unloads elastically all the way to -M_bb(theta_B), the grown yield
+moment, so its loops are wider; both meet eq. 12 on a monotonic path. README "Large deflections"
+charts both loops (scenarios/section_loops.py).
+
+These are ``ti.func``s used by the solver (sim.forces.membrane) and by :func:`section_path`, which
+the tests and the README chart use, so both exercise the very same code.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+LAYERS = 16
+_SCALE = 1.0 / math.sqrt(1.0 - 1.0 / LAYERS**2)
+Z_MAX = _SCALE * (0.5 - 0.5 / LAYERS)   # outermost fibre / h
+
+
+@ti.func
+def layer_z(k, h):
+    """z of fibre k [m] for thickness h."""
+    return ti.static(_SCALE) * h * (-0.5 + (k + 0.5) * ti.static(1.0 / LAYERS))
+
+
+@ti.func
+def section_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0, h, b, virgin):
+    """Stresses of the fibres ep[c, i, j, off + k] (k < LAYERS, their plastic strains, updated)
+    at membrane strain eps and curvature kappa [1/m]. virgin = 1: no fibre has yielded yet,
+    and while the outermost fibre stays elastic the closed form is used (the same numbers: the
+    fibres reproduce the elastic section exactly).
+
+    Returns Vector([N [N], M [N m], plastic work of the update [J/m], stored energy [J/m],
+    1 if a fibre has yielded at some time]) per unit length of section.
+    """
+    eh = young * h
+    n = 0.0
+    m = 0.0
+    dwp = 0.0
+    u = 0.0
+    yielded = 1.0 - virgin
+    if virgin == 1 and young * (ti.abs(eps) + ti.static(Z_MAX) * h * ti.abs(kappa)) <= sigma0:
+        ei = eh * h * h / 12.0
+        n = b * eh * eps
+        m = b * ei * kappa
+        u = 0.5 * b * (eh * eps * eps + ei * kappa * kappa)
+    else:
+        wk = h * ti.static(1.0 / LAYERS)
+        for k in range(LAYERS):
+            z = layer_z(k, h)
+            epk = ep[c, i, j, off + k]
+            s = young * (eps + z * kappa - epk)
+            if ti.abs(s) > sigma0:
+                sg = ti.select(s > 0.0, 1.0, -1.0)
+                d = (ti.abs(s) - sigma0) / young
+                ep[c, i, j, off + k] = epk + sg * d
+                dwp += sigma0 * d * wk
+                s = sg * sigma0
+                yielded = 1.0
+            n += wk * s
+            m += wk * s * z
+            u += wk * s * s
+        n *= b
+        m *= b
+        dwp *= b
+        u *= 0.5 * b / young
+    return ti.Vector([n, m, dwp, u, yielded])
+
+
+@ti.func
+def section_energy(ep: ti.template(), c, i, j, off, eps, kappa, young, h, b, virgin):
+    """Stored elastic energy per unit length [J/m] at (eps, kappa) with the fibres' plastic
+    strains as they are (no update)."""
+    u = 0.0
+    if virgin == 1:
+        u = 0.5 * b * young * h * (eps * eps + h * h / 12.0 * kappa * kappa)
+    else:
+        wk = h * ti.static(1.0 / LAYERS)
+        for k in range(LAYERS):
+            e = eps + layer_z(k, h) * kappa - ep[c, i, j, off + k]
+            u += wk * e * e
+        u *= 0.5 * b * young
+    return u
+
+
+@ti.kernel
+def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.types.ndarray(),
+                 out: ti.types.ndarray(), young: ti.f64, sigma0: ti.f64, h: ti.f64, b: ti.f64):
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        virgin = 1
+        wp = 0.0
+        for q in range(eps.shape[0]):
+            r = section_update(ep, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin)
+            if r[4] > 0.5:
+                virgin = 0
+            wp += r[2]
+            out[q, 0] = r[0]
+            out[q, 1] = r[1]
+            out[q, 2] = wp
+            out[q, 3] = r[3]
+
+
+def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0) -> dict:
+    """Drive one layered section through the strain history (eps[q], kappa[q]) (arrays [-, 1/m])
+    with the solver's own fibre law.
+
+    Returns NumPy arrays "N" [N], "M" [N m] (resultants of a section of the given width),
+    "plastic_work" [J/m] (cumulative, per unit length of section) and "energy" [J/m] (stored
+    elastic energy) per entry. Needs Taichi initialised (see :func:`taichi_dem.init`).
+    """
+    from ..._checks import require_real
+    from ...backend import ensure_initialized
+
+    young = require_real("young", young, positive=True)
+    yield_stress = require_real("yield_stress", yield_stress, positive=True)
+    thickness = require_real("thickness", thickness, positive=True)
+    width = require_real("width", width, positive=True)
+    e = np.ascontiguousarray(eps, dtype=np.float64).ravel()
+    k = np.ascontiguousarray(kappa, dtype=np.float64).ravel()
+    if e.shape != k.shape:
+        raise ValueError(f"eps and kappa must have the same length (got {e.size} and {k.size})")
+    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
+        raise ValueError("eps and kappa must be finite")
+    ensure_initialized()
+    ep = np.zeros((1, 1, 1, LAYERS), dtype=np.float64)
+    out = np.zeros((e.size, 4), dtype=np.float64)
+    _path_kernel(e, k, ep, out, young, yield_stress, thickness, width)
+    return {"N": out[:, 0], "M": out[:, 1], "plastic_work": out[:, 2], "energy": out[:, 3]}

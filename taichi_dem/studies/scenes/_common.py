@@ -1,0 +1,195 @@
+"""Shared plumbing of the scenes: command-line options, output folders, figures."""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+log = logging.getLogger("taichi_dem")
+
+
+def frame_count(text: str) -> int:
+    """argparse type of --frames: a whole number >= 0, refused before any work starts."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number (allowed: 0, 1, 2, ...)") from None
+    if k < 0:
+        raise argparse.ArgumentTypeError(f"{k} is negative (allowed: 0 for no frames, or more)")
+    return k
+
+
+def require_positive(p: argparse.ArgumentParser, option: str, values, unit: str) -> None:
+    """Refuse (argparse usage error, status 2) an option value that is not a finite number > 0,
+    naming the option as the user typed it: ``--t-end must be > 0 s, got 0.0``."""
+    import math
+
+    for v in (values if isinstance(values, (list, tuple)) else [values]):
+        if not (math.isfinite(v) and v > 0):
+            p.error(f"{option} must be > 0 {unit}" + ("" if math.isfinite(v) else " and finite") + f", got {v!r}")
+
+
+def out_folder(text: str) -> str:
+    """argparse type of --out: a folder name, not an empty string."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} names no folder (give a path, e.g. outputs/run1)")
+    return text
+
+
+def parser(name: str, description: str, default_out: str, default_frames: int | None) -> argparse.ArgumentParser:
+    """The options every scene takes; default_frames=None: the scene writes no frames (no --frames)."""
+    p = argparse.ArgumentParser(prog=name, description=description)
+    p.add_argument("--out", type=out_folder, default=default_out, help=f"output folder (default: {default_out})")
+    if default_frames is not None:
+        p.add_argument("--frames", type=frame_count, default=default_frames,
+                       help=f"VTU frames per run, 0 for none (default: {default_frames})")
+    p.add_argument("--arch", default="cpu", help="Taichi backend: cpu, gpu, cuda, vulkan, metal (default: cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--keep", action="store_true",
+                   help="refuse to replace an earlier run's files in --out (default: replace them)")
+    p.add_argument("--reference", action="store_true",
+                   help=f"also copy the scene's pictures to {REFERENCE_DIR}/ (the committed reference pictures "
+                        f"the README shows; without it nothing there is touched)")
+    return p
+
+
+#: where the committed reference pictures live (relative to the working folder, like the outputs)
+REFERENCE_DIR = "outputs/reference"
+
+
+def copy_to_reference(paths, folder=REFERENCE_DIR) -> list:
+    """Copy the pictures ``paths`` into the reference folder (atomically each); only scripts given an
+    explicit --reference call this. Returns the paths written."""
+    import shutil
+
+    from ...io.export import atomic_path
+
+    dest = Path(folder)
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for src in paths:
+        src = Path(src)
+        target = dest / src.name
+        with atomic_path(target) as tmp:
+            shutil.copyfile(src, tmp)
+        print(f"replaced the reference picture {target}")
+        written.append(target)
+    return written
+
+
+def steps_for(name: str, t_end: float, dt: float, start: float = 0.0) -> int:
+    """The steps a run from ``start`` to ``t_end`` takes (Simulation.run rounds t_end up to whole
+    steps of ``dt``). A t_end less than one step past ``start`` is run as one step, and says so
+    (a warning naming the step it rounded up to); other roundings are logged at info level."""
+    import math
+
+    span = t_end - start
+    steps = max(1, int(math.ceil(span / dt - 1e-9)))
+    if span < dt * (1.0 - 1e-9):
+        log.warning("%s = %.6g s is less than one time step (dt = %.6g s): rounded up to 1 step, so the run "
+                    "ends at t = %.6g s", name, t_end, dt, start + dt)
+    elif abs(steps * dt - span) > 1e-9 * dt:
+        log.info("%s = %.6g s is not a whole number of steps of %.6g s: rounded up to %d steps (t = %.6g s)",
+                 name, t_end, dt, steps, start + steps * dt)
+    return steps
+
+
+def out_dir(path, keep: bool = False) -> Path:
+    """Prepare a scene's folder; a scene replaces its own earlier files unless keep=True."""
+    from ...io.export import prepare_out_dir
+
+    return prepare_out_dir(path, overwrite=not keep)
+
+
+def output_path(folder: Path, name: str) -> Path:
+    from ...io.export import register_output
+
+    return register_output(folder, name)
+
+
+def save_figure(fig, folder: Path, name: str) -> Path:
+    """Save a matplotlib figure atomically as folder/name and close it (export.save_figure)."""
+    from ...io.export import save_figure as save
+
+    return save(fig, folder, name)
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def max_rel_error(num, ref) -> float:
+    """max |num - ref| / max |ref|: the error measure of the paper's comparison figures."""
+    import numpy as np
+
+    return float(np.max(np.abs(np.asarray(num) - np.asarray(ref))) / np.max(np.abs(ref)))
+
+
+def resolution_study(name: str, simulate, resolutions, *, out, frames, arch, keep, progress, label, reference,
+                     static, xlabel, ylabel, title, copy_reference: bool = False) -> dict:
+    """Run ``simulate(n, ...)`` -> (t*, w*, exact w*, result, sim) for each resolution; write one CSV
+    per run, VTU frames under ``n{n}/`` and one comparison chart; return the summary."""
+    import numpy as np
+
+    import taichi_dem as td
+
+    td.init(arch)
+    folder = out_dir(out, keep)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    summary = {"scene": name, "runs": []}
+    handles, exact = [], None
+    for k, n in enumerate(resolutions):
+        if not frames and not keep:
+            from ...io.export import clear_out_dir
+
+            clear_out_dir(folder / f"n{n}")   # no stale frames of an earlier run next to the new CSV
+        tstar, wstar, wref, res, sim = simulate(n, frames=frames, out_dir=folder / f"n{n}" if frames else None,
+                                                progress=progress, overwrite=not keep)
+        err = max_rel_error(wstar, wref)
+        res.to_csv(output_path(folder, f"{name}_n{n}.csv"))
+        summary["runs"].append({"points": n, "max_error": err, "peak_w_star": float(wstar.max()),
+                                "steps": res.info["steps"], "dt": sim.dt, "wall_time_s": res.info["wall_time_s"],
+                                "energy_error": float(np.abs(res.series["energy_error"]).max())})
+        if k == 0:
+            exact = (tstar, wref)
+        handles += ax.plot(tstar, wstar, lw=1.2, label=f"DEM, {label(n)} (max error {100 * err:.2f} %)")
+        sim.close()
+    # the exact solution on top of the DEM curves (thin, dashed), so it is never hidden under them
+    handles = ax.plot(*exact, "k--", lw=1.0, zorder=5, label=reference) + handles
+    handles.append(ax.axhline(static[0], color="gray", ls=":", lw=1, label=static[1]))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
+    png = save_figure(fig, folder, f"{name}.png")
+    if copy_reference:
+        copy_to_reference([png])
+    peaks = [r["peak_w_star"] for r in summary["runs"]]
+    summary["paper_remark_reproduced"] = bool(all(np.diff(peaks) > 0))
+    return summary
+
+
+def resolution_report(summary: dict, what: str, label) -> str:
+    lines = [f"{summary['scene']}: max error of the {what} (relative to its peak)"]
+    for r in summary["runs"]:
+        lines.append(f"  {label(r['points']):>9s}: max error {100 * r['max_error']:6.3f} %   peak w* "
+                     f"{r['peak_w_star']:.5f}   {r['steps']} steps, dt = {r['dt']:.3g} s, "
+                     f"energy balance {r['energy_error']:.1e}")
+    lines.append("  paper's remark (fewer elements -> smaller amplitude): "
+                 + ("reproduced" if summary["paper_remark_reproduced"] else
+                    "NOT reproduced: with fewer points the peak is larger here"))
+    return "\n".join(lines)
+
+
+def resolution_main(module, argv):
+    args = parser(module.NAME, module.DESCRIPTION, module.DEFAULT_OUT, 20).parse_args(argv)
+    summary = module.run(args.out, args.frames, args.arch, keep=args.keep,
+                         progress=False if args.no_progress else None, reference=args.reference)
+    print(module.report(summary))
+    return summary

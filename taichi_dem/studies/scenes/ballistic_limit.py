@@ -1,0 +1,157 @@
+"""Ballistic limit of the Table 1 plate: residual ball speed against impact speed, with the
+Recht-Ipson fit v_r = a (v_i^p - v_bl^p)^(1/p), for each open modelling choice (fracture of a
+joint or of a whole element; Hertz or linear contact), so the chart shows how much each choice
+moves the result.
+"""
+from __future__ import annotations
+
+
+import numpy as np
+
+from . import _common as C
+
+NAME = "ballistic_limit"
+DESCRIPTION = "Residual speed vs impact speed and the Recht-Ipson ballistic limit, per modelling option"
+DEFAULT_OUT = "outputs/ballistic_limit"
+SPEEDS = (50, 100, 150, 200, 250, 300, 350, 400, 500, 600, 800)
+OPTIONS = (("joint", "hertz"), ("element", "hertz"), ("joint", "linear"), ("element", "linear"))
+
+
+def impact_outcomes(runs, t_max: float = 800e-6, segment: float = 25e-6) -> list:
+    """Run the impacts ``runs`` = [(speed, fracture_mode, contact_law), ...] as ONE Ensemble (one
+    compiled program and one launch per sample for all impacts of an option), each until its ball
+    is decided (through the plate and moving away, or moving back up, not touching) or t_max;
+    the outcome is judged every ``segment`` seconds."""
+    import taichi_dem as td
+
+    from ...run.stop import met_plate
+    from .ball_impact import table1_case
+
+    cases = [table1_case(v, fracture_mode=mode, contact_law=law) for v, mode, law in runs]
+    ens = td.Ensemble(cases)
+    try:
+        results = ens.run(t_max, samples=max(1, int(round(t_max / segment))), stop=td.stop.ball_decided)
+    finally:
+        ens.close()
+    rows = []
+    for (v, mode, law), case, res in zip(runs, cases, results):
+        state = {"case": case, "ball_position": res.ball_position[-1], "ball_velocity": res.ball_velocity[-1],
+                 "contact_force": res.series["contact_force"][-1]}
+        outcome = td.stop.ball_outcome(state)
+        if not met_plate(res):
+            outcome = "no contact"      # the ball has not reached the plate by t_max
+        vz = float(res.ball_velocity[-1, 2])
+        rows.append({"speed": float(v), "fracture_mode": mode, "contact_law": law,
+                     "outcome": outcome if outcome != "embedded" else "undecided",
+                     "residual_speed": -vz if outcome == "perforation" else 0.0,
+                     "time_us": float(res.t[-1]) * 1e6, "plastic_work": float(res.series["plastic_work"][-1]),
+                     "broken_joints": int(res.series["broken_joints"][-1]),
+                     "energy_error": float(res.series["energy_error"][-1])})
+    return rows
+
+
+def impact_outcome(speed: float, fracture_mode: str = "joint", contact_law: str = "hertz",
+                   t_max: float = 800e-6, segment: float = 25e-6) -> dict:
+    """One impact (see :func:`impact_outcomes`)."""
+    return impact_outcomes([(speed, fracture_mode, contact_law)], t_max, segment)[0]
+
+
+def recht_ipson_fit(v_i, v_r) -> dict:
+    """Least-squares fit of v_r = a (v_i^p - v_bl^p)^(1/p) (0 below v_bl) by a grid over (v_bl, p)
+    with the best a in closed form for each pair. Returns a, p, v_bl and the rms residual."""
+    v_i, v_r = np.asarray(v_i, float), np.asarray(v_r, float)
+    through = v_r > 0
+    if not through.any():
+        return {"a": None, "p": None, "v_bl": None, "rms": None, "note": "no perforation in the sweep"}
+    lo = v_i[~through].max() if (~through).any() else 0.0
+    hi = v_i[through].min()
+    best = None
+    for v_bl in np.linspace(lo, hi, 201)[:-1] if hi > lo else [lo]:
+        for p in np.linspace(1.0, 6.0, 101):
+            g = np.where(v_i > v_bl, np.maximum(v_i**p - v_bl**p, 0.0) ** (1.0 / p), 0.0)
+            a = float(g @ v_r / (g @ g)) if g @ g > 0 else 0.0
+            rms = float(np.sqrt(np.mean((a * g - v_r) ** 2)))
+            if best is None or rms < best["rms"]:
+                best = {"a": a, "p": float(p), "v_bl": float(v_bl), "rms": rms}
+    best["bracket"] = [float(lo), float(hi)]
+    return best
+
+
+def run(out=DEFAULT_OUT, frames: int = 0, arch: str = "cpu", speeds=SPEEDS, options=OPTIONS, keep: bool = False,
+        progress=None, reference: bool = False) -> dict:
+    """Run the sweep into ``out``; ``reference=True`` also copies its picture to outputs/reference/."""
+    import taichi_dem as td
+
+    td.init(arch)
+    folder = C.out_dir(out, keep)
+    rows = impact_outcomes([(v, mode, law) for mode, law in options for v in speeds])
+    fits = {}
+    for mode, law in options:
+        pts = [r for r in rows if r["fracture_mode"] == mode and r["contact_law"] == law]
+        fits[f"{mode}/{law}"] = recht_ipson_fit([p["speed"] for p in pts], [p["residual_speed"] for p in pts])
+    png = chart(rows, fits, options, speeds, folder)
+    if reference:
+        C.copy_to_reference([png])
+    summary = {"scene": NAME, "runs": rows, "fits": fits}
+    from ...io.export import write_json
+
+    write_json(folder, "ballistic_limit.json", summary)
+    return summary
+
+
+def chart(rows, fits, options, speeds, folder):
+    """Residual speed against impact speed with the fitted curves: ballistic_limit.png."""
+    plt = C.pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    vv = np.linspace(0, max(speeds), 400)
+    for k, (mode, law) in enumerate(options):
+        key = f"{mode}/{law}"
+        pts = [r for r in rows if r["fracture_mode"] == mode and r["contact_law"] == law]
+        line, = ax.plot([p["speed"] for p in pts], [p["residual_speed"] for p in pts], "o", ms=5,
+                        label=f"{key}: v_bl = " + (f"{fits[key]['v_bl']:.0f} m/s" if fits[key]["v_bl"] else "none"))
+        f = fits[key]
+        if f["v_bl"] is not None:
+            g = np.where(vv > f["v_bl"], np.maximum(vv ** f["p"] - f["v_bl"] ** f["p"], 0) ** (1 / f["p"]), 0)
+            ax.plot(vv, f["a"] * g, "-", color=line.get_color(), lw=1)
+    ax.plot(vv, vv, "k:", lw=0.8, label="v_r = v_i (no plate)")
+    ax.axvline(200, color="gray", ls="--", lw=0.8)
+    ax.text(212, 0.45 * max(speeds), "paper: perforates at 200 m/s", fontsize=8, color="gray", rotation=90, va="center")
+    ax.set_xlabel("impact speed v_i [m/s]")
+    ax.set_ylabel("residual speed v_r [m/s]")
+    ax.set_title("Table 1 plate: ballistic limit per modelling option (Recht-Ipson fits)")
+    ax.legend(fontsize=7, loc="upper left")
+    return C.save_figure(fig, folder, "ballistic_limit.png")
+
+
+def report(s: dict) -> str:
+    L = [f"{NAME}: Recht-Ipson fits v_r = a (v_i^p - v_bl^p)^(1/p)"]
+    for key, f in s["fits"].items():
+        if f["v_bl"] is None:
+            L.append(f"  {key:15s}: no perforation up to {max(r['speed'] for r in s['runs']):.0f} m/s")
+        else:
+            L.append(f"  {key:15s}: v_bl = {f['v_bl']:.0f} m/s (between {f['bracket'][0]:.0f} and "
+                     f"{f['bracket'][1]:.0f} m/s), a = {f['a']:.3f}, p = {f['p']:.2f}, rms {f['rms']:.1f} m/s")
+    stopped200 = [r for r in s["runs"] if r["speed"] == 200]
+    for r in stopped200:
+        L.append(f"  200 m/s with {r['fracture_mode']}/{r['contact_law']}: {r['outcome']}"
+                 + (f", residual {r['residual_speed']:.0f} m/s" if r["outcome"] == "perforation" else ""))
+    return "\n".join(L)
+
+
+def main(argv=None):
+    p = C.parser(NAME, DESCRIPTION, DEFAULT_OUT, None)   # a sweep writes no frames
+    p.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="impact speeds [m/s]")
+    p.add_argument("--options", nargs="+", default=[f"{m}/{c}" for m, c in OPTIONS],
+                   help="fracture_mode/contact_law pairs, e.g. joint/hertz element/linear")
+    args = p.parse_args(argv)
+    C.require_positive(p, "--speeds", args.speeds, "m/s each")
+    opts = []
+    for o in args.options:
+        mode, _, law = o.partition("/")
+        if mode not in ("joint", "element") or law not in ("hertz", "linear"):
+            p.error(f"--options {o!r}: use fracture_mode/contact_law with joint|element and hertz|linear")
+        opts.append((mode, law))
+    summary = run(args.out, 0, args.arch, tuple(args.speeds), tuple(opts), keep=args.keep,
+                  progress=False if args.no_progress else None, reference=args.reference)
+    print(report(summary))
+    return summary

@@ -16,7 +16,7 @@ from scipy import integrate, optimize
 
 from taichi_dem.model import exact as ex
 
-EXACT_PY = pathlib.Path(__file__).resolve().parents[1] / "taichi_dem" / "exact.py"
+EXACT_PY = pathlib.Path(__file__).resolve().parents[1] / "taichi_dem" / "model" / "exact.py"
 
 # A steel strip used for the dimensional checks.
 STEEL_BEAM = dict(E=210e9, I=0.02 * 0.002**3 / 12.0, rho=7850.0, A=0.02 * 0.002, L=0.3, P=1.5)
@@ -38,6 +38,23 @@ def test_exact_module_imports_without_taichi_or_side_effects():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "ok"  # nothing printed on import
+
+
+def test_the_model_package_is_plain_python():
+    """taichi_dem.model (what a case is: materials, plates, loads, the ball, Case, the structure
+    key and parameter rows, closed forms) imports neither Taichi nor SciPy."""
+    code = (
+        "import sys, pkgutil, importlib, taichi_dem.model as m\n"
+        "names = [i.name for i in pkgutil.iter_modules(m.__path__, 'taichi_dem.model.')]\n"
+        "[importlib.import_module(n) for n in names]\n"
+        "assert len(names) >= 7, names\n"
+        "assert 'taichi' not in sys.modules, 'taichi_dem.model imported taichi'\n"
+        "assert 'scipy' not in sys.modules, 'taichi_dem.model imported scipy'\n"
+        "print('ok')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
 
 
 def test_exact_module_exports_exactly_its_public_references():

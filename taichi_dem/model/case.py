@@ -169,7 +169,7 @@ class Case:
             if fracture_mode != "element":
                 missing.append(f"fracture_mode='element' (got {fracture_mode!r})")
             if not mat.breakable:
-                missing.append("a material with a fracture_strain")
+                missing.append("a material with a fracture_strain or fracture_toughness")
             if ball is None:
                 missing.append("a ball")
             if missing:

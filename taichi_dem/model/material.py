@@ -1,4 +1,4 @@
-"""Material of the plate: elastic constants, optional yield stress and fracture strain."""
+"""Material of the plate: elastic constants, optional yield stress and a fracture rule."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -17,7 +17,17 @@ class Material:
                      D = E h^3 / (12 (1 - nu^2)); beams ignore nu.
     yield_stress:    sigma_0 [Pa] or None (elastic). Switches on the elastic-perfectly plastic
                      moment-angle law of eqs. (8)-(12).
-    fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None (no fracture).
+    fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None. The paper's rule:
+                     a joint of length d breaks at the angle theta_d = 2 eps_d d / h, so the
+                     energy a broken joint dissipates per unit crack area shrinks with the grid.
+    fracture_toughness: G_c, energy per unit area of crack [J/m^2], or None: the rule with a length
+                     scale (crack band). Each joint's critical angle follows from its own law and
+                     its length, so that breaking it under a monotonic load dissipates G_c times
+                     the crack area it opens (its width times h) on every grid: the plastic work
+                     of the joint plus the elastic energy its break releases. In von Karman mode
+                     with section points, the critical surface strain of a link of length d is
+                     the one at which its fibres have taken G_c / d per unit volume in uniaxial
+                     tension. Give at most one of fracture_strain and fracture_toughness.
     """
 
     young: float
@@ -25,6 +35,7 @@ class Material:
     poisson: float = 0.0
     yield_stress: Optional[float] = None
     fracture_strain: Optional[float] = None
+    fracture_toughness: Optional[float] = None
 
     def __post_init__(self):
         object.__setattr__(self, "young", require_real("Material.young", self.young, positive=True))
@@ -42,6 +53,14 @@ class Material:
         if self.fracture_strain is not None:
             object.__setattr__(self, "fracture_strain",
                                require_real("Material.fracture_strain", self.fracture_strain, positive=True))
+        if self.fracture_toughness is not None:
+            object.__setattr__(self, "fracture_toughness",
+                               require_real("Material.fracture_toughness (G_c [J/m^2])", self.fracture_toughness, positive=True))
+            if self.fracture_strain is not None:
+                raise ValueError(
+                    f"Material: give fracture_strain (the paper's rule, theta_d = 2 eps_d d / h) or "
+                    f"fracture_toughness (G_c per unit crack area), not both; got fracture_strain="
+                    f"{self.fracture_strain!r}, fracture_toughness={self.fracture_toughness!r}")
 
     @property
     def plastic(self) -> bool:
@@ -49,4 +68,4 @@ class Material:
 
     @property
     def breakable(self) -> bool:
-        return self.fracture_strain is not None
+        return self.fracture_strain is not None or self.fracture_toughness is not None

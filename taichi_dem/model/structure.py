@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -28,14 +29,15 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(35), 38, 42, 46)
+ EPS_DY, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(36), 39, 43, 47)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
 # w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
 # NODE_MASS: 0 = tributary masses rho h a_i b_j, else the mass of every node [kg] (element spheres);
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
-# twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D: thickness h [m], yield stress
-# sigma_0 [Pa] and fracture surface strain eps_d of the layered sections (von Karman, Structure.sections)
+# twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D, EPS_DY: thickness h [m], yield
+# stress sigma_0 [Pa] and fracture surface strain of the layered sections of the x and y links
+# (von Karman, Structure.sections; equal unless fracture_toughness makes them depend on the link length)
 
 
 def load_slots(n_loads: int) -> int:
@@ -167,6 +169,53 @@ def contact_constant(case) -> float:
     return float(hertz_stiffness(e_star, r_star))
 
 
+def joint_work(theta: float, k: float, theta0: Optional[float], m0: Optional[float]) -> float:
+    """Work per unit width [J/m] of a joint of stiffness k per unit width [N m/m] taken
+    monotonically to the angle theta along its backbone: 1/2 k theta^2 while elastic (theta0 None:
+    no yield), else 1/2 M0 theta_0 + int_{theta_0}^{theta} 1.5 M0 (1 - theta_0^2 / (3 t^2)) dt
+    (eq. 12) = 1.5 M0 theta - 1.5 M0 theta_0 + 0.5 M0 theta_0^2 / theta."""
+    theta = abs(theta)
+    if theta0 is None or theta <= theta0:
+        return 0.5 * k * theta * theta
+    return m0 * (1.5 * theta - 1.5 * theta0 + 0.5 * theta0 * theta0 / theta)
+
+
+def critical_angle(mat, rigidity: float, d: float, h: float) -> float:
+    """theta_d of a bending joint of length d [m] (small mode): the paper's 2 eps_d d / h (eq. 14),
+    or with ``mat.fracture_toughness`` the angle at which the joint's work along its backbone
+    (:func:`joint_work`, k = D / d per unit width) is G_c h, the energy of the crack of area
+    (width x h) its break opens."""
+    if mat.fracture_toughness is None:
+        return 2.0 * mat.fracture_strain * d / h
+    k = rigidity / d
+    target = mat.fracture_toughness * h                  # [J/m] per unit joint width
+    theta_el = math.sqrt(2.0 * target / k)
+    if not mat.plastic:
+        return theta_el
+    m0 = mat.yield_stress * h**2 / 6.0
+    theta0 = m0 / k
+    if theta_el <= theta0:                            # breaks before it yields
+        return theta_el
+    # 1.5 theta^2 - (1.5 theta_0 + g) theta + 0.5 theta_0^2 = 0, g = G_c h / M0: the larger root
+    b = 1.5 * theta0 + target / m0
+    return (b + math.sqrt(b * b - 3.0 * theta0 * theta0)) / 3.0
+
+
+def critical_strain(mat, d: float, h: float) -> float:
+    """Fracture surface strain of the section points of a link of length d [m] (von Karman mode):
+    the material's eps_d, or with ``mat.fracture_toughness`` the uniaxial strain at which a fibre has
+    taken G_c / d per unit volume (the crack band of one link): sqrt(2 G_c / (E d)) elastic, and
+    G_c / (d sigma_0) + sigma_0 / (2 E) once it yields (elastic-perfectly plastic fibres)."""
+    if mat.fracture_toughness is None:
+        return mat.fracture_strain
+    g = mat.fracture_toughness / d                       # [J/m^3]
+    e = mat.young
+    eps_el = math.sqrt(2.0 * g / e)
+    if not mat.plastic or eps_el <= mat.yield_stress / e:
+        return eps_el
+    return g / mat.yield_stress + mat.yield_stress / (2.0 * e)
+
+
 def parameters(case, dt: float) -> np.ndarray:
     """The parameter row of one case (N_PARAMS floats; see the column names above)."""
     p = case.plate
@@ -197,7 +246,8 @@ def parameters(case, dt: float) -> np.ndarray:
         row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
         row[THICK] = h
         row[SIG0] = mat.yield_stress if mat.plastic else 0.0
-        row[EPS_D] = mat.fracture_strain if mat.breakable else 0.0
+        if mat.breakable:
+            row[EPS_D], row[EPS_DY] = critical_strain(mat, dx, h), critical_strain(mat, dy, h)
     if mat.plastic:
         # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
         row[M0W] = mat.yield_stress * h**2 / 6.0
@@ -208,9 +258,8 @@ def parameters(case, dt: float) -> np.ndarray:
         if not beam:
             row[TH0T] = 2.0 * row[M0W] / row[KT]
     if mat.breakable:
-        # theta_d = 2 eps_d d_e / h   (eq. 14)
-        row[THDX] = 2.0 * mat.fracture_strain * dx / h
-        row[THDY] = 2.0 * mat.fracture_strain * dy / h
+        row[THDX] = critical_angle(mat, D, dx, h)
+        row[THDY] = critical_angle(mat, D, dy, h)
         row[ELEMENT_MODE] = float(case.breaks_elements)   # what fails: a joint (0) or its element (1)
         # a failed element no longer meets the ball (1) or keeps its contact sphere (0)
         row[VANISH] = float(case.breaks_elements and case.failed_elements == "vanish")

@@ -554,7 +554,7 @@ COLUMN_UNITS = {
     "ball_vy": "m/s", "ball_vz": "m/s", "ball_z": "m",
     # the parameters of taichi_dem.studies.ballistic.table1_row (and the studies' make_case)
     "speed": "m/s", "grid": "nodes a side", "offset_x": "m", "offset_y": "m", "yield_stress": "Pa",
-    "fracture_strain": "1", "dt": "s", "contact_scale": "1",
+    "fracture_strain": "1", "fracture_toughness": "J/m^2", "dt": "s", "contact_scale": "1",
 }
 
 #: what the columns of a sweep file (runs.csv) hold, for the README and outputs/README.md

@@ -40,7 +40,7 @@ breaks (so the links next to it carry nothing).
 import taichi as ti
 
 from .section import LAYERS, section_energy, section_update
-from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, GH, HELD, INV_DX, INV_DY, SIG0, THICK
+from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HELD, INV_DX, INV_DY, SIG0, THICK
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
@@ -161,11 +161,12 @@ class MembraneJoints:
         return (self.uy[c, i, j + 1] - self.uy[c, i, j]) * prm[INV_DY] + 0.5 * s * s, s
 
     @ti.func
-    def _reaches_eps_d(self, prm: ti.template(), eps, kappa):
-        """1 if the surface strain |eps| + h/2 |kappa| of a section point has reached eps_d."""
+    def _reaches_eps_d(self, prm: ti.template(), eps, kappa, axis):
+        """1 if the surface strain |eps| + h/2 |kappa| of a section point of a link along axis
+        (0: x, 1: y; run-time) has reached that link's eps_d."""
         b = 0
         if ti.static(self.breakable):
-            b = int(ti.abs(eps) + 0.5 * prm[THICK] * ti.abs(kappa) >= prm[EPS_D])
+            b = int(ti.abs(eps) + 0.5 * prm[THICK] * ti.abs(kappa) >= ti.select(axis == 0, prm[EPS_D], prm[EPS_DY]))
         return b
 
     @ti.func
@@ -184,7 +185,7 @@ class MembraneJoints:
             h = prm[THICK]
             virgin = int((f & PLASTIC_BIT) == 0)
             if ti.static(self.breakable):
-                if brk == 1 or self._reaches_eps_d(prm, eps, kappa) == 1:
+                if brk == 1 or self._reaches_eps_d(prm, eps, kappa, q // 2) == 1:
                     e_n = self.hs[c, i, j, 4 * q + 2]
                     k_n = self.hs[c, i, j, 4 * q + 3]
                     work = 0.25 * d * (self.hs[c, i, j, 4 * q] * (eps - e_n) + self.hs[c, i, j, 4 * q + 1] * (kappa - k_n))
@@ -359,21 +360,21 @@ class MembraneJoints:
                 if i > 0:
                     if (self.hf[c, i - 1, j, 1] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i - 1, j)
-                        f |= self._reaches_eps_d(prm, eps, kx)
+                        f |= self._reaches_eps_d(prm, eps, kx, 0)
                 if i < self._nx(prm) - 1:
                     if (self.hf[c, i, j, 0] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i, j)
-                        f |= self._reaches_eps_d(prm, eps, kx)
+                        f |= self._reaches_eps_d(prm, eps, kx, 0)
                 if ti.static(not self.beam):
                     ky = self._theta_y(c, prm, i, j) * prm[INV_DY]
                     if j > 0:
                         if (self.hf[c, i, j - 1, 3] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j - 1)
-                            f |= self._reaches_eps_d(prm, eps, ky)
+                            f |= self._reaches_eps_d(prm, eps, ky, 1)
                     if j < self._ny(prm) - 1:
                         if (self.hf[c, i, j, 2] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j)
-                            f |= self._reaches_eps_d(prm, eps, ky)
+                            f |= self._reaches_eps_d(prm, eps, ky, 1)
                 if ti.static(self.with_ball):
                     if f == 1 and was == 0:
                         self.diag[c, FRACTURE] += self._released_contact(c, prm, i, j)

@@ -32,10 +32,12 @@ SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
 def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint", contact_law: str = "hertz",
                 dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
                 contact_modulus=None, gap: float = 1e-4, offset_x: float = 0.0, offset_y: float = 0.0,
-                yield_stress=None, fracture_strain=None, **case_kwargs):
+                yield_stress=None, fracture_strain=None, fracture_toughness=None, **case_kwargs):
     """The Table 1 scene as a :class:`~taichi_dem.Case`: the ball above the centre (moved by
     ``offset_x``, ``offset_y`` [m]), moving down at ``speed`` m/s. ``yield_stress`` [Pa] and
-    ``fracture_strain`` replace Table 1's values (for scattered inputs); further keywords go to
+    ``fracture_strain`` replace Table 1's values (for scattered inputs); ``fracture_toughness``
+    (G_c [J/m^2]) replaces the paper's strain rule by the rule with a length scale (see
+    :class:`~taichi_dem.Material`); further keywords go to
     the Case (safety, allow_unstable, initial_deflection, initial_velocity, element_mass,
     failed_elements, twisting)."""
     import taichi_dem as td
@@ -45,8 +47,11 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     p = TABLE1
     ys = p["yield_stress"] if yield_stress is None else yield_stress
     ef = p["fracture_strain"] if fracture_strain is None else fracture_strain
-    mat = td.Material(young=p["young"], density=p["density"], yield_stress=ys if plastic else None,
-                      fracture_strain=ef if breakable else None)
+    if fracture_toughness is not None:
+        breaks = dict(fracture_toughness=fracture_toughness if breakable else None)
+    else:
+        breaks = dict(fracture_strain=ef if breakable else None)
+    mat = td.Material(young=p["young"], density=p["density"], yield_stress=ys if plastic else None, **breaks)
     plate = td.Plate(size=(p["size"], p["size"]), shape=shape, thickness=p["thickness"], material=mat, edges=SS)
     r_e = 0.5 * plate.dx
     c = 0.5 * p["size"]

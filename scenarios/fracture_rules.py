@@ -1,0 +1,145 @@
+"""Does the ballistic limit converge with the grid? The Table 1 impact (joint fracture, Hertz
+contact) with two fracture rules, on grids of 21 to 81 points a side:
+
+  strain     the paper's: a joint of length dx breaks at theta_d = 2 eps_d dx / h (eps_d = 0.09),
+             a rule without a length scale: the energy a broken joint dissipates per unit crack
+             area falls with dx;
+  toughness  Material(fracture_toughness=G_c): each joint breaks once it has taken G_c per unit
+             crack area (its plastic work plus the elastic energy its break releases), the same
+             on every grid. G_c is set so that both rules agree on the paper's 21 x 21 grid
+             (the work of a Table 1 joint taken to the paper's theta_d there, per unit crack area).
+
+For each grid and rule: v_bl by batched bisection to +-tol m/s, runs continued until decided
+(t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included: one rule
+on every grid), and at the lowest perforating speed of the search: the fracture energy, the plastic
+work, the broken joints and the crack length they make (broken joints x dx). Both kinematics: the
+paper's small deflections, and von Karman (membrane action) where affordable.
+
+    python scenarios/fracture_rules.py                      # small 21..81, von Karman 21..41
+    python scenarios/fracture_rules.py --grids 21 41 --kinematics small
+    python scenarios/fracture_rules.py --quick              # 7 and 9 points, tol 25 m/s (< 1 min)
+
+Writes outputs/fracture_rules/fracture_rules.json (updated after every search; a rerun reuses the
+runs in runs.csv) and fracture_rules.png.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import taichi_dem as td
+from taichi_dem import ballistic
+from taichi_dem.model.structure import joint_work
+from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
+
+RULES = ("strain", "toughness")
+
+
+def matched_toughness(grid: int = 21) -> float:
+    """G_c [J/m^2] with which a Table 1 joint on a ``grid``-point plate breaks at the paper's
+    theta_d = 2 eps_d dx / h: its work along the backbone up to there, per unit crack area."""
+    h, e, s0 = TABLE1["thickness"], TABLE1["young"], TABLE1["yield_stress"]
+    dx = TABLE1["size"] / (grid - 1)
+    k = e * h**3 / 12.0 / dx
+    m0 = s0 * h**2 / 6.0
+    theta_d = 2.0 * TABLE1["fracture_strain"] * dx / h
+    return joint_work(theta_d, k, m0 / k, m0) / h
+
+
+def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: float):
+    """The Table 1 impact at ``speed`` on ``grid`` points a side with the fracture ``rule``."""
+    extra = {"fracture_toughness": toughness} if rule == "toughness" else {}
+    return table1_case(speed, shape=(grid, grid), dt=None, kinematics=kinematics, **extra)
+
+
+def _at_limit(lim: dict, grid: int) -> dict:
+    """What the lowest perforating run of a search measured."""
+    runs = sorted((r for r in lim["runs"] if r.get("outcome") == "perforation"), key=lambda r: r["speed"])
+    if not runs:
+        return {}
+    r = runs[0]
+    dx = TABLE1["size"] / (grid - 1)
+    return {"speed": r["speed"], "fracture_energy": r.get("fracture_energy"), "plastic_work": r.get("plastic_work"),
+            "broken_joints": r.get("broken_joints"), "crack_length": None if r.get("broken_joints") is None
+            else float(r["broken_joints"]) * dx, "residual_speed": r.get("residual_speed")}
+
+
+def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    g_c = matched_toughness(21)
+    res = {"toughness_J_per_m2": g_c, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
+    for kin, ns in grids.items():
+        for n in ns:
+            for rule in RULES:
+                t0 = time.perf_counter()
+                lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
+                                      out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
+                                      toughness=g_c)
+                entry = {"kinematics": kin, "grid": n, "rule": rule, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
+                         "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
+                res["searches"].append(entry)
+                print(f"{kin:10s} {n:3d} {rule:9s} v_bl {entry['v_bl']} {entry['bracket']} "
+                      f"({entry['seconds']:.0f} s) {entry['at_limit']} {lim['note'] or ''}", flush=True)
+                _write(out, res)
+    chart(res, out)
+    return res
+
+
+def _write(out: Path, data: dict):
+    from taichi_dem.io.export import write_json
+
+    write_json(out, "fracture_rules.json", data)
+
+
+def chart(res: dict, out: Path):
+    from taichi_dem.studies.scenes._common import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    for kin, ls in (("small", "-"), ("von_karman", "--")):
+        for rule, mk in (("strain", "o"), ("toughness", "s")):
+            rows = sorted((s for s in res["searches"] if s["kinematics"] == kin and s["rule"] == rule
+                           and s["v_bl"] is not None), key=lambda s: s["grid"])
+            if not rows:
+                continue
+            n = [s["grid"] for s in rows]
+            label = f"{kin}, {rule}"
+            axes[0].plot(n, [s["v_bl"] for s in rows], ls, marker=mk, label=label)
+            lim = [s["at_limit"] for s in rows]
+            axes[1].plot(n, [a.get("fracture_energy") or math.nan for a in lim], ls, marker=mk, label=label)
+            axes[2].plot(n, [a.get("plastic_work") or math.nan for a in lim], ls, marker=mk, label=label)
+    axes[0].axhline(200.0, color="0.6", lw=0.8)
+    axes[0].set(xlabel="points a side", ylabel="ballistic limit v_bl [m/s]", title="v_bl (+-%g m/s)" % res["tol"])
+    axes[1].set(xlabel="points a side", ylabel="fracture energy [J]", title="at the lowest perforating speed")
+    axes[2].set(xlabel="points a side", ylabel="plastic work [J]", title="at the lowest perforating speed")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Table 1 impact: the paper's strain rule against G_c = {res['toughness_J_per_m2'] / 1e3:.1f} kJ/m^2")
+    fig.tight_layout()
+    save_figure(fig, out, "fracture_rules.png")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--grids", type=int, nargs="+", help="points a side (default: 21 31 41 61 81 small, 21 41 von Karman)")
+    ap.add_argument("--kinematics", choices=("small", "von_karman", "both"), default="both")
+    ap.add_argument("--tol", type=float, default=1.0)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default="outputs/fracture_rules")
+    a = ap.parse_args(argv)
+    td.init()
+    if a.quick:
+        grids, tol = {"small": [7, 9]}, 25.0
+    else:
+        grids = {"small": a.grids or [21, 31, 41, 61, 81], "von_karman": a.grids or [21, 41]}
+        tol = a.tol
+    if a.kinematics != "both":
+        grids = {k: v for k, v in grids.items() if k == a.kinematics} or {a.kinematics: a.grids or [7, 9]}
+    run(grids, tol, Path(a.out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""The fracture rule with a length scale (Material.fracture_toughness, G_c per unit crack area): each
+joint's critical angle is set from its own law and length so that breaking it dissipates G_c
+times the crack area it opens, on every grid; the paper's rule (fracture_strain) dissipates an
+energy per crack area proportional to the joint length instead."""
+import math
+
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem.model.structure import critical_angle, critical_strain, joint_work
+from taichi_dem.sim.forces.plasticity import moment_angle_path
+
+E, RHO, H = 70e9, 2700.0, 0.004
+G_C = 2.0e3          # J/m^2
+
+
+@pytest.mark.parametrize("yield_stress", [None, 300e6])
+@pytest.mark.parametrize("n", [11, 21, 41, 81, 161])
+def test_the_joints_own_law_does_g_c_h_of_work_up_to_the_critical_angle(n, yield_stress):
+    """Drive one joint of the solver's law (its return map, a Taichi kernel) from 0 to theta_d
+    and integrate M dtheta: the work per unit width is G_c h on every grid, elastic (where theta_d
+    grows as sqrt(dx)) and plastic (where theta_d tends to a limit as dx -> 0)."""
+    mat = td.Material(young=E, density=RHO, yield_stress=yield_stress, fracture_toughness=G_C)
+    dx = 0.2 / (n - 1)
+    rigidity = E * H**3 / 12.0
+    theta_d = critical_angle(mat, rigidity, dx, H)
+    k = rigidity / dx
+    m0 = 1e300 if yield_stress is None else yield_stress * H**2 / 6.0
+    theta = np.linspace(0.0, theta_d, 200_001)
+    m = moment_angle_path(theta, k=k, m0=m0)["moment"]
+    work = float(np.sum(0.5 * (m[1:] + m[:-1]) * np.diff(theta)))
+    assert work == pytest.approx(G_C * H, rel=1e-6)
+    theta0 = None if yield_stress is None else m0 / k
+    assert joint_work(theta_d, k, theta0, m0) == pytest.approx(G_C * H, rel=1e-12)
+
+
+def test_the_critical_fibre_strain_takes_g_c_over_d_per_unit_volume():
+    """Section points (von Karman): a fibre pulled to the critical strain of a link of length d
+    has taken G_c / d per unit volume (elastic-perfectly plastic: sigma_0 eps - sigma_0^2 / 2E)."""
+    for sig0 in (None, 300e6):
+        mat = td.Material(young=E, density=RHO, yield_stress=sig0, fracture_toughness=G_C)
+        for d in (1e-3, 4e-3, 1e-2):
+            eps = critical_strain(mat, d, H)
+            if sig0 is None or eps <= sig0 / E:
+                density = 0.5 * E * eps * eps
+            else:
+                density = sig0 * eps - sig0**2 / (2 * E)
+            assert density * d == pytest.approx(G_C, rel=1e-12)
+    # the paper's rule keeps its strain whatever the link
+    paper = td.Material(young=E, density=RHO, fracture_strain=0.09)
+    assert critical_strain(paper, 1e-3, H) == critical_strain(paper, 1e-2, H) == 0.09
+
+
+def test_both_rules_at_once_are_refused():
+    with pytest.raises(ValueError, match="fracture_strain.*fracture_toughness.*not both"):
+        td.Material(young=E, density=RHO, fracture_strain=0.05, fracture_toughness=G_C)
+    with pytest.raises(ValueError, match="fracture_toughness"):
+        td.Material(young=E, density=RHO, fracture_toughness=-1.0)
+
+
+def _first_break(sim_factory, plate, omega1):
+    """Raise a uniform pressure on ``plate`` slowly (through the static breaking pressure in ten
+    periods of its first mode, omega1 [rad/s]) and stop at the first step with a broken joint:
+    (fracture energy [J], crack area of the broken joints [m^2], broken joints)."""
+    nx, ny = plate.shape
+    theta_d = critical_angle(plate.material, plate.rigidity, plate.dx, H)
+    probe = sim_factory(plate, loads=[td.PressureLoad(1.0)])
+    w1 = probe.static_deflection()[:, :]           # static deflection under 1 Pa
+    i, j = nx // 2, ny // 2
+    theta1 = abs(w1[i + 1, j] - 2 * w1[i, j] + w1[i - 1, j]) / plate.dx
+    p_break = theta_d / theta1
+    t_ramp = 10 * 2 * math.pi / omega1
+    loads = [td.PressureLoad([(0.0, 0.0), (2 * t_ramp, 2 * p_break)])]
+    first = sim_factory(plate, loads=loads)        # coarse samples: the interval of the first break
+    coarse = first.run(1.2 * t_ramp, samples=300, stop=lambda s: s["broken_joints"] > 0)
+    assert coarse.series["broken_joints"][-1] > 0, "no joint broke by 1.2 times the static breaking pressure"
+    t_before, t_hit = coarse.t[-2], coarse.t[-1]
+    sim = sim_factory(plate, loads=loads)          # the same run again, then every step of that interval
+    sim.run(t_before, samples=5)
+    res = sim.run(t_hit, samples=max(1, round((t_hit - t_before) / sim.dt)),
+                  stop=lambda s: s["broken_joints"] > 0)
+    broken = int(res.series["broken_joints"][-1])
+    snap = sim.snapshot()
+    if ny == 1:
+        area = H * plate.size[1] * int(np.sum(~snap["intact_x"][:, 0]))
+    else:
+        bx = np.full(nx, plate.dx); bx[[0, -1]] *= 0.5      # tributary widths of the joints
+        by = np.full(ny, plate.dy); by[[0, -1]] *= 0.5
+        area = H * (float(np.sum(np.outer(np.ones(nx), by)[~snap["intact_x"]]))
+                    + float(np.sum(np.outer(bx, np.ones(ny))[~snap["intact_y"]])))
+    return float(res.series["fracture_energy"][-1]), area, broken
+
+
+def _paper_rule_like(brittle, dx):
+    """The paper's rule with the strain that gives the same theta_d as ``brittle`` at joint length dx."""
+    eps_d = critical_angle(brittle, E * H**3 / 12.0, dx, H) * H / (2 * dx)
+    return td.Material(young=E, density=RHO, fracture_strain=eps_d)
+
+
+@pytest.mark.slow
+def test_a_beam_releases_g_c_per_crack_area_on_every_grid_and_the_papers_rule_does_not(sim_factory):
+    """Elastic-brittle simply supported beam under a slowly rising pressure: its middle joint
+    breaks first and releases what it held. With fracture_toughness that is G_c per unit crack area at
+    21, 41 and 81 points; with the paper's strain rule (same theta_d at 21 points) it halves each
+    time dx does."""
+    brittle = td.Material(young=E, density=RHO, fracture_toughness=G_C)
+    paper = _paper_rule_like(brittle, 0.2 / 20)
+    omega1 = (math.pi / 0.2) ** 2 * math.sqrt(E * H**2 / (12 * RHO))
+    per_area = {}
+    for n in (21, 41, 81):
+        for name, mat in (("energy", brittle), ("paper", paper)):
+            plate = td.Plate(size=(0.2, 0.01), shape=(n, 1), thickness=H, material=mat,
+                             edges={"x0": "simply_supported", "x1": "simply_supported"})
+            e, area, broken = _first_break(sim_factory, plate, omega1)
+            assert broken == 1
+            per_area[name, n] = e / area
+    for n in (21, 41, 81):
+        assert per_area["energy", n] == pytest.approx(G_C, rel=1e-3)
+    assert per_area["paper", 21] == pytest.approx(G_C, rel=1e-3)
+    assert per_area["paper", 41] / per_area["paper", 21] == pytest.approx(0.5, rel=1e-3)
+    assert per_area["paper", 81] / per_area["paper", 41] == pytest.approx(0.5, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_a_plate_releases_g_c_per_crack_area_on_every_grid(sim_factory):
+    """Elastic-brittle simply supported square plate under a slowly rising pressure: the middle
+    point's x and y joints break first; the energy released per unit area of their cracks is G_c
+    at 21 and 41 points a side, while with the paper's rule (same theta_d at 21) it halves."""
+    brittle = td.Material(young=E, density=RHO, fracture_toughness=G_C)
+    paper = _paper_rule_like(brittle, 0.2 / 20)
+    omega1 = 2 * (math.pi / 0.2) ** 2 * math.sqrt(E * H**2 / (12 * RHO))
+    per_area = {}
+    for n in (21, 41):
+        for name, mat in (("energy", brittle), ("paper", paper)):
+            plate = td.Plate(size=(0.2, 0.2), shape=(n, n), thickness=H, material=mat,
+                             edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
+            e, area, broken = _first_break(sim_factory, plate, omega1)
+            per_area[name, n] = (e / area, broken)
+    for n in (21, 41):
+        assert per_area["energy", n][1] == 2                  # the middle point's x and y joints
+        # (its four twist cells, cracked with them, add the little twist they held: 2e-4 at 21)
+        assert per_area["energy", n][0] == pytest.approx(G_C, rel=1e-3)
+    assert per_area["paper", 41][0] / per_area["paper", 21][0] == pytest.approx(0.5, rel=1e-3)

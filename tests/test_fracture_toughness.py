@@ -142,3 +142,21 @@ def test_a_plate_releases_g_c_per_crack_area_on_every_grid(sim_factory):
         # (its four twist cells, cracked with them, add the little twist they held: 2e-4 at 21)
         assert per_area["energy", n][0] == pytest.approx(G_C, rel=1e-3)
     assert per_area["paper", 41][0] / per_area["paper", 21][0] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_the_studys_toughness_gives_the_papers_angle_on_its_grid_and_a_grid_free_one_elsewhere(study):
+    """scenarios/fracture_rules.py matches G_c to the paper's rule on 21 x 21: a Table 1 joint
+    breaks at the paper's theta_d = 2 eps_d dx / h there, and on finer grids at an angle that
+    tends to a limit, where the paper's rule goes to zero with dx."""
+    from taichi_dem.studies.scenes.ball_impact import TABLE1
+
+    g_c = study("fracture_rules").matched_toughness(21)
+    h, size = TABLE1["thickness"], TABLE1["size"]
+    mat = td.Material(young=TABLE1["young"], density=TABLE1["density"], yield_stress=TABLE1["yield_stress"],
+                      fracture_toughness=g_c)
+    rigidity = TABLE1["young"] * h**3 / 12.0
+    angles = {n: critical_angle(mat, rigidity, size / (n - 1), h) for n in (21, 41, 81, 161)}
+    assert angles[21] == pytest.approx(2 * TABLE1["fracture_strain"] * (size / 20) / h, rel=1e-12)
+    steps = [angles[41] - angles[21], angles[81] - angles[41], angles[161] - angles[81]]
+    assert all(s < 0 for s in steps) and steps[1] / steps[0] == pytest.approx(0.5, rel=0.05)
+    assert angles[161] > 0.9 * angles[21]

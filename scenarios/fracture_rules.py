@@ -6,8 +6,10 @@ contact) with two fracture rules, on grids of 21 to 81 points a side:
              area falls with dx;
   toughness  Material(fracture_toughness=G_c): each joint breaks once it has taken G_c per unit
              crack area (its plastic work plus the elastic energy its break releases), the same
-             on every grid. G_c is set so that both rules agree on the paper's 21 x 21 grid
-             (the work of a Table 1 joint taken to the paper's theta_d there, per unit crack area).
+             on every grid. G_c is set so that both rules agree on the paper's 21 x 21 grid: in
+             small mode the work of a Table 1 joint taken to the paper's theta_d there, with
+             membrane action the work per unit volume of a fibre pulled to eps_d = 0.09 times
+             the link length (so the two kinematics have their own G_c).
 
 For each grid and rule: v_bl by batched bisection to +-tol m/s, runs continued until decided
 (t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included: one rule
@@ -37,14 +39,18 @@ from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 RULES = ("strain", "toughness")
 
 
-def matched_toughness(grid: int = 21) -> float:
-    """G_c [J/m^2] with which a Table 1 joint on a ``grid``-point plate breaks at the paper's
-    theta_d = 2 eps_d dx / h: its work along the backbone up to there, per unit crack area."""
-    h, e, s0 = TABLE1["thickness"], TABLE1["young"], TABLE1["yield_stress"]
+def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
+    """G_c [J/m^2] with which the Table 1 plate on ``grid`` points breaks where the paper's rule
+    does. Small mode: a joint's work along the backbone up to theta_d = 2 eps_d dx / h, per unit
+    crack area. von Karman (section points): the work per unit volume of a fibre pulled to eps_d
+    in tension (sigma_0 eps_d - sigma_0^2 / 2E), times the link length dx."""
+    h, e, s0, eps_d = TABLE1["thickness"], TABLE1["young"], TABLE1["yield_stress"], TABLE1["fracture_strain"]
     dx = TABLE1["size"] / (grid - 1)
+    if kinematics == "von_karman":
+        return (s0 * eps_d - s0 * s0 / (2.0 * e)) * dx
     k = e * h**3 / 12.0 / dx
     m0 = s0 * h**2 / 6.0
-    theta_d = 2.0 * TABLE1["fracture_strain"] * dx / h
+    theta_d = 2.0 * eps_d * dx / h
     return joint_work(theta_d, k, m0 / k, m0) / h
 
 
@@ -68,15 +74,15 @@ def _at_limit(lim: dict, grid: int) -> dict:
 
 def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    g_c = matched_toughness(21)
-    res = {"toughness_J_per_m2": g_c, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
+    g_cs = {kin: matched_toughness(21, kin) for kin in grids}
+    res = {"toughness_J_per_m2": g_cs, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
     for kin, ns in grids.items():
         for n in ns:
             for rule in RULES:
                 t0 = time.perf_counter()
                 lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
                                       out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
-                                      toughness=g_c)
+                                      toughness=g_cs[kin])
                 entry = {"kinematics": kin, "grid": n, "rule": rule, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
                          "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
                 res["searches"].append(entry)
@@ -117,7 +123,8 @@ def chart(res: dict, out: Path):
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"Table 1 impact: the paper's strain rule against G_c = {res['toughness_J_per_m2'] / 1e3:.1f} kJ/m^2")
+    g = ", ".join(f"{k} {v / 1e3:.0f} kJ/m^2" for k, v in res["toughness_J_per_m2"].items())
+    fig.suptitle(f"Table 1 impact: the paper's strain rule against a fracture toughness G_c ({g})")
     fig.tight_layout()
     save_figure(fig, out, "fracture_rules.png")
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.model.structure import critical_angle, critical_strain, joint_work
+from taichi_dem.model.structure import critical_angle, critical_strain, joint_work, softening_hinge
 from taichi_dem.sim.forces.plasticity import moment_angle_path
 
 E, RHO, H = 70e9, 2700.0, 0.004
@@ -52,11 +52,82 @@ def test_the_critical_fibre_strain_takes_g_c_over_d_per_unit_volume():
     assert critical_strain(paper, 1e-3, H) == critical_strain(paper, 1e-2, H) == 0.09
 
 
-def test_both_rules_at_once_are_refused():
-    with pytest.raises(ValueError, match="fracture_strain.*fracture_toughness.*not both"):
+def test_a_softening_hinge_needs_a_yield_stress_and_small_mode():
+    with pytest.raises(ValueError, match="softening hinge.*needs a yield_stress"):
         td.Material(young=E, density=RHO, fracture_strain=0.05, fracture_toughness=G_C)
     with pytest.raises(ValueError, match="fracture_toughness"):
         td.Material(young=E, density=RHO, fracture_toughness=-1.0)
+    both = td.Material(young=E, density=RHO, yield_stress=300e6, fracture_strain=0.05, fracture_toughness=G_C)
+    plate = td.Plate(size=(0.2, 0.2), shape=(5, 5), thickness=H, material=both)
+    with pytest.raises(ValueError, match="von_karman.*softening hinge.*small mode"):
+        td.Case(plate, kinematics="von_karman")
+
+
+@pytest.mark.parametrize("n", [21, 41, 81, 161])
+def test_a_softening_hinge_takes_g_c_h_whatever_its_length(n):
+    """The solver's softening law (a Taichi kernel) driven from 0 to its breaking angle: the work
+    M dtheta is G_c h per unit width; the hardening and softening parts the kernel reports add up
+    to it; it yields along eq. 12 up to the paper's angle 2 eps_d dx / h and softens beyond."""
+    g_c, sig0 = 3e5, 505e6
+    mat = td.Material(young=E, density=RHO, yield_stress=sig0, fracture_strain=0.09, fracture_toughness=g_c)
+    dx = 0.12 / (n - 1)
+    rigidity = E * H**3 / 12.0
+    k, m0 = rigidity / dx, sig0 * H**2 / 6.0
+    theta_i, delta = softening_hinge(mat, rigidity, dx, H)
+    assert theta_i == pytest.approx(2 * 0.09 * dx / H, rel=1e-12) and delta > 0
+    theta_d = critical_angle(mat, rigidity, dx, H)
+    assert theta_d == pytest.approx(theta_i + delta, rel=1e-12)
+    theta = np.linspace(0.0, theta_d * (1 + 1e-7), 400_001)
+    r = moment_angle_path(theta, k=k, m0=m0, theta_d=theta_d, theta_i=theta_i, softening=delta)
+    m = r["moment"]
+    work = float(np.sum(0.5 * (m[1:] + m[:-1]) * np.diff(theta)))
+    assert work == pytest.approx(g_c * H, rel=1e-8)
+    assert r["plastic_work"][-1] + r["softening_work"][-1] == pytest.approx(g_c * H, rel=1e-12)
+    assert r["intact"][-1] == 0 and r["intact"][-2] == 1
+    peak = int(np.argmax(m))
+    assert theta[peak] == pytest.approx(theta_i, abs=2 * (theta[1] - theta[0]))
+    plain = moment_angle_path(theta[: peak + 1], k=k, m0=m0)["moment"]   # eq. 12 up to theta_i
+    assert np.array_equal(plain, m[: peak + 1])
+
+
+@pytest.mark.slow
+def test_a_beam_with_softening_hinges_dissipates_g_c_per_crack_area_and_equals_the_papers_rule_where_it_should(
+        sim_factory):
+    """Elastic-plastic simply supported beam pushed by a pressure rising slowly past its collapse
+    load: its middle joint yields, softens and breaks. The fracture energy at the break plus the
+    hardening work of that joint (along eq. 12 to theta_i) is G_c h b on 41 and 81 points; on 21
+    points G_c is below the work to the paper's angle, so the hinge is the paper's rule, bit for
+    bit; the paper's rule alone releases ever less (its fracture energy halves with dx)."""
+    sig0, eps_d, g_c = 300e6, 0.05, 4e4
+    L, b = 0.2, 0.01
+    omega1 = (math.pi / L) ** 2 * math.sqrt(E * H**2 / (12 * RHO))
+    t_ramp = 10 * 2 * math.pi / omega1
+    m0 = sig0 * H**2 / 6.0
+    collapse = 8 * 1.5 * m0 / L**2
+    out = {}
+    for n in (21, 41, 81):
+        for rule, tough in (("hinge", g_c), ("paper", None)):
+            mat = td.Material(young=E, density=RHO, yield_stress=sig0, fracture_strain=eps_d, fracture_toughness=tough)
+            plate = td.Plate(size=(L, b), shape=(n, 1), thickness=H, material=mat,
+                             edges={"x0": "simply_supported", "x1": "simply_supported"})
+            sim = sim_factory(plate, loads=[td.PressureLoad([(0.0, 0.0), (t_ramp, 1.2 * collapse)])])
+            res = sim.run(2 * t_ramp, samples=2000, stop=lambda s: s["broken_joints"] > 0)
+            assert res.series["broken_joints"][-1] == 1
+            assert abs(res.series["energy_error"][-1]) < 1e-3
+            out[rule, n] = (float(res.series["fracture_energy"][-1]), sim.snapshot()["w"].copy())
+            if rule == "hinge":
+                k = plate.rigidity / plate.dx
+                theta_i, delta = softening_hinge(mat, plate.rigidity, plate.dx, H)
+                m_i = 1.5 * m0 * (1 - (m0 / k / theta_i) ** 2 / 3)
+                hardening = joint_work(theta_i, k, m0 / k, m0) - m_i**2 / (2 * k)
+                if n > 21:
+                    assert delta > 1e-3
+                    assert (out[rule, n][0] / b + hardening) == pytest.approx(g_c * H, rel=0.01)
+                else:
+                    assert delta < 1e-6 * theta_i      # nothing left to soften: the paper's rule
+    assert out["hinge", 21][0] == out["paper", 21][0]
+    assert np.array_equal(out["hinge", 21][1], out["paper", 21][1])
+    assert out["paper", 81][0] / out["paper", 41][0] == pytest.approx(0.5, rel=0.1)
 
 
 def _first_break(sim_factory, plate, omega1):

@@ -104,6 +104,11 @@ class Case:
                 raise ValueError(f"kinematics='von_karman' on a plate needs Poisson's ratio 0 (material.poisson = "
                                  f"{mat.poisson!r}): the membrane joints are uncoupled axial and shear joints "
                                  f"(plane stress with nu = 0); a beam ignores nu")
+            if mat.softening:
+                raise ValueError(f"kinematics='von_karman' with both fracture_strain ({mat.fracture_strain!r}) and "
+                                 f"fracture_toughness ({mat.fracture_toughness!r}): the softening hinge is built for "
+                                 f"small mode's joints only; the section points of von Karman mode take one rule: "
+                                 f"give fracture_strain or fracture_toughness")
         elif initial_u is not None or initial_v is not None:
             raise ValueError("initial_u / initial_v (in-plane displacements) need kinematics='von_karman'")
         if plate.is_beam and initial_v is not None:

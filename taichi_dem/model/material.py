@@ -20,14 +20,18 @@ class Material:
     fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None. The paper's rule:
                      a joint of length d breaks at the angle theta_d = 2 eps_d d / h, so the
                      energy a broken joint dissipates per unit crack area shrinks with the grid.
-    fracture_toughness: G_c, energy per unit area of crack [J/m^2], or None: the rule with a length
-                     scale (crack band). Each joint's critical angle follows from its own law and
-                     its length, so that breaking it under a monotonic load dissipates G_c times
-                     the crack area it opens (its width times h) on every grid: the plastic work
-                     of the joint plus the elastic energy its break releases. In von Karman mode
-                     with section points, the critical surface strain of a link of length d is
-                     the one at which its fibres have taken G_c / d per unit volume in uniaxial
-                     tension. Give at most one of fracture_strain and fracture_toughness.
+    fracture_toughness: G_c, energy per unit area of crack [J/m^2], or None: fracture with a
+                     length scale. Alone (without fracture_strain), each joint breaks at the angle
+                     at which its own law, for its length, has taken G_c times the crack area it
+                     opens (its width times h): the energy per unit crack area is G_c on every
+                     grid, but the angle a joint takes before it breaks no longer falls with its
+                     length. In von Karman mode with section points, a link of length d breaks at
+                     the surface strain at which its fibres have taken G_c / d per unit volume in
+                     uniaxial tension. With fracture_strain and a yield_stress (small mode): a
+                     softening hinge, the crack band of one joint: a joint yields along eq. 12 up
+                     to the paper's angle 2 eps_d d / h, then its moment falls linearly to zero,
+                     where it breaks, over the angle that makes its whole work G_c per unit crack
+                     area (the paper's rule wherever its angle already takes G_c or more).
     """
 
     young: float
@@ -56,15 +60,21 @@ class Material:
         if self.fracture_toughness is not None:
             object.__setattr__(self, "fracture_toughness",
                                require_real("Material.fracture_toughness (G_c [J/m^2])", self.fracture_toughness, positive=True))
-            if self.fracture_strain is not None:
+            if self.fracture_strain is not None and self.yield_stress is None:
                 raise ValueError(
-                    f"Material: give fracture_strain (the paper's rule, theta_d = 2 eps_d d / h) or "
-                    f"fracture_toughness (G_c per unit crack area), not both; got fracture_strain="
-                    f"{self.fracture_strain!r}, fracture_toughness={self.fracture_toughness!r}")
+                    f"Material: fracture_strain and fracture_toughness together make a softening hinge, "
+                    f"which needs a yield_stress (it softens from the moment-angle law's backbone); got "
+                    f"fracture_strain={self.fracture_strain!r}, fracture_toughness={self.fracture_toughness!r}, "
+                    f"yield_stress=None. Give one of the two for an elastic material")
 
     @property
     def plastic(self) -> bool:
         return self.yield_stress is not None
+
+    @property
+    def softening(self) -> bool:
+        """A softening hinge: fracture_strain (where it starts) and fracture_toughness (what it takes)."""
+        return self.fracture_strain is not None and self.fracture_toughness is not None
 
     @property
     def breakable(self) -> bool:

@@ -29,7 +29,7 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- EPS_DY, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(36), 39, 43, 47)
+ EPS_DY, THIX, THIY, DSX, DSY, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(40), 43, 47, 51)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
 # w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
@@ -37,7 +37,9 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # VANISH: 1 = a failed element no longer meets the ball; TH0T: first-yield cross difference of a
 # twist cell, 2 M0W / kt [m] (twisting="plastic"); THICK, SIG0, EPS_D, EPS_DY: thickness h [m], yield
 # stress sigma_0 [Pa] and fracture surface strain of the layered sections of the x and y links
-# (von Karman, Structure.sections; equal unless fracture_toughness makes them depend on the link length)
+# (von Karman, Structure.sections; equal unless fracture_toughness makes them depend on the link length);
+# THIX, THIY, DSX, DSY: a softening hinge's initiation angle theta_i and softening span Delta of the
+# x and y bending joints (Physics.softening: the joint breaks at THD = theta_i + Delta)
 
 
 def load_slots(n_loads: int) -> int:
@@ -56,7 +58,9 @@ class Physics:
     per launch, serial per case) or "per_step" (one parallel launch per step); precision: "f64" or
     "f32"; kinematics: "small" (w only) or "von_karman" (in-plane u, v and membrane joints);
     pressure: a uniform pressure (one more load-table column); plastic_twist: twisting joints
-    follow the moment law (Case twisting="plastic").
+    follow the moment law (Case twisting="plastic"); softening: the bending joints soften from the
+    fracture strain's angle until they have dissipated the fracture toughness (a material with
+    yield_stress, fracture_strain and fracture_toughness).
 
     The grid size, the edges, the number of cases and every parameter are run-time data: one
     program serves every grid that fits its box of fields (Program.box), every set of edges and
@@ -74,6 +78,7 @@ class Physics:
     kinematics: str = "small"
     pressure: bool = False
     plastic_twist: bool = False
+    softening: bool = False
 
     @property
     def von_karman(self) -> bool:
@@ -108,13 +113,14 @@ class Structure:
     held: tuple = (False, False, False, False)
     pressure: bool = False
     plastic_twist: bool = False
+    softening: bool = False
 
     @property
     def physics(self) -> Physics:
         return Physics(beam=self.beam, plastic=self.plastic, breakable=self.breakable, poisson=self.poisson,
                        ball=self.ball, load_slots=load_slots(self.n_loads), stepping=self.stepping,
                        precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
-                       plastic_twist=self.plastic_twist)
+                       plastic_twist=self.plastic_twist, softening=self.softening)
 
     @property
     def von_karman(self) -> bool:
@@ -154,7 +160,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
                      stepping=stepping, precision=precision, kinematics=case.kinematics, held=held,
-                     pressure=case.pressure is not None, plastic_twist=case.plastic_twisting)
+                     pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
+                     softening=bool(mat.softening))
 
 
 def contact_constant(case) -> float:
@@ -180,11 +187,31 @@ def joint_work(theta: float, k: float, theta0: Optional[float], m0: Optional[flo
     return m0 * (1.5 * theta - 1.5 * theta0 + 0.5 * theta0 * theta0 / theta)
 
 
+def softening_hinge(mat, rigidity: float, d: float, h: float) -> tuple:
+    """(theta_i, Delta) of a softening bending joint of length d [m] (``mat.softening``): it yields
+    along eq. 12 up to the paper's angle theta_i = 2 eps_d d / h, then its moment falls linearly
+    from M_i = M_bb(theta_i) to zero over Delta, where it breaks, so that its whole work is G_c h
+    per unit width: W(theta_i) + M_i Delta / 2 = G_c h (:func:`joint_work`). Where W(theta_i) is
+    already G_c h or more (coarse grids) Delta is 1e-9 theta_i: it breaks at theta_i, the paper's rule."""
+    theta_i = 2.0 * mat.fracture_strain * d / h
+    k = rigidity / d
+    m0 = mat.yield_stress * h**2 / 6.0
+    theta0 = m0 / k
+    m_i = k * theta_i if theta_i <= theta0 else 1.5 * m0 * (1.0 - (theta0 / theta_i) ** 2 / 3.0)
+    rest = mat.fracture_toughness * h - joint_work(theta_i, k, theta0, m0)
+    # (a Delta of 1e-9 theta_i where there is nothing left to soften: the moment drops to zero
+    # within a step, and the softening functions never divide by zero)
+    return theta_i, max(1e-9 * theta_i, 2.0 * rest / m_i)
+
+
 def critical_angle(mat, rigidity: float, d: float, h: float) -> float:
-    """theta_d of a bending joint of length d [m] (small mode): the paper's 2 eps_d d / h (eq. 14),
-    or with ``mat.fracture_toughness`` the angle at which the joint's work along its backbone
+    """theta_d of a bending joint of length d [m] (small mode): the paper's 2 eps_d d / h (eq. 14);
+    with ``mat.fracture_toughness`` alone the angle at which the joint's work along its backbone
     (:func:`joint_work`, k = D / d per unit width) is G_c h, the energy of the crack of area
-    (width x h) its break opens."""
+    (width x h) its break opens; with both (a softening hinge) theta_i + Delta of
+    :func:`softening_hinge`, where its moment has fallen to zero."""
+    if mat.softening:
+        return sum(softening_hinge(mat, rigidity, d, h))
     if mat.fracture_toughness is None:
         return 2.0 * mat.fracture_strain * d / h
     k = rigidity / d
@@ -260,6 +287,9 @@ def parameters(case, dt: float) -> np.ndarray:
     if mat.breakable:
         row[THDX] = critical_angle(mat, D, dx, h)
         row[THDY] = critical_angle(mat, D, dy, h)
+        if mat.softening:
+            row[THIX], row[DSX] = softening_hinge(mat, D, dx, h)
+            row[THIY], row[DSY] = softening_hinge(mat, D, dy, h)
         row[ELEMENT_MODE] = float(case.breaks_elements)   # what fails: a joint (0) or its element (1)
         # a failed element no longer meets the ball (1) or keeps its contact sphere (0)
         row[VANISH] = float(case.breaks_elements and case.failed_elements == "vanish")

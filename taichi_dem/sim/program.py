@@ -72,6 +72,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
         self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
+        self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
         self.with_ball = S.ball
         self.load_slots = S.load_slots   # point loads per case at most (their number is run-time data)

@@ -1,15 +1,17 @@
 """Bending joints: theta from w, M = k theta or the plastic return map, fracture (eqs. 1, 3, 8-14)."""
 import taichi as ti
 
-from .plasticity import return_map
-from ...model.structure import D_DX, D_DY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X, TH0Y, THDX, THDY
+from .plasticity import return_map, return_map_softening
+from ...model.structure import (D_DX, D_DY, DSX, DSY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X,
+                                TH0Y, THDX, THDY, THIX, THIY)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
 
 
 class BendingJoints:
     @ti.func
     def _bending_joint(self, c, theta, cw, k, i, j, tp: ti.template(), tb: ti.template(),
-                       intact: ti.template(), mom: ti.template(), breaks, theta0, m0, linear: ti.template()):
+                       intact: ti.template(), mom: ti.template(), breaks, theta0, m0, linear: ti.template(),
+                       theta_i, ds):
         """Moment of one bending joint (weight excluded) and its energy bookkeeping.
 
         breaks: 1 when the joint breaks now (eq. 14: its angle reached theta_d, or in element mode
@@ -18,6 +20,9 @@ class BendingJoints:
         it since, by the leapfrog's own (trapezoidal) rule: 1/2 M_n (theta_{n+1} - theta_p), with
         M_n the moment it last applied (still in mom). This closes the energy ledger of the
         discrete scheme; 1/2 M_{n+1}^2 / k would count energy that was never put into the joint.
+        A softening hinge (Physics.softening; theta_i, ds: its initiation angle and span) follows
+        return_map_softening: the work of its softening branch goes to FRACTURE as it is done (the
+        crack opening), the hardening part to the plastic work.
         Returns (M, plastic work of this update, weight included) [N m, J].
         """
         m = k * theta
@@ -37,7 +42,16 @@ class BendingJoints:
                     else:   # Poisson coupling: the joint's energy is not separable; its elastic part
                         self.diag[c, FRACTURE] += cw * 0.5 * m * theta
                     m = 0.0
-            if ti.static(self.plastic and not linear):
+            if ti.static(self.plastic and not linear and self.softening):
+                if breaks == 0:
+                    r = return_map_softening(theta, tp[c, i, j], tb[c, i, j], k, theta0, m0, theta_i, ds)
+                    m = r[0]
+                    tp[c, i, j] = r[1]
+                    tb[c, i, j] = r[2]
+                    dwp = cw * r[3]
+                    if r[4] != 0.0:
+                        self.diag[c, FRACTURE] += cw * r[4]
+            elif ti.static(self.plastic and not linear):
                 if breaks == 0:
                     r = return_map(theta, tp[c, i, j], tb[c, i, j], k, theta0, m0)
                     m = r[0]
@@ -91,11 +105,16 @@ class BendingJoints:
             b = self._b(prm, j)
         kx = prm[D_DX] * b   # D b_j / dx
         mx = 0.0
+        thi_x, ds_x, thi_y, ds_y = 0.0, 0.0, 0.0, 0.0   # a softening hinge's theta_i and Delta
+        if ti.static(self.softening):
+            thi_x, ds_x = prm[THIX], prm[DSX]
+            if ti.static(not self.beam):
+                thi_y, ds_y = prm[THIY], prm[DSY]
         if cx > 0.0:
             if ti.static(self.plastic or self.breakable):
                 bx = self._breaks_now(c, prm, tx, prm[THDX], i, j, 0, linear)
                 mx, dw = self._bending_joint(c, tx, cx, kx, i, j, self._thp_x, self._thb_x, self._intact_x,
-                                             self.mx, bx, prm[TH0X], prm[M0W] * b, linear)
+                                             self.mx, bx, prm[TH0X], prm[M0W] * b, linear, thi_x, ds_x)
                 w_p += dw
             else:
                 mx = kx * tx
@@ -109,7 +128,7 @@ class BendingJoints:
                 if ti.static(self.plastic or self.breakable):
                     by = self._breaks_now(c, prm, ty, prm[THDY], i, j, 1, linear)
                     my, dw = self._bending_joint(c, ty, cy, ky, i, j, self._thp_y, self._thb_y, self._intact_y,
-                                                 self.my, by, prm[TH0Y], prm[M0W] * a, linear)
+                                                 self.my, by, prm[TH0Y], prm[M0W] * a, linear, thi_y, ds_y)
                     w_p += dw
                 else:
                     my = ky * ty

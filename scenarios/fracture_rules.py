@@ -1,5 +1,5 @@
 """Does the ballistic limit converge with the grid? The Table 1 impact (joint fracture, Hertz
-contact) with two fracture rules, on grids of 21 to 81 points a side:
+contact) with three fracture rules, on grids of 21 to 81 points a side:
 
   strain     the paper's: a joint of length dx breaks at theta_d = 2 eps_d dx / h (eps_d = 0.09),
              a rule without a length scale: the energy a broken joint dissipates per unit crack
@@ -9,7 +9,10 @@ contact) with two fracture rules, on grids of 21 to 81 points a side:
              on every grid. G_c is set so that both rules agree on the paper's 21 x 21 grid: in
              small mode the work of a Table 1 joint taken to the paper's theta_d there, with
              membrane action the work per unit volume of a fibre pulled to eps_d = 0.09 times
-             the link length (so the two kinematics have their own G_c).
+             the link length (so the two kinematics have their own G_c);
+  hinge      both (small mode): a softening hinge, which yields to the paper's angle and then
+             softens until it has taken G_c (the same G_c as "toughness"): on 21 x 21 the
+             paper's rule itself, on finer grids the same energy per crack area.
 
 For each grid and rule: v_bl by batched bisection to +-tol m/s, runs continued until decided
 (t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included: one rule
@@ -27,6 +30,7 @@ runs in runs.csv) and fracture_rules.png.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from pathlib import Path
@@ -36,7 +40,8 @@ from taichi_dem import ballistic
 from taichi_dem.model.structure import joint_work
 from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
-RULES = ("strain", "toughness")
+RULES = ("strain", "toughness", "hinge")
+RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness")}   # no softening hinge with sections
 
 
 def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
@@ -56,7 +61,9 @@ def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
 
 def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: float):
     """The Table 1 impact at ``speed`` on ``grid`` points a side with the fracture ``rule``."""
-    extra = {"fracture_toughness": toughness} if rule == "toughness" else {}
+    extra = {"fracture_toughness": toughness} if rule in ("toughness", "hinge") else {}
+    if rule == "hinge":
+        extra["fracture_strain"] = TABLE1["fracture_strain"]
     return table1_case(speed, shape=(grid, grid), dt=None, kinematics=kinematics, **extra)
 
 
@@ -76,16 +83,22 @@ def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     g_cs = {kin: matched_toughness(21, kin) for kin in grids}
     res = {"toughness_J_per_m2": g_cs, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
+    known = out / "fracture_rules.json"
+    if known.exists():   # keep the searches of earlier invocations (other grids or kinematics)
+        old = json.loads(known.read_text())
+        res["searches"] = [e for e in old.get("searches", []) if e.get("tol") == tol]
+        res["toughness_J_per_m2"] = {**old.get("toughness_J_per_m2", {}), **g_cs}
     for kin, ns in grids.items():
         for n in ns:
-            for rule in RULES:
+            for rule in RULES_OF[kin]:
                 t0 = time.perf_counter()
                 lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
                                       out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
                                       toughness=g_cs[kin])
-                entry = {"kinematics": kin, "grid": n, "rule": rule, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
+                entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
                          "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
-                res["searches"].append(entry)
+                res["searches"] = [e for e in res["searches"]
+                                   if (e["kinematics"], e["grid"], e["rule"]) != (kin, n, rule)] + [entry]
                 print(f"{kin:10s} {n:3d} {rule:9s} v_bl {entry['v_bl']} {entry['bracket']} "
                       f"({entry['seconds']:.0f} s) {entry['at_limit']} {lim['note'] or ''}", flush=True)
                 _write(out, res)
@@ -105,7 +118,7 @@ def chart(res: dict, out: Path):
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     for kin, ls in (("small", "-"), ("von_karman", "--")):
-        for rule, mk in (("strain", "o"), ("toughness", "s")):
+        for rule, mk in (("strain", "o"), ("toughness", "s"), ("hinge", "^")):
             rows = sorted((s for s in res["searches"] if s["kinematics"] == kin and s["rule"] == rule
                            and s["v_bl"] is not None), key=lambda s: s["grid"])
             if not rows:

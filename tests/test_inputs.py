@@ -156,3 +156,20 @@ def test_a_run_shorter_than_one_step_warns_naming_the_step(sim_factory):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sim.run(3e-6)                      # whole steps ahead: no warning
+
+
+def test_case_replace_changes_what_it_is_given_and_checks_it_again():
+    mat = td.Material(young=70e9, density=2700.0, yield_stress=300e6, fracture_strain=0.05)
+    plate = td.Plate(size=(0.2, 0.2), shape=(5, 5), thickness=0.004, material=mat)
+    case = td.Case(plate, loads=[td.PointLoad(at=(0.1, 0.1), force=-1.0), td.PressureLoad(2.0)], dt=1e-7,
+                   twisting="plastic")
+    same = case.replace()
+    assert repr(same) == repr(case) and same is not case
+    assert same.pressure == case.pressure and same.loads == case.loads
+    other = case.replace(dt=5e-8, fracture_mode="element")
+    assert (other.dt, other.fracture_mode, other.twisting) == (5e-8, "element", "plastic")
+    assert case.dt == 1e-7                                   # the original is left as it was
+    with pytest.raises(ValueError, match="dt"):
+        case.replace(dt=-1.0)
+    with pytest.raises(TypeError, match="unknown keyword.*'grid'"):
+        case.replace(grid=41)

@@ -156,6 +156,20 @@ class Case:
         if ball is not None:
             self._check_ball_start()
 
+    def replace(self, **changes) -> "Case":
+        """A new Case: this one's inputs with ``changes`` (any of the constructor's keywords, e.g.
+        ``case.replace(dt=5e-8, kinematics="von_karman")``), checked again like a new Case."""
+        import inspect
+
+        names = list(inspect.signature(Case.__init__).parameters)[1:]
+        unknown = sorted(set(changes) - set(names))
+        if unknown:
+            raise TypeError(f"Case.replace: unknown keyword(s) {unknown}; allowed: {names}")
+        args = {n: getattr(self, n) for n in names if n != "loads"}
+        args["loads"] = list(self.loads) + ([self.pressure] if self.pressure is not None else [])
+        args.update(changes)
+        return Case(**args)
+
     @staticmethod
     def _check_readings(plate, ball, fracture_mode, element_mass, failed_elements, twisting, kinematics="small"):
         """The readings of the paper (element_mass, failed_elements, twisting) and the combinations

@@ -36,8 +36,9 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     """The Table 1 scene as a :class:`~taichi_dem.Case`: the ball above the centre (moved by
     ``offset_x``, ``offset_y`` [m]), moving down at ``speed`` m/s. ``yield_stress`` [Pa] and
     ``fracture_strain`` replace Table 1's values (for scattered inputs); ``fracture_toughness``
-    (G_c [J/m^2]) replaces the paper's strain rule by the rule with a length scale (see
-    :class:`~taichi_dem.Material`); further keywords go to
+    (G_c [J/m^2]) replaces the paper's strain rule by the rule with a length scale, or, with
+    ``fracture_strain`` given as well, makes a softening hinge (see :class:`~taichi_dem.Material`);
+    further keywords go to
     the Case (safety, allow_unstable, initial_deflection, initial_velocity, element_mass,
     failed_elements, twisting)."""
     import taichi_dem as td
@@ -47,8 +48,9 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
     p = TABLE1
     ys = p["yield_stress"] if yield_stress is None else yield_stress
     ef = p["fracture_strain"] if fracture_strain is None else fracture_strain
-    if fracture_toughness is not None:
-        breaks = dict(fracture_toughness=fracture_toughness if breakable else None)
+    if fracture_toughness is not None:   # with fracture_strain given too: a softening hinge
+        breaks = dict(fracture_toughness=fracture_toughness if breakable else None,
+                      fracture_strain=fracture_strain if breakable else None)
     else:
         breaks = dict(fracture_strain=ef if breakable else None)
     mat = td.Material(young=p["young"], density=p["density"], yield_stress=ys if plastic else None, **breaks)

@@ -15,8 +15,8 @@ contact) with three fracture rules, on grids of 21 to 81 points a side:
              paper's rule itself, on finer grids the same energy per crack area.
 
 For each grid and rule: v_bl by batched bisection to +-tol m/s, runs continued until decided
-(t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included: one rule
-on every grid), and at the lowest perforating speed of the search: the fracture energy, the plastic
+(t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included, in small
+mode; 0.5 with membrane action: one rule per kinematics on every grid), and at the lowest perforating speed of the search: the fracture energy, the plastic
 work, the broken joints and the crack length they make (broken joints x dx). Both kinematics: the
 paper's small deflections, and von Karman (membrane action) where affordable.
 
@@ -42,6 +42,9 @@ from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
 RULES = ("strain", "toughness", "hinge")
 RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness")}   # no softening hinge with sections
+# dt = SAFETY x the critical step (with the contact bound) on every grid: 0.9 (the default) was
+# not enough with membrane action on 61 x 61 (a run at 198 m/s ran away at 846 us)
+SAFETY = {"small": 0.9, "von_karman": 0.5}
 
 
 def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
@@ -59,12 +62,13 @@ def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
     return joint_work(theta_d, k, m0 / k, m0) / h
 
 
-def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: float):
-    """The Table 1 impact at ``speed`` on ``grid`` points a side with the fracture ``rule``."""
+def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: float, safety: float = 0.9):
+    """The Table 1 impact at ``speed`` on ``grid`` points a side with the fracture ``rule``, dt
+    ``safety`` times the critical step."""
     extra = {"fracture_toughness": toughness} if rule in ("toughness", "hinge") else {}
     if rule == "hinge":
         extra["fracture_strain"] = TABLE1["fracture_strain"]
-    return table1_case(speed, shape=(grid, grid), dt=None, kinematics=kinematics, **extra)
+    return table1_case(speed, shape=(grid, grid), dt=None, safety=safety, kinematics=kinematics, **extra)
 
 
 def _at_limit(lim: dict, grid: int) -> dict:
@@ -94,8 +98,8 @@ def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6) -> dict:
                 t0 = time.perf_counter()
                 lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
                                       out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
-                                      toughness=g_cs[kin])
-                entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "v_bl": lim["v_bl"], "bracket": lim["bracket"],
+                                      toughness=g_cs[kin], safety=SAFETY[kin])
+                entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "safety": SAFETY[kin], "v_bl": lim["v_bl"], "bracket": lim["bracket"],
                          "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
                 res["searches"] = [e for e in res["searches"]
                                    if (e["kinematics"], e["grid"], e["rule"]) != (kin, n, rule)] + [entry]

@@ -21,6 +21,7 @@ work, the broken joints and the crack length they make (broken joints x dx). Bot
 paper's small deflections, and von Karman (membrane action) where affordable.
 
     python scenarios/fracture_rules.py                      # small 21..81, von Karman 21..41
+                                                            # (about 10 min on 2 cores)
     python scenarios/fracture_rules.py --grids 21 41 --kinematics small
     python scenarios/fracture_rules.py --quick              # 7 and 9 points, tol 25 m/s (< 1 min)
 
@@ -96,11 +97,14 @@ def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6) -> dict:
         for n in ns:
             for rule in RULES_OF[kin]:
                 t0 = time.perf_counter()
-                lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
-                                      out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
-                                      toughness=g_cs[kin], safety=SAFETY[kin])
-                entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "safety": SAFETY[kin], "v_bl": lim["v_bl"], "bracket": lim["bracket"],
-                         "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
+                try:
+                    lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
+                                          out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
+                                          toughness=g_cs[kin], safety=SAFETY[kin])
+                except ValueError as exc:   # a run of the search failed (e.g. it went unstable): say so
+                    lim = {"v_bl": None, "bracket": None, "note": f"search stopped: {exc}", "runs": []}
+                entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "safety": SAFETY[kin],
+                         "v_bl": lim["v_bl"], "bracket": lim["bracket"], "note": lim["note"], "seconds": time.perf_counter() - t0, "at_limit": _at_limit(lim, n)}
                 res["searches"] = [e for e in res["searches"]
                                    if (e["kinematics"], e["grid"], e["rule"]) != (kin, n, rule)] + [entry]
                 print(f"{kin:10s} {n:3d} {rule:9s} v_bl {entry['v_bl']} {entry['bracket']} "

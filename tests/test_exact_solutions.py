@@ -25,36 +25,32 @@ STEEL_BEAM = dict(E=210e9, I=0.02 * 0.002**3 / 12.0, rho=7850.0, A=0.02 * 0.002,
 # ----------------------------------------------------------------------------- module
 
 
-def test_exact_module_imports_without_taichi_or_side_effects():
-    code = (
-        "import importlib.util, sys\n"
-        f"spec = importlib.util.spec_from_file_location('exact_alone', {str(EXACT_PY)!r})\n"
-        "mod = importlib.util.module_from_spec(spec); sys.modules['exact_alone'] = mod\n"
-        "spec.loader.exec_module(mod)\n"
-        "assert 'taichi' not in sys.modules, 'exact.py imported taichi'\n"
-        "assert 'scipy' not in sys.modules, 'exact.py imported scipy'\n"
-        "print('ok')\n"
-    )
+def _loads_neither_taichi_nor_scipy(code: str, what: str):
+    """Run ``code`` in a fresh interpreter; it must import neither taichi nor scipy, print nothing."""
+    code += (f"assert 'taichi' not in sys.modules, '{what} imported taichi'\n"
+             f"assert 'scipy' not in sys.modules, '{what} imported scipy'\n"
+             "print('ok')\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "ok"  # nothing printed on import
 
 
+def test_exact_module_imports_without_taichi_or_side_effects():
+    _loads_neither_taichi_nor_scipy(
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('exact_alone', {str(EXACT_PY)!r})\n"
+        "mod = importlib.util.module_from_spec(spec); sys.modules['exact_alone'] = mod\n"
+        "spec.loader.exec_module(mod)\n", "exact.py")
+
+
 def test_the_model_package_is_plain_python():
     """taichi_dem.model (what a case is: materials, plates, loads, the ball, Case, the structure
     key and parameter rows, closed forms) imports neither Taichi nor SciPy."""
-    code = (
+    _loads_neither_taichi_nor_scipy(
         "import sys, pkgutil, importlib, taichi_dem.model as m\n"
         "names = [i.name for i in pkgutil.iter_modules(m.__path__, 'taichi_dem.model.')]\n"
         "[importlib.import_module(n) for n in names]\n"
-        "assert len(names) >= 7, names\n"
-        "assert 'taichi' not in sys.modules, 'taichi_dem.model imported taichi'\n"
-        "assert 'scipy' not in sys.modules, 'taichi_dem.model imported scipy'\n"
-        "print('ok')\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == "ok"
+        "assert len(names) >= 7, names\n", "taichi_dem.model")
 
 
 def test_exact_module_exports_exactly_its_public_references():

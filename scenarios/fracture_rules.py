@@ -26,7 +26,7 @@ paper's small deflections, and von Karman (membrane action) where affordable.
     python scenarios/fracture_rules.py --quick              # 7 and 9 points, tol 25 m/s (< 1 min)
 
 Writes outputs/fracture_rules/fracture_rules.json (updated after every search; a rerun reuses the
-runs in runs.csv) and fracture_rules.png.
+runs in runs.csv) and fracture_rules.png; --reference copies both to outputs/reference/.
 """
 from __future__ import annotations
 
@@ -156,8 +156,11 @@ def main(argv=None):
     ap.add_argument("--kinematics", choices=("small", "von_karman", "both"), default="both")
     ap.add_argument("--tol", type=float, default=1.0)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default="outputs/fracture_rules")
+    ap.add_argument("--out", default=None, help="default outputs/fracture_rules (--quick: ..._quick)")
+    ap.add_argument("--reference", action="store_true",
+                    help="also copy the picture and its JSON to outputs/reference/ (the README's)")
     a = ap.parse_args(argv)
+    a.out = a.out or ("outputs/fracture_rules_quick" if a.quick else "outputs/fracture_rules")
     td.init()
     if a.quick:
         grids, tol = {"small": [7, 9]}, 25.0
@@ -167,6 +170,12 @@ def main(argv=None):
     if a.kinematics != "both":
         grids = {k: v for k, v in grids.items() if k == a.kinematics} or {a.kinematics: a.grids or [7, 9]}
     run(grids, tol, Path(a.out))
+    if a.reference:
+        from taichi_dem.studies.scenes._common import copy_to_reference
+
+        out = Path(a.out)
+        copy_to_reference([out / "fracture_rules.png", out / "fracture_rules.json"],
+                          Path(__file__).resolve().parents[1] / "outputs" / "reference")
 
 
 if __name__ == "__main__":

@@ -15,8 +15,8 @@ contact) with three fracture rules, on grids of 21 to 81 points a side:
              paper's rule itself, on finer grids the same energy per crack area.
 
 For each grid and rule: v_bl by batched bisection to +-tol m/s, runs continued until decided
-(t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included, in small
-mode; 0.5 with membrane action: one rule per kinematics on every grid), and at the lowest perforating speed of the search: the fracture energy, the plastic
+(t_end 600 us, up to 10 t_end), dt automatic (0.9 of the critical step, contact included, and with
+membrane action the stiffening of slopes up to 1: one rule on every grid), and at the lowest perforating speed of the search: the fracture energy, the plastic
 work, the broken joints and the crack length they make (broken joints x dx). Both kinematics: the
 paper's small deflections, and von Karman (membrane action) where affordable.
 
@@ -43,9 +43,9 @@ from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
 RULES = ("strain", "toughness", "hinge")
 RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness")}   # no softening hinge with sections
-# dt = SAFETY x the critical step (with the contact bound) on every grid: 0.9 (the default) was
-# not enough with membrane action on 61 x 61 (a run at 198 m/s ran away at 846 us)
-SAFETY = {"small": 0.9, "von_karman": 0.5}
+# dt = SAFETY x the critical step on every grid (the default; with membrane action and a ball the
+# critical step includes the stiffening of slopes up to 1, taichi_dem.run.ensemble)
+SAFETY = {"small": 0.9, "von_karman": 0.9}
 
 
 def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:

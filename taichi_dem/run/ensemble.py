@@ -34,6 +34,9 @@ RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
 # its input. (Not the kinetic energy: with synchronous velocities it runs ahead of the ledger's external
 # work in the first step of a load that starts from zero.)
 RUNAWAY_FACTOR = 1e6
+# von Karman kinematics with a ball: the critical step's lambda_max (bending and in-plane, at rest) is
+# multiplied by this, the stiffening by tension of a plate whose slopes reach 1 (1 + w_x^2 + eps)
+VK_IMPACT_STIFFENING = 2.1
 DEFAULT_SAMPLES = 1000
 CHUNK_WORK = 40_000_000   # node-updates of a fused launch under constant loads (a progress bar still moves)
 
@@ -213,6 +216,12 @@ class _Group:
             from .stability import inplane_lambda_max
 
             lam = max(lam, inplane_lambda_max(plate))
+            if case.ball is not None:
+                # an impact bends the plate far beyond slopes of 0.45, at the ball and at the cracks:
+                # bound the tangent for slopes up to 1 (1 + w_x^2 + eps <= 2.1). Measured on the
+                # Table 1 impact, 21 x 21, 231 m/s, at 0.9 / 0.7 / 0.5 of the at-rest step: ledger
+                # error 13 % / 0.25 % / 0.11 %, plastic work 280 / 194 / 188 J (README, "Stability")
+                lam *= VK_IMPACT_STIFFENING
         lam_contact = 0.0
         if case.ball is not None:
             b = case.ball

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import taichi_dem as td
 from taichi_dem import ballistic
-from taichi_dem.model.structure import joint_work
+from taichi_dem.model.structure import critical_angle, joint_law, joint_work
 from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
 RULES = ("strain", "toughness", "hinge")
@@ -57,10 +57,9 @@ def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
     dx = TABLE1["size"] / (grid - 1)
     if kinematics == "von_karman":
         return (s0 * eps_d - s0 * s0 / (2.0 * e)) * dx
-    k = e * h**3 / 12.0 / dx
-    m0 = s0 * h**2 / 6.0
-    theta_d = 2.0 * eps_d * dx / h
-    return joint_work(theta_d, k, m0 / k, m0) / h
+    paper = td.Material(young=e, density=TABLE1["density"], yield_stress=s0, fracture_strain=eps_d)
+    theta_d = critical_angle(paper, e * h**3 / 12.0, dx, h)
+    return joint_work(theta_d, *joint_law(paper, e * h**3 / 12.0, dx, h)) / h
 
 
 def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: float, safety: float = 0.9):

@@ -187,6 +187,25 @@ def joint_work(theta: float, k: float, theta0: Optional[float], m0: Optional[flo
     return m0 * (1.5 * theta - 1.5 * theta0 + 0.5 * theta0 * theta0 / theta)
 
 
+def joint_law(mat, rigidity: float, d: float, h: float) -> tuple:
+    """(k, theta_0, M0) per unit width of a bending joint of length d [m]: k = D / d, and with a
+    yield stress M0 = sigma_0 h^2 / 6, theta_0 = M0 / k (eq. 11); (k, None, None) if elastic."""
+    k = rigidity / d
+    if not mat.plastic:
+        return k, None, None
+    m0 = mat.yield_stress * h**2 / 6.0
+    return k, m0 / k, m0
+
+
+def backbone_moment(theta: float, k: float, theta0: Optional[float], m0: Optional[float]) -> float:
+    """M_bb per unit width [N m/m] at the angle theta on the backbone: k theta while elastic, then
+    eq. 12, 1.5 M0 (1 - (theta_0 / theta)^2 / 3) (the kernels' sim.forces.plasticity.backbone_moment)."""
+    theta = abs(theta)
+    if theta0 is None or theta <= theta0:
+        return k * theta
+    return 1.5 * m0 * (1.0 - (theta0 / theta) ** 2 / 3.0)
+
+
 def softening_hinge(mat, rigidity: float, d: float, h: float) -> tuple:
     """(theta_i, Delta) of a softening bending joint of length d [m] (``mat.softening``): it yields
     along eq. 12 up to the paper's angle theta_i = 2 eps_d d / h, then its moment falls linearly
@@ -194,14 +213,11 @@ def softening_hinge(mat, rigidity: float, d: float, h: float) -> tuple:
     per unit width: W(theta_i) + M_i Delta / 2 = G_c h (:func:`joint_work`). Where W(theta_i) is
     already G_c h or more (coarse grids) Delta is 1e-9 theta_i: it breaks at theta_i, the paper's rule."""
     theta_i = 2.0 * mat.fracture_strain * d / h
-    k = rigidity / d
-    m0 = mat.yield_stress * h**2 / 6.0
-    theta0 = m0 / k
-    m_i = k * theta_i if theta_i <= theta0 else 1.5 * m0 * (1.0 - (theta0 / theta_i) ** 2 / 3.0)
-    rest = mat.fracture_toughness * h - joint_work(theta_i, k, theta0, m0)
+    law = joint_law(mat, rigidity, d, h)
+    rest = mat.fracture_toughness * h - joint_work(theta_i, *law)
     # (a Delta of 1e-9 theta_i where there is nothing left to soften: the moment drops to zero
     # within a step, and the softening functions never divide by zero)
-    return theta_i, max(1e-9 * theta_i, 2.0 * rest / m_i)
+    return theta_i, max(1e-9 * theta_i, 2.0 * rest / backbone_moment(theta_i, *law))
 
 
 def critical_angle(mat, rigidity: float, d: float, h: float) -> float:
@@ -214,14 +230,10 @@ def critical_angle(mat, rigidity: float, d: float, h: float) -> float:
         return sum(softening_hinge(mat, rigidity, d, h))
     if mat.fracture_toughness is None:
         return 2.0 * mat.fracture_strain * d / h
-    k = rigidity / d
+    k, theta0, m0 = joint_law(mat, rigidity, d, h)
     target = mat.fracture_toughness * h                  # [J/m] per unit joint width
     theta_el = math.sqrt(2.0 * target / k)
-    if not mat.plastic:
-        return theta_el
-    m0 = mat.yield_stress * h**2 / 6.0
-    theta0 = m0 / k
-    if theta_el <= theta0:                            # breaks before it yields
+    if theta0 is None or theta_el <= theta0:          # elastic, or it breaks before it yields
         return theta_el
     # 1.5 theta^2 - (1.5 theta_0 + g) theta + 0.5 theta_0^2 = 0, g = G_c h / M0: the larger root
     b = 1.5 * theta0 + target / m0

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from taichi_dem.sim.forces.plasticity import moment_angle_path
-from taichi_dem.sim.forces.section import LAYERS, Z_MAX, section_path
+from taichi_dem.sim.forces.section import LAYERS, Z_MAX, layer_heights, section_path
 
 E, S0, H, B = 70e9, 300e6, 0.006, 0.01
 EI, EA = E * B * H**3 / 12, E * B * H
@@ -125,6 +125,42 @@ def test_work_in_equals_stored_energy_plus_plastic_work():
     assert r["plastic_work"][-1] > 0.5 * work[-1] > 0
     closure = np.max(np.abs(work - r["energy"] - r["plastic_work"])) / np.max(work)
     assert closure < 1e-6      # measured 8.9e-9
+
+
+def fibre_by_fibre(eps, kappa):
+    """The fibre law written out in NumPy, every fibre at every state (no elastic shortcut)."""
+    z = layer_heights(H)
+    wk = H / LAYERS
+    ep = np.zeros(LAYERS)
+    out = {k: np.zeros(len(eps)) for k in ("N", "M", "plastic_work", "energy")}
+    wp = 0.0
+    for q, (e, k) in enumerate(zip(eps, kappa)):
+        s = E * (e + z * k - ep)
+        over = np.abs(s) > S0
+        d = (np.abs(s) - S0) / E
+        ep = np.where(over, ep + np.sign(s) * d, ep)
+        wp += B * np.sum(np.where(over, S0 * d * wk, 0.0))
+        s = np.clip(s, -S0, S0)
+        out["N"][q], out["M"][q] = B * wk * s.sum(), B * wk * (s * z).sum()
+        out["plastic_work"][q], out["energy"][q] = wp, 0.5 * B / E * wk * (s * s).sum()
+    return out
+
+
+def test_the_elastic_shortcuts_give_the_fibre_by_fibre_law():
+    """The solver skips the fibres of a point that has not yielded yet, or that has but lies inside
+    its elastic range (no fibre can reach yield from the last fibre-by-fibre state): on a cyclic
+    path that loads, unloads, reverses and reloads, its resultants, stored energy and plastic work
+    equal the fibre law written out fibre by fibre, to round-off (1e-9 of the scale; measured 2.5e-15)."""
+    rng = np.random.default_rng(7)
+    s = np.linspace(0, 1, 3001)
+    eps = 2 * E0 * np.sin(7 * s) * s + 0.05 * E0 * rng.standard_normal(s.size)
+    kappa = 5 * K0 * np.sin(11 * s) * (1 - 0.4 * s) + 0.05 * K0 * rng.standard_normal(s.size)
+    r, ref = path(eps, kappa), fibre_by_fibre(eps, kappa)
+    for key, scale in (("N", NP), ("M", MP), ("plastic_work", NP * E0), ("energy", NP * E0)):
+        assert np.max(np.abs(r[key] - ref[key])) < 1e-9 * scale, key
+    # the path yields, and both ways are taken after the first yield (28 % of those states inside a range)
+    assert ref["plastic_work"][-1] > 0.5 * NP * E0
+    assert 0.2 < r["inside_range"][ref["plastic_work"] > 0].mean() < 0.9
 
 
 def test_bad_inputs_are_refused():

@@ -32,7 +32,7 @@ from .forces.membrane import MembraneJoints
 from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
 from .forces.shear import EquivalentShear
 from .forces.twisting import TwistingJoints
-from .forces.section import LAYERS
+from .forces.section import LAYERS, RANGE
 from ..model.structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
@@ -52,7 +52,7 @@ STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displac
                      "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
                      "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
                      "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy")
-STATE_LINK_FIELDS = ("hs", "hf", "ep")
+STATE_LINK_FIELDS = ("hs", "hf", "ep", "er")
 MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
 OUTPUTS = ("force", "fux", "fuy")
 
@@ -212,7 +212,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self._section_fields = [self.hs, self.hf]
             if self.plastic:
                 self.ep = link_field(real, 2 * nd * LAYERS)   # plastic strains of point q's fibres at LAYERS q
-                self._section_fields.append(self.ep)
+                self.er = link_field(real, 2 * nd * RANGE)    # the elastic range of point q at RANGE q (forces.section)
+                self._section_fields += [self.ep, self.er]
             if self.with_ball:
                 self.fcu = node_field()   # in-plane contact force components on the node [N]
                 if not self.beam:

@@ -39,7 +39,7 @@ breaks (so the links next to it carry nothing).
 """
 import taichi as ti
 
-from .section import LAYERS, section_energy, section_update
+from .section import LAYERS, RANGE, section_energy, section_update
 from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HELD, INV_DX, INV_DY, SIG0, THICK
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
@@ -204,15 +204,15 @@ class MembraneJoints:
                     for k in ti.static(range(4)):
                         self.hs[c, i, j, 4 * q + k] = 0.0
             if (f & BROKEN_BIT) == 0:
-                r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+                r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
                 if ti.static(self.plastic):
-                    r = section_update(self.ep, c, i, j, LAYERS * q, eps, kappa, young, prm[SIG0], h, b, virgin)
+                    r = section_update(self.ep, self.er, c, i, j, LAYERS * q, RANGE * q, eps, kappa, young, prm[SIG0], h, b, virgin)
                     if virgin == 1 and r[4] > 0.5:
                         self.hf[c, i, j, q] = f | PLASTIC_BIT
                 else:
                     ei = young * h * h * h / 12.0
                     r = ti.Vector([b * young * h * eps, b * ei * kappa, 0.0,
-                                   0.5 * b * (young * h * eps * eps + ei * kappa * kappa), 0.0])
+                                   0.5 * b * (young * h * eps * eps + ei * kappa * kappa), 0.0, 0.0])
                 self.hs[c, i, j, 4 * q] = r[0]
                 self.hs[c, i, j, 4 * q + 1] = r[1]
                 self.hs[c, i, j, 4 * q + 2] = eps

@@ -25,6 +25,14 @@ reversed branch tends to -1.5 M0 again. The isotropic reading of "small" mode
 moment, so its loops are wider; both meet eq. 12 on a monotonic path. README "Large deflections"
 charts both loops (scenarios/section_loops.py).
 
+Cost: a point that has not yielded takes the closed form of the elastic section; one that has
+yielded keeps, beside its fibres' plastic strains, its elastic range (the moments of the plastic
+strains, the state of its last fibre-by-fibre update and the smallest margin of a fibre to yield;
+a field of its own, read every step, apart from the fibres, read only when the range is left), and
+inside it takes a closed form too. On the Table 1 impact at 81 x 81 most points that have yielded
+are inside their range at any step (about 95 % of them at 30-150 us), and the step ran 1.8x faster
+than with the fibres summed at every point that had yielded (measured side by side).
+
 These are ``ti.func``s used by the solver (sim.forces.membrane) and by :func:`section_path`, which
 the tests and the README chart use, so both exercise the very same code.
 """
@@ -36,6 +44,12 @@ import taichi as ti
 LAYERS = 16
 _SCALE = 1.0 / math.sqrt(1.0 - 1.0 / LAYERS**2)
 Z_MAX = _SCALE * (0.5 - 0.5 / LAYERS)   # outermost fibre / h
+RANGE = 6                                 # values of the elastic range of a point (section_update)
+
+
+def layer_heights(h: float) -> np.ndarray:
+    """z of the LAYERS fibres [m] for thickness h (as :func:`layer_z`), for NumPy."""
+    return _SCALE * h * (-0.5 + (np.arange(LAYERS) + 0.5) / LAYERS)
 
 
 @ti.func
@@ -45,14 +59,25 @@ def layer_z(k, h):
 
 
 @ti.func
-def section_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0, h, b, virgin):
-    """Stresses of the fibres ep[c, i, j, off + k] (k < LAYERS, their plastic strains, updated)
-    at membrane strain eps and curvature kappa [1/m]. virgin = 1: no fibre has yielded yet,
-    and while the outermost fibre stays elastic the closed form is used (the same numbers: the
-    fibres reproduce the elastic section exactly).
+def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin):
+    """Stresses of the fibres of the section point stored at ep[c, i, j, off:off + POINT] (its
+    LAYERS plastic strains, updated, then its elastic range) at membrane strain eps and curvature
+    kappa [1/m]. Three ways to the same numbers (to round-off), the cheapest that applies:
+
+    - virgin = 1 (no fibre has yielded yet) and the outermost fibre stays elastic: the closed form
+      of the elastic section (the fibres reproduce it exactly);
+    - a point that has yielded, inside its elastic range: every fibre stays elastic, so the
+      resultants are linear in (eps, kappa) with the plastic strains' moments P0 = sum w_k eps_p,k,
+      P1 = sum w_k z_k eps_p,k, Q = sum w_k eps_p,k^2 (N = b E (h eps - P0), M = b E (h^3/12 kappa -
+      P1), u = b E / 2 (h eps^2 + h^3/12 kappa^2 - 2 eps P0 - 2 kappa P1 + Q));
+    - else the fibres one by one (return mapping), which also stores the elastic range: the
+      moments above, the state (eps_r, kappa_r) and the margin m_r = min_k (sigma_0 - |sigma_k|) / E.
+      A later state is inside the range when |eps - eps_r| + z_max |kappa - kappa_r| < m_r: no fibre
+      stress can then have changed by as much as its margin to yield.
 
     Returns Vector([N [N], M [N m], plastic work of the update [J/m], stored energy [J/m],
-    1 if a fibre has yielded at some time]) per unit length of section.
+    1 if a fibre has yielded at some time, the way taken: 0 closed form, 1 elastic range, 2 fibres])
+    per unit length of section.
     """
     eh = young * h
     n = 0.0
@@ -60,13 +85,32 @@ def section_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0, h
     dwp = 0.0
     u = 0.0
     yielded = 1.0 - virgin
+    r0 = ro
+    way = 2.0
+    inside = 0
+    if virgin == 0:
+        inside = int(ti.abs(eps - er[c, i, j, r0 + 3]) + ti.static(Z_MAX) * h * ti.abs(kappa - er[c, i, j, r0 + 4])
+                     < er[c, i, j, r0 + 5])
     if virgin == 1 and young * (ti.abs(eps) + ti.static(Z_MAX) * h * ti.abs(kappa)) <= sigma0:
         ei = eh * h * h / 12.0
         n = b * eh * eps
         m = b * ei * kappa
         u = 0.5 * b * (eh * eps * eps + ei * kappa * kappa)
+        way = 0.0
+    elif inside == 1:
+        way = 1.0
+        i3 = h * h * h / 12.0
+        p0 = er[c, i, j, r0]
+        p1 = er[c, i, j, r0 + 1]
+        n = b * young * (h * eps - p0)
+        m = b * young * (i3 * kappa - p1)
+        u = 0.5 * b * young * (h * eps * eps + i3 * kappa * kappa - 2.0 * (eps * p0 + kappa * p1) + er[c, i, j, r0 + 2])
     else:
         wk = h * ti.static(1.0 / LAYERS)
+        p0 = 0.0
+        p1 = 0.0
+        qq = 0.0
+        margin = sigma0
         for k in range(LAYERS):
             z = layer_z(k, h)
             epk = ep[c, i, j, off + k]
@@ -74,18 +118,29 @@ def section_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0, h
             if ti.abs(s) > sigma0:
                 sg = ti.select(s > 0.0, 1.0, -1.0)
                 d = (ti.abs(s) - sigma0) / young
-                ep[c, i, j, off + k] = epk + sg * d
+                epk += sg * d
+                ep[c, i, j, off + k] = epk
                 dwp += sigma0 * d * wk
                 s = sg * sigma0
                 yielded = 1.0
             n += wk * s
             m += wk * s * z
             u += wk * s * s
+            p0 += wk * epk
+            p1 += wk * z * epk
+            qq += wk * epk * epk
+            margin = ti.min(margin, sigma0 - ti.abs(s))
         n *= b
         m *= b
         dwp *= b
         u *= 0.5 * b / young
-    return ti.Vector([n, m, dwp, u, yielded])
+        er[c, i, j, r0] = p0
+        er[c, i, j, r0 + 1] = p1
+        er[c, i, j, r0 + 2] = qq
+        er[c, i, j, r0 + 3] = eps
+        er[c, i, j, r0 + 4] = kappa
+        er[c, i, j, r0 + 5] = margin / young
+    return ti.Vector([n, m, dwp, u, yielded, way])
 
 
 @ti.func
@@ -105,14 +160,14 @@ def section_energy(ep: ti.template(), c, i, j, off, eps, kappa, young, h, b, vir
 
 
 @ti.kernel
-def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.types.ndarray(),
+def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.types.ndarray(), er: ti.types.ndarray(),
                  out: ti.types.ndarray(), young: ti.f64, sigma0: ti.f64, h: ti.f64, b: ti.f64):
     ti.loop_config(serialize=True)
     for _ in range(1):
         virgin = 1
         wp = 0.0
         for q in range(eps.shape[0]):
-            r = section_update(ep, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin)
+            r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin)
             if r[4] > 0.5:
                 virgin = 0
             wp += r[2]
@@ -120,6 +175,7 @@ def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.type
             out[q, 1] = r[1]
             out[q, 2] = wp
             out[q, 3] = r[3]
+            out[q, 4] = r[5]
 
 
 def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0) -> dict:
@@ -127,8 +183,10 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     with the solver's own fibre law.
 
     Returns NumPy arrays "N" [N], "M" [N m] (resultants of a section of the given width),
-    "plastic_work" [J/m] (cumulative, per unit length of section) and "energy" [J/m] (stored
-    elastic energy) per entry. Needs Taichi initialised (see :func:`taichi_dem.init`).
+    "plastic_work" [J/m] (cumulative, per unit length of section), "energy" [J/m] (stored
+    elastic energy) and "inside_range" (True where the update took the elastic-range shortcut of
+    a point that has yielded, see :func:`section_update`) per entry. Needs Taichi initialised (see
+    :func:`taichi_dem.init`).
     """
     from ..._checks import require_real
     from ...backend import ensure_initialized
@@ -145,6 +203,8 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
         raise ValueError("eps and kappa must be finite")
     ensure_initialized()
     ep = np.zeros((1, 1, 1, LAYERS), dtype=np.float64)
-    out = np.zeros((e.size, 4), dtype=np.float64)
-    _path_kernel(e, k, ep, out, young, yield_stress, thickness, width)
-    return {"N": out[:, 0], "M": out[:, 1], "plastic_work": out[:, 2], "energy": out[:, 3]}
+    er = np.zeros((1, 1, 1, RANGE), dtype=np.float64)
+    out = np.zeros((e.size, 5), dtype=np.float64)
+    _path_kernel(e, k, ep, er, out, young, yield_stress, thickness, width)
+    return {"N": out[:, 0], "M": out[:, 1], "plastic_work": out[:, 2], "energy": out[:, 3],
+            "inside_range": out[:, 4] == 1.0}

@@ -8,7 +8,9 @@ going through, in small mode and with membrane action (``kinematics="von_karman"
 sections, in-plane motion), each at its own default time step. The rate counts node-updates per
 second (the n x n nodes times the steps, times the cases of an ensemble) over the first 60 us
 after the first steps (which compile or load the kernels), so each grid times the same physics:
-contact, the plastic zone spreading, the first cracks. Each rate is the best of ``--repeats``
+contact, the plastic zone spreading, the first cracks; where 60 us is fewer than 10 million
+node-updates (21 x 21: 100 steps) the run goes on to that many (one case on 21 x 21: 13-17 ms,
+the ball through and the plate ringing), since a shorter run times the launch. Each rate is the best of ``--repeats``
 fresh ensembles (these VMs drift by up to 2x). The two kinds of physics are separate compiled
 programs; their first launch (compile or cache load) is reported apart.
 
@@ -28,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 WINDOW = 60e-6     # the physical time timed [s]
 SPEED = 250.0      # the ball's speed [m/s]
+MIN_UPDATES = 10_000_000   # at least these many node-updates per timing (a short run times its launch)
 
 
 def rate(n: int, cases: int, kinematics: str, repeats: int) -> dict:
@@ -43,7 +46,7 @@ def rate(n: int, cases: int, kinematics: str, repeats: int) -> dict:
         ens.run(3 * dt, samples=1)
         if first is None:
             first = time.perf_counter() - t0
-        steps = int(round(WINDOW / dt))
+        steps = max(int(round(WINDOW / dt)), -(-MIN_UPDATES // (cases * n * n)))
         t0 = time.perf_counter()
         ens.run(3 * dt + steps * dt, samples=2)
         wall = time.perf_counter() - t0

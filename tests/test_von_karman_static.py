@@ -58,12 +58,16 @@ def beam_reference(P):
     return a_ + b * L / 2 + c * math.cosh(k * L / 2) + d * math.sinh(k * L / 2), N
 
 
-def ritz_plate(Q, terms=13, nq=30):
-    """w(a/2, a/2)/h of the simply supported, held square plate under Q = p a^4/(D h) (nu = 0), and
-    a^2/h^2 eps_x at the centre (N_x = E h eps_x there), by Rayleigh-Ritz (module docstring)."""
+def ritz_plate(Q, terms=13, nq=30, inplane="held"):
+    """w(a/2, a/2)/h of the simply supported square plate under Q = p a^4/(D h) (nu = 0), and
+    a^2/h^2 eps_x at the centre (N_x = E h eps_x there), by Rayleigh-Ritz (module docstring).
+    inplane "held": u = sum U_pq sin(p pi x) sin(q pi y) (p even, q odd: u = v = 0 on every edge);
+    "sliding": u = sum U_pq sin(p pi x) cos(q pi y) (p even, q = 0, 2, ...: u = 0 on the x edges, free
+    along the y edges, where the natural condition is no shear traction), v its mirror image."""
     odd, even = np.arange(1, terms + 1, 2), np.arange(2, terms + 2, 2)
     pw = [(m, n) for m in odd for n in odd if m <= n]      # W_mn = W_nm
-    pu = [(p, q) for p in even for q in odd]               # u_pq and v_qp = u_pq
+    tangential = odd if inplane == "held" else np.arange(0, terms + 1, 2)
+    pu = [(p, q) for p in even for q in tangential]        # u_pq and v_qp = u_pq
     x, wt = np.polynomial.legendre.leggauss(nq)
     x, wt = 0.25 * (x + 1.0), 0.25 * wt                    # on [0, 1/2]: the energy density is symmetric
     qw = 4.0 * np.outer(wt, wt).ravel()
@@ -73,6 +77,12 @@ def ritz_plate(Q, terms=13, nq=30):
 
     def C(k):
         return np.pi * k * np.cos(np.pi * k * x)
+
+    def T(k):      # u's factor along the edge it may slide on, and its derivative
+        return S(k) if inplane == "held" else np.cos(np.pi * k * x)
+
+    def dT(k):
+        return C(k) if inplane == "held" else -np.pi * k * np.sin(np.pi * k * x)
 
     def tp(f, g):
         return np.outer(f, g).ravel()
@@ -84,10 +94,10 @@ def ritz_plate(Q, terms=13, nq=30):
         return cx, cy
 
     Wx, Wy = (np.column_stack(c) for c in zip(*[wcol(m, n) for m, n in pw]))
-    Ux = np.column_stack([tp(C(p), S(q)) for p, q in pu])
-    Uy = np.column_stack([tp(S(p), C(q)) for p, q in pu])
-    Vx = np.column_stack([tp(C(q), S(p)) for p, q in pu])
-    Vy = np.column_stack([tp(S(q), C(p)) for p, q in pu])
+    Ux = np.column_stack([tp(C(p), T(q)) for p, q in pu])
+    Uy = np.column_stack([tp(S(p), dT(q)) for p, q in pu])
+    Vx = np.column_stack([tp(dT(q), S(p)) for p, q in pu])
+    Vy = np.column_stack([tp(T(q), C(p)) for p, q in pu])
     mult = np.array([1.0 if m == n else 2.0 for m, n in pw])
     M, N = np.array(pw).T
     bend = mult * np.pi**4 * (M**2 + N**2) ** 2 / 4        # (in units D h^2 / a^2)
@@ -124,7 +134,8 @@ def ritz_plate(Q, terms=13, nq=30):
     res = root(lambda z: fun(z)[1], res.x, jac=hess, method="hybr", options={"xtol": 1e-14})
     assert np.linalg.norm(res.fun) < 1e-11 * np.linalg.norm(load), res.message
     P_, Q_ = np.array(pu).T
-    eps_c = res.x[nw:] @ (np.pi * P_ * np.cos(P_ * np.pi / 2) * np.sin(Q_ * np.pi / 2))
+    eps_c = res.x[nw:] @ (np.pi * P_ * np.cos(P_ * np.pi / 2)
+                          * (np.sin(Q_ * np.pi / 2) if inplane == "held" else np.cos(Q_ * np.pi / 2)))
     return float((mult * np.sin(M * np.pi / 2) * np.sin(N * np.pi / 2)) @ res.x[:nw]), float(eps_c)
 
 
@@ -170,9 +181,10 @@ def clamped_beam(n, **inplane):
                     **inplane)
 
 
-def ss_plate(n):
+def ss_plate(n, inplane=None):
     return td.Plate(size=(A, A), shape=(n, n), thickness=HP, material=MAT,
-                    edges={e: SS for e in ("x0", "x1", "y0", "y1")})
+                    edges={e: SS for e in ("x0", "x1", "y0", "y1")},
+                    inplane=None if inplane is None else {e: inplane for e in ("x0", "x1", "y0", "y1")})
 
 
 def pressure_of(Q):
@@ -236,6 +248,63 @@ def test_simply_supported_held_plate_under_pressure_converges_to_ritz(sim_factor
     assert 3.5 < err[11] / err[21] < 4.5
     assert abs(extrapolated / wc_ref - 1) < 1e-4
     assert abs(err_n[11]) < 2e-3 and abs(err_n[21]) < 2e-3
+
+
+def test_simply_supported_sliding_plate_under_pressure_converges_to_ritz(sim_factory):
+    """Edges sliding in-plane (the normal displacement held, the tangential free, no shear traction):
+    Q = 3000 on 11 x 11 and 21 x 21 against Rayleigh-Ritz with u = sum sin(p pi x) cos(q pi y).
+    Ritz: w_c/h = 1.93436 sliding, 1.93718 held (sliding is the stiffer by 0.15 %; the DEM on
+    21 x 21 gives that difference to 1.2 %); the x edges keep u = 0 while their v slides.
+    Measured: errors -2.6e-3, -6.8e-4 (ratio 3.8); Richardson within 5e-5 of Ritz; Ritz's
+    truncation (terms to 13 against 21) 3e-5."""
+    Q = 3000.0
+    wc_ref, eps_ref = ritz_plate(Q, inplane="sliding")
+    wc_held, _ = ritz_plate(Q)
+    assert abs(ritz_plate(Q, terms=21, inplane="sliding")[0] / wc_ref - 1) < 5e-5
+    err, wc = {}, {}
+    for n in (11, 21):
+        sim = sim_factory(ss_plate(n, "sliding"), loads=[td.PressureLoad(pressure_of(Q))], kinematics="von_karman")
+        st = sim.static_state()
+        assert st["relative_residual"] <= 1e-10 and st["newton_iterations"] <= 15
+        c = n // 2
+        wc[n] = st["w"][c, c] / HP
+        err[n] = wc[n] / wc_ref - 1
+        u, v = st["u"], st["v_inplane"]
+        assert np.all(u[[0, -1], :] == 0) and np.all(v[:, [0, -1]] == 0)          # normal components
+        assert np.max(np.abs(v[0, 1:-1])) > 0.05 * np.max(np.abs(v))              # the edges slide (0.1 measured)
+        assert np.allclose(v, u.T, rtol=0, atol=1e-9 * np.max(np.abs(u)))
+    extrapolated = (4 * wc[21] - wc[11]) / 3
+    held = sim_factory(ss_plate(21, "held"), loads=[td.PressureLoad(pressure_of(Q))], kinematics="von_karman")
+    difference = (wc[21] - held.static_state()["w"][10, 10] / HP) / (wc_ref - wc_held)
+    print(f"sliding plate Q = {Q}: Ritz w_c/h = {wc_ref:.5f} (held {wc_held:.5f}); errors {err[11]:+.2e}, "
+          f"{err[21]:+.2e}; Richardson {extrapolated / wc_ref - 1:+.1e}; sliding - held: DEM / Ritz = {difference:.3f}")
+    assert abs(difference - 1) < 0.05
+    assert abs(err[21]) < 1e-3
+    assert 3.5 < err[11] / err[21] < 4.5
+    assert abs(extrapolated / wc_ref - 1) < 1e-4
+
+
+@pytest.mark.parametrize("kind", ["sliding", "held"])
+def test_a_sliding_edge_lets_the_plate_slide_along_it_and_holds_it_across(sim_factory, kind):
+    """Time stepping: x edges simply supported and sliding, y edges free. A rigid translation
+    along the sliding edges (v = const) strains nothing: it stays as it is, no force, no energy.
+    One across them (u = const) cannot start there (u = 0 is kept on the x edges), so it strains
+    the plate next to them. With the x edges held, neither translation is free."""
+    plate = td.Plate(size=(A, A), shape=(9, 9), thickness=HP, material=MAT,
+                     edges={"x0": SS, "x1": SS, "y0": "free", "y1": "free"}, inplane={"x0": kind, "x1": kind})
+    d = 1e-4 * A
+    along = sim_factory(plate, kinematics="von_karman", initial_v=np.full(plate.shape, d))
+    along.run(200 * along.dt, samples=5)
+    s = along.snapshot()
+    if kind == "sliding":
+        assert np.all(np.abs(s["v_inplane"] - d) <= 1e-12 * d) and np.all(s["u"] == 0) and np.all(s["w"] == 0)
+        assert along.energies()["elastic_energy"] == 0.0 and along.energies()["kinetic_energy"] == 0.0
+    else:
+        assert np.all(s["v_inplane"][[0, -1], :] == 0) and np.max(np.abs(s["v_inplane"] - d)) > 0.01 * d
+    across = sim_factory(plate, kinematics="von_karman", initial_u=np.full(plate.shape, d))
+    across.run(200 * across.dt, samples=5)
+    s = across.snapshot()
+    assert np.all(s["u"][[0, -1], :] == 0) and np.max(np.abs(s["u"] - d)) > 0.01 * d
 
 
 # ---------------------------------------------------------------------------- 3. small loads, state, inputs

@@ -150,9 +150,9 @@ class Case:
         self.v0 = self._grid_input("initial_velocity", initial_velocity)
         self.initial_u, self.initial_v = initial_u, initial_v
         if kinematics == "von_karman":
-            held = plate.held_mask()
-            self.u0 = self._grid_input("initial_u", initial_u, held)
-            self.uv0 = self._grid_input("initial_v", initial_v, held)
+            u_fixed, v_fixed = plate.inplane_fixed()
+            self.u0 = self._grid_input("initial_u", initial_u, u_fixed)
+            self.uv0 = self._grid_input("initial_v", initial_v, v_fixed)
         if ball is not None:
             self._check_ball_start()
 

@@ -17,7 +17,7 @@ EDGE_KINDS = ("clamped", "simply_supported", "free")
 EDGE_NAMES = ("x0", "x1", "y0", "y1")
 FREE, SIMPLY_SUPPORTED, CLAMPED = 0, 1, 2
 _EDGE_CODE = {"free": FREE, "simply_supported": SIMPLY_SUPPORTED, "clamped": CLAMPED}
-INPLANE_KINDS = ("held", "free")     # in-plane edge conditions (kinematics="von_karman")
+INPLANE_KINDS = ("held", "sliding", "free")   # in-plane edge conditions (kinematics="von_karman")
 
 
 @dataclass(frozen=True)
@@ -31,10 +31,13 @@ class Plate:
     edges:     {"x0", "x1", "y0", "y1"} -> "clamped" | "simply_supported" | "free".
                x0 is the edge x = 0, x1 the edge x = lx, y0 and y1 likewise. A beam needs only
                x0 and x1 (its long sides are free by definition; y0/y1 may be given as "free").
-    inplane:   None or {"x0", "x1", "y0", "y1"} -> "held" (u = v = 0 on the edge) | "free": the
+    inplane:   None or {"x0", "x1", "y0", "y1"} -> "held" (u = v = 0 on the edge) | "sliding"
+               (the displacement normal to the edge is zero, the one along it free: u = 0 on
+               x0 and x1, v = 0 on y0 and y1; no shear traction) | "free" (no traction): the
                in-plane edge conditions, used only with kinematics="von_karman". Edges not given
                (and inplane=None) default to "held" for clamped and simply supported edges and
-               "free" for free edges. A beam's y edges are always free in-plane.
+               "free" for free edges. A beam's y edges are always free in-plane; on its ends
+               "sliding" is "held" (a beam has no v).
     """
 
     size: tuple
@@ -168,6 +171,26 @@ class Plate:
             if self.edges["y1"] != "free":
                 fixed[:, -1] = True
         return fixed
+
+    def inplane_fixed(self) -> tuple:
+        """(u_fixed, v_fixed): True where the node's in-plane displacement u (along x), v (along
+        y) is held at zero by an in-plane edge condition, each of shape (nx, ny). A held edge
+        fixes both; a sliding edge the normal one (u on x0, x1; v on y0, y1)."""
+        u = np.zeros(self.shape, dtype=bool)
+        v = np.zeros(self.shape, dtype=bool)
+        for e, sl, normal in (("x0", np.s_[0, :], u), ("x1", np.s_[-1, :], u),
+                              ("y0", np.s_[:, 0], v), ("y1", np.s_[:, -1], v)):
+            if self.is_beam and e in ("y0", "y1"):
+                continue
+            kind = self.inplane[e]
+            if kind == "held":
+                u[sl] = True
+                v[sl] = True
+            elif kind == "sliding":
+                normal[sl] = True
+        if self.is_beam:
+            v[:] = False
+        return u, v
 
     def held_mask(self) -> np.ndarray:
         """True where a node lies on an edge held in-plane (u = v = 0), shape (nx, ny)."""

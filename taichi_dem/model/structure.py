@@ -96,8 +96,8 @@ class Structure:
     """A group of cases that step together: their :class:`Physics` and their grid.
 
     shape: (nx, ny); edges: codes of x0, x1, y0, y1 (plate.FREE, SIMPLY_SUPPORTED, CLAMPED; a
-    beam's y edges are FREE); held: which edges are held in-plane (von_karman; all False in small
-    mode); n_loads: number of point loads. Only ``physics`` is compiled; the rest is data.
+    beam's y edges are FREE); inplane: the in-plane condition of x0, x1, y0, y1 ("held", "sliding",
+    "free"; von_karman, all "free" in small mode); n_loads: number of point loads. Only ``physics`` is compiled; the rest is data.
     """
 
     shape: tuple
@@ -110,7 +110,7 @@ class Structure:
     stepping: str
     precision: str = "f64"
     kinematics: str = "small"
-    held: tuple = (False, False, False, False)
+    inplane: tuple = ("free", "free", "free", "free")
     pressure: bool = False
     plastic_twist: bool = False
     softening: bool = False
@@ -156,10 +156,10 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
              FREE if beam else p.edge_code("y0"), FREE if beam else p.edge_code("y1"))
     ball = case.ball is not None
     vk = case.kinematics == "von_karman"
-    held = tuple(vk and p.inplane[e] == "held" for e in ("x0", "x1", "y0", "y1"))
+    inplane = tuple(p.inplane[e] if vk else "free" for e in ("x0", "x1", "y0", "y1"))
     return Structure(shape=tuple(p.shape), edges=edges, plastic=bool(mat.plastic), breakable=bool(mat.breakable),
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
-                     stepping=stepping, precision=precision, kinematics=case.kinematics, held=held,
+                     stepping=stepping, precision=precision, kinematics=case.kinematics, inplane=inplane,
                      pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
                      softening=bool(mat.softening))
 
@@ -278,7 +278,8 @@ def parameters(case, dt: float) -> np.ndarray:
         code = p.edge_code(e)
         row[CLAMP + k] = float(code == CLAMPED)
         row[FIXED + k] = float(code != FREE)
-        row[HELD + k] = float(case.kinematics == "von_karman" and p.inplane[e] == "held")
+        # in-plane: 1 held (u = v = 0), 2 sliding (the normal component 0), 0 free or small mode
+        row[HELD + k] = {"held": 1.0, "sliding": 2.0}.get(p.inplane[e], 0.0) if case.kinematics == "von_karman" else 0.0
     if case.kinematics == "von_karman":
         # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
         row[EH] = mat.young * h

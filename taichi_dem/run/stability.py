@@ -238,8 +238,8 @@ def inplane_stiffness(plate):
     K = K[n:, n:].tocsr()
     m = plate.masses().reshape(-1)
     M = m if plate.is_beam else np.concatenate([m, m])
-    held = plate.held_mask().reshape(-1)
-    free = ~held if plate.is_beam else ~np.concatenate([held, held])
+    u_fixed, v_fixed = plate.inplane_fixed()
+    free = ~u_fixed.reshape(-1) if plate.is_beam else ~np.concatenate([u_fixed.reshape(-1), v_fixed.reshape(-1)])
     return K, M, free
 
 

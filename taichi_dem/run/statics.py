@@ -22,9 +22,10 @@ that are not supported, u (and v on a plate) on the nodes that are not held in-p
   load vector [N]; a load-free case counts 1 N, as the linear solve does); RuntimeError otherwise.
 - A tangent that is wrong would only slow Newton down, never change the answer: convergence is
   judged on the kernel's residual alone.
-- Without any edge held in-plane, the rigid in-plane motions (u, v translations and the in-plane
-  rotation u = -(y - y_c) theta, v = (x - x_c) theta, which the strains do not see) are zero-energy
-  modes: the Newton steps are kept orthogonal to them (a bordered system with those modes as
+- The rigid in-plane motions that the in-plane edge conditions leave free (u, v translations and
+  the in-plane rotation u = -(y - y_c) theta, v = (x - x_c) theta, which the strains do not see:
+  all three without any edge held or sliding, the translation along them with sliding edges on
+  one axis only) are zero-energy modes: the Newton steps are kept orthogonal to them (a bordered system with those modes as
   constraints), so the answer has zero mean translation and rotation.
 
 Everything the call writes into the program (the trial states, the diagnostics, the moments) is
@@ -175,23 +176,23 @@ def bending_matrix(apply, free):
     return K
 
 
-def _rigid_inplane_modes(plate, held):
-    """Columns spanning the in-plane motions without strain, on the full [w, u(, v)] dofs, when no
-    node is held in-plane (else none)."""
+def _rigid_inplane_modes(plate, u_fixed, v_fixed):
+    """Columns spanning the in-plane motions without strain (u, v translations, the in-plane
+    rotation) that the in-plane edge conditions leave free, on the full [w, u(, v)] dofs: those
+    that move no node where u or v is held (a sliding edge frees the translation along it)."""
     n = plate.nx * plate.ny
-    if held.any():
-        return []
     if plate.is_beam:
         m = np.zeros(2 * n)
         m[n:] = 1.0
-        return [m]
+        return [] if u_fixed.any() else [m]
     X, Y = np.meshgrid(plate.x, plate.y, indexing="ij")
     tu, tv, rot = np.zeros(3 * n), np.zeros(3 * n), np.zeros(3 * n)
     tu[n:2 * n] = 1.0
     tv[2 * n:] = 1.0
     rot[n:2 * n] = -(Y - Y.mean()).ravel()
     rot[2 * n:] = (X - X.mean()).ravel()
-    return [tu, tv, rot]
+    fixed = np.concatenate([np.zeros(n, bool), u_fixed.ravel(), v_fixed.ravel()])
+    return [m for m in (tu, tv, rot) if not np.any(m[fixed] != 0.0)]
 
 
 # ---------------------------------------------------------------------- the solve
@@ -224,9 +225,8 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
     beam = plate.is_beam
     n = plate.nx * plate.ny
     free_w = ~case.fixed
-    held = plate.held_mask()
-    free_u = ~held
-    masks = [free_w, free_u] if beam else [free_w, free_u, free_u]
+    u_fixed, v_fixed = plate.inplane_fixed()
+    masks = [free_w, ~u_fixed] if beam else [free_w, ~u_fixed, ~v_fixed]
     sel = np.concatenate([m.ravel() for m in masks])          # unknowns among the full dofs
     nd = sel.size
     f_ext = load_vector(case, t)
@@ -267,7 +267,7 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
         apply = group.stiffness_operator(k, keep_state=False)
         Kb_free = bending_matrix(apply, free_w).tocoo()
         Kb = sp.csr_matrix((Kb_free.data, (Kb_free.row, Kb_free.col)), shape=(sel.sum(), sel.sum()))
-        modes = [m[sel] for m in _rigid_inplane_modes(plate, held)]
+        modes = [m[sel] for m in _rigid_inplane_modes(plate, u_fixed, v_fixed)]
         full_index = np.flatnonzero(sel)
 
         x = np.zeros(int(sel.sum()))

@@ -141,11 +141,26 @@ class MembraneJoints:
 
     @ti.func
     def _held(self, prm: ti.template(), i, j):
-        """1 where the node lies on an edge held in-plane (u = v = 0)."""
-        f = int(i == 0 and prm[HELD + 0] > 0.5) | int(i == self._nx(prm) - 1 and prm[HELD + 1] > 0.5)
+        """(hu, hv): 1 where the node's u, v is held at zero by an in-plane edge condition (column
+        HELD + edge: 1 held, both; 2 sliding, the component normal to the edge)."""
+        hu = 0
+        hv = 0
+        cx = 0.0
+        if i == 0:
+            cx = prm[HELD + 0]
+        elif i == self._nx(prm) - 1:
+            cx = prm[HELD + 1]
+        hu |= int(cx > 0.5)
+        hv |= int(cx > 0.5 and cx < 1.5)
         if ti.static(not self.beam):
-            f |= int(j == 0 and prm[HELD + 2] > 0.5) | int(j == self._ny(prm) - 1 and prm[HELD + 3] > 0.5)
-        return f
+            cy = 0.0
+            if j == 0:
+                cy = prm[HELD + 2]
+            elif j == self._ny(prm) - 1:
+                cy = prm[HELD + 3]
+            hv |= int(cy > 0.5)
+            hu |= int(cy > 0.5 and cy < 1.5)
+        return hu, hv
 
     # ------------------------------------------------------------------ layered sections (Structure.sections)
     @ti.func

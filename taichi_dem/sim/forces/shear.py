@@ -93,8 +93,10 @@ class EquivalentShear:
                     fv += self.fcv[c, i, j]
                     self.fcv[c, i, j] = 0.0
             if ti.static(not interior):
-                if self._held(prm, i, j) == 1:
+                hu, hv = self._held(prm, i, j)
+                if hu == 1:
                     fu = 0.0
+                if hv == 1:
                     fv = 0.0
         if ti.static(self.pressure and mode != OPERATOR):
             f += self.load_values[c, k, self.load_slots] * a * b    # p a_i b_j

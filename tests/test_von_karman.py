@@ -268,7 +268,7 @@ def test_bad_inputs_are_refused_before_any_work():
         td.Case(plate, kinematics="vonkarman")
     with pytest.raises(ValueError, match=r"kinematics"):
         td.Simulation(plate, kinematics=None)
-    with pytest.raises(ValueError, match=r"Plate.inplane\['x0'\] = 'fixed'.*allowed: \['held', 'free'\]"):
+    with pytest.raises(ValueError, match=r"Plate.inplane\['x0'\] = 'fixed'.*allowed: \['held', 'sliding', 'free'\]"):
         td.Plate(size=(1.0, 0.05), shape=(11, 1), thickness=0.01, material=mat, edges={"x0": SS, "x1": SS},
                  inplane={"x0": "fixed"})
     with pytest.raises(ValueError, match=r"Plate.inplane has unknown edge name"):

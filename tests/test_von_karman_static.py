@@ -58,12 +58,15 @@ def beam_reference(P):
     return a_ + b * L / 2 + c * math.cosh(k * L / 2) + d * math.sinh(k * L / 2), N
 
 
-def ritz_plate(Q, terms=13, nq=30, inplane="held"):
+def ritz_plate(Q, terms=13, nq=30, inplane="held", nu=0.0):
     """w(a/2, a/2)/h of the simply supported square plate under Q = p a^4/(D h) (nu = 0), and
     a^2/h^2 eps_x at the centre (N_x = E h eps_x there), by Rayleigh-Ritz (module docstring).
     inplane "held": u = sum U_pq sin(p pi x) sin(q pi y) (p even, q odd: u = v = 0 on every edge);
     "sliding": u = sum U_pq sin(p pi x) cos(q pi y) (p even, q = 0, 2, ...: u = 0 on the x edges, free
-    along the y edges, where the natural condition is no shear traction), v its mirror image."""
+    along the y edges, where the natural condition is no shear traction), v its mirror image.
+    nu: plane stress, E h / (2 (1 - nu^2)) (eps_x^2 + eps_y^2 + 2 nu eps_x eps_y) + G h / 2 gamma^2,
+    D = E h^3 / (12 (1 - nu^2)) (the twisting term of the bending energy integrates to zero on
+    the sine series of a simply supported plate)."""
     odd, even = np.arange(1, terms + 1, 2), np.arange(2, terms + 2, 2)
     pw = [(m, n) for m in odd for n in odd if m <= n]      # W_mn = W_nm
     tangential = odd if inplane == "held" else np.arange(0, terms + 1, 2)
@@ -109,22 +112,27 @@ def ritz_plate(Q, terms=13, nq=30, inplane="held"):
         sx, sy = Wx @ W, Wy @ W
         return W, sx, sy, Ux @ U + 0.5 * sx**2, Vy @ U + 0.5 * sy**2, (Uy + Vx) @ U + sx * sy
 
-    def fun(z):      # energy / (D h^2 / a^2): E h^3 / D = 12
+    cg = 0.5 * (1.0 - nu)   # G / E' (E' = E / (1 - nu^2))
+
+    def fun(z):      # energy / (D h^2 / a^2): E' h^3 / D = 12
         W, sx, sy, ex, ey, g = strains(z)
-        e = 0.5 * W @ (bend * W) + 12 * qw @ (0.5 * ex**2 + 0.5 * ey**2 + 0.25 * g**2) - load @ W
-        gw = bend * W - load + 12 * (Wx.T @ (qw * (ex * sx + 0.5 * g * sy)) + Wy.T @ (qw * (ey * sy + 0.5 * g * sx)))
-        gu = 12 * (Ux.T @ (qw * ex) + Vy.T @ (qw * ey) + 0.5 * (Uy + Vx).T @ (qw * g))
+        e = 0.5 * W @ (bend * W) + 12 * qw @ (0.5 * ex**2 + 0.5 * ey**2 + nu * ex * ey + 0.5 * cg * g**2) - load @ W
+        px, py, t = ex + nu * ey, ey + nu * ex, cg * g
+        gw = bend * W - load + 12 * (Wx.T @ (qw * (px * sx + t * sy)) + Wy.T @ (qw * (py * sy + t * sx)))
+        gu = 12 * (Ux.T @ (qw * px) + Vy.T @ (qw * py) + (Uy + Vx).T @ (qw * t))
         return e, np.concatenate([gw, gu])
 
     def hess(z):
         W, sx, sy, ex, ey, g = strains(z)
-        J = np.vstack([np.hstack([sx[:, None] * Wx, Ux]), np.hstack([sy[:, None] * Wy, Vy]),
-                       np.hstack([sy[:, None] * Wx + sx[:, None] * Wy, Uy + Vx])])
-        c = 12 * np.concatenate([qw, qw, 0.5 * qw])
-        Hm = J.T @ (c[:, None] * J)
-        cross = Wx.T @ ((qw * g)[:, None] * Wy)
-        Hm[:nw, :nw] += np.diag(bend) + 12 * (Wx.T @ ((qw * ex)[:, None] * Wx) + Wy.T @ ((qw * ey)[:, None] * Wy)
-                                             + 0.5 * (cross + cross.T))
+        Jx = np.hstack([sx[:, None] * Wx, Ux])
+        Jy = np.hstack([sy[:, None] * Wy, Vy])
+        Jg = np.hstack([sy[:, None] * Wx + sx[:, None] * Wy, Uy + Vx])
+        Hm = 12 * (Jx.T @ (qw[:, None] * Jx) + Jy.T @ (qw[:, None] * Jy) + cg * Jg.T @ (qw[:, None] * Jg)
+                   + nu * (Jx.T @ (qw[:, None] * Jy) + Jy.T @ (qw[:, None] * Jx)))
+        px, py, t = ex + nu * ey, ey + nu * ex, cg * g
+        cross = Wx.T @ ((qw * t)[:, None] * Wy)
+        Hm[:nw, :nw] += np.diag(bend) + 12 * (Wx.T @ ((qw * px)[:, None] * Wx) + Wy.T @ ((qw * py)[:, None] * Wy)
+                                             + (cross + cross.T))
         return Hm
 
     z0 = np.zeros(nw + len(pu))
@@ -181,8 +189,8 @@ def clamped_beam(n, **inplane):
                     **inplane)
 
 
-def ss_plate(n, inplane=None):
-    return td.Plate(size=(A, A), shape=(n, n), thickness=HP, material=MAT,
+def ss_plate(n, inplane=None, material=MAT):
+    return td.Plate(size=(A, A), shape=(n, n), thickness=HP, material=material,
                     edges={e: SS for e in ("x0", "x1", "y0", "y1")},
                     inplane=None if inplane is None else {e: inplane for e in ("x0", "x1", "y0", "y1")})
 
@@ -307,6 +315,74 @@ def test_a_sliding_edge_lets_the_plate_slide_along_it_and_holds_it_across(sim_fa
     assert np.all(s["u"][[0, -1], :] == 0) and np.max(np.abs(s["u"] - d)) > 0.01 * d
 
 
+STEEL_NU = 0.3
+
+
+def test_a_plane_stress_plate_with_poisson_converges_to_ritz(sim_factory):
+    """nu = 0.3, edges held, Q = p a^4 / (D h) = 3000 (D with nu), 11 x 11 and 21 x 21 against the
+    Rayleigh-Ritz solution with the plane-stress membrane (w_c/h = 1.83790 with terms to 21; 1.93718
+    at nu = 0). Measured: errors -3.48e-3, -8.84e-4 (ratio 3.9); Richardson within 2e-5; the centre
+    N_x = E h (eps_x + nu eps_y) / (1 - nu^2) within 5e-4 on 21 x 21."""
+    Q = 3000.0
+    mat = td.Material(young=E, density=RHO, poisson=STEEL_NU)
+    wc_ref, eps_ref = ritz_plate(Q, terms=21, nu=STEEL_NU)
+    err, err_n, wc = {}, {}, {}
+    for n in (11, 21):
+        plate = ss_plate(n, material=mat)
+        sim = sim_factory(plate, loads=[td.PressureLoad(Q * plate.rigidity * HP / A**4)], kinematics="von_karman")
+        st = sim.static_state()
+        assert st["relative_residual"] <= 1e-10 and st["newton_iterations"] <= 15
+        c = n // 2
+        wc[n] = st["w"][c, c] / HP
+        err[n] = wc[n] / wc_ref - 1
+        # at the centre eps_x = eps_y (the square's symmetry) and w_x = 0: N_x = E h (1 + nu) u_x / (1 - nu^2)
+        err_n[n] = st["N_x"][c, c] / (E * HP / (1 - STEEL_NU) * (HP / A) ** 2 * eps_ref) - 1
+        assert np.allclose(st["w"], st["w"].T, rtol=0, atol=1e-9 * HP)
+    extrapolated = (4 * wc[21] - wc[11]) / 3
+    print(f"plate nu = {STEEL_NU}: Ritz w_c/h = {wc_ref:.5f}; errors {err[11]:+.2e}, {err[21]:+.2e}; Richardson "
+          f"{extrapolated / wc_ref - 1:+.1e}; N_x centre errors {err_n[11]:+.2e}, {err_n[21]:+.2e}")
+    assert abs(err[21]) < 1.5e-3
+    assert 3.5 < err[11] / err[21] < 4.5
+    assert abs(extrapolated / wc_ref - 1) < 1e-4
+    assert abs(err_n[21]) < 2e-3
+
+
+@pytest.mark.parametrize("nu", [0.0, STEEL_NU, 0.49])
+def test_the_in_plane_tangent_at_rest_has_only_the_rigid_zero_modes(nu):
+    """The membrane's in-plane stiffness at rest (the NumPy form of the kernel's energy; a plate free
+    in-plane on every edge): its null space is the three rigid in-plane motions, and nothing else
+    comes near zero (the smallest strained mode is far above round-off), for nu up to 0.49. The
+    cells' coupling of mean strains is bounded by the joints' own energy, so it adds no mode."""
+    from taichi_dem.run.statics import membrane_gradient_and_tangent
+
+    plate = td.Plate(size=(A, 0.8 * A), shape=(7, 6), thickness=HP, material=td.Material(young=E, density=RHO, poisson=nu),
+                     edges={e: "free" for e in ("x0", "x1", "y0", "y1")})
+    n = plate.nx * plate.ny
+    rest = np.zeros(plate.shape)
+    _, K = membrane_gradient_and_tangent(plate, rest, rest, rest)
+    lam = np.linalg.eigvalsh(K.toarray()[n:, n:])
+    assert np.all(lam > -1e-9 * lam[-1])
+    assert np.sum(lam < 1e-9 * lam[-1]) == 3
+    assert lam[3] > 1e-3 * lam[-1]
+
+
+def test_a_checkerboard_in_plane_start_stays_bounded_and_the_ledger_closes(sim_factory):
+    """nu = 0.3, every edge free: an in-plane checkerboard u = +-d (the pattern a coupling of
+    averaged strains could fail to see) oscillates and stays bounded over 4000 steps at the default
+    step, with the energy ledger closed (kinetic + stored = initial) to 1e-9."""
+    mat = td.Material(young=E, density=RHO, poisson=STEEL_NU)
+    plate = td.Plate(size=(A, A), shape=(9, 9), thickness=HP, material=mat, edges={e: "free" for e in ("x0", "x1", "y0", "y1")})
+    d = 1e-6 * A
+    I, J = np.meshgrid(np.arange(9), np.arange(9), indexing="ij")
+    board = d * (-1.0) ** (I + J)
+    # (a zero pressure: the same compiled physics as the pressure tests above)
+    sim = sim_factory(plate, loads=[td.PressureLoad(0.0)], kinematics="von_karman", initial_u=board, initial_v=-board)
+    r = sim.run(4000 * sim.dt, samples=200)
+    s = sim.snapshot()
+    assert np.max(np.abs(s["u"])) < 3 * d and np.max(np.abs(s["v_inplane"])) < 3 * d
+    assert np.max(np.abs(r.series["energy_error"])) < 1e-9
+
+
 # ---------------------------------------------------------------------------- 3. small loads, state, inputs
 def test_small_loads_give_the_linear_solution(sim_factory):
     """At w/h = 0.01 and 0.02 the von Karman solution differs from the linear one by c (w/h)^2."""
@@ -420,14 +496,16 @@ def test_membrane_forces_in_snapshot_vtu_and_csv(tmp_path, sim_factory):
     assert not sb["N_y"].any() and not sb["N_xy"].any()
 
 
-def test_the_newton_model_is_the_kernels_energy(sim_factory):
+@pytest.mark.parametrize("nu", [0.0, 0.3])
+def test_the_newton_model_is_the_kernels_energy(sim_factory, nu):
     """The statics' NumPy membrane gradient plus the program's bending operator and the loads give the
     kernel's own nodal forces at a random state, the probed bending matrix is that operator, and the
     membrane tangent is the derivative of its gradient (central differences): what makes Newton
-    converge quadratically on the kernel's residual."""
+    converge quadratically on the kernel's residual. With nu = 0.3 the kernel's Poisson coupling
+    of the cells (forces gathered at the nodes) is the gradient of the NumPy energy's coupling."""
     from taichi_dem.run.statics import bending_matrix, membrane_gradient_and_tangent
 
-    plate = ss_plate(11)
+    plate = ss_plate(11, material=td.Material(young=E, density=RHO, poisson=nu))
     rng = np.random.default_rng(3)
     shape = plate.shape
     p = pressure_of(500.0)

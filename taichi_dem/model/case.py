@@ -100,10 +100,11 @@ class Case:
             raise ValueError(f"kinematics = {kinematics!r}; allowed: {list(KINEMATICS)}")
         if kinematics == "von_karman":
             mat = plate.material
-            if not plate.is_beam and mat.poisson != 0.0:
-                raise ValueError(f"kinematics='von_karman' on a plate needs Poisson's ratio 0 (material.poisson = "
-                                 f"{mat.poisson!r}): the membrane joints are uncoupled axial and shear joints "
-                                 f"(plane stress with nu = 0); a beam ignores nu")
+            if not plate.is_beam and mat.poisson != 0.0 and (mat.plastic or mat.breakable):
+                raise ValueError(f"kinematics='von_karman' on a plate with Poisson's ratio {mat.poisson!r} and "
+                                 f"plasticity or fracture: the layered sections' fibres carry uniaxial stress, "
+                                 f"so they need material.poisson = 0; an elastic plate takes any nu (plane "
+                                 f"stress), a beam ignores nu")
             if mat.softening:
                 raise ValueError(f"kinematics='von_karman' with both fracture_strain ({mat.fracture_strain!r}) and "
                                  f"fracture_toughness ({mat.fracture_toughness!r}): the softening hinge is built for "

@@ -29,7 +29,7 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- EPS_DY, THIX, THIY, DSX, DSY, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(40), 43, 47, 51)
+ EPS_DY, THIX, THIY, DSX, DSY, NUEH, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(41), 44, 48, 52)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
 # w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
@@ -39,7 +39,8 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # stress sigma_0 [Pa] and fracture surface strain of the layered sections of the x and y links
 # (von Karman, Structure.sections; equal unless fracture_toughness makes them depend on the link length);
 # THIX, THIY, DSX, DSY: a softening hinge's initiation angle theta_i and softening span Delta of the
-# x and y bending joints (Physics.softening: the joint breaks at THD = theta_i + Delta)
+# x and y bending joints (Physics.softening: the joint breaks at THD = theta_i + Delta); NUEH: the
+# plane-stress membrane's coupling nu E h / (1 - nu^2) [N/m] (von Karman plate with nu != 0)
 
 
 def load_slots(n_loads: int) -> int:
@@ -281,9 +282,11 @@ def parameters(case, dt: float) -> np.ndarray:
         # in-plane: 1 held (u = v = 0), 2 sliding (the normal component 0), 0 free or small mode
         row[HELD + k] = {"held": 1.0, "sliding": 2.0}.get(p.inplane[e], 0.0) if case.kinematics == "von_karman" else 0.0
     if case.kinematics == "von_karman":
-        # membrane joints: axial N = E h b eps [N], in-plane shear T = G h dx dy gamma (nu = 0: G = E/2)
-        row[EH] = mat.young * h
+        # membrane joints: axial N = E h b eps / (1 - nu^2) [N] (a beam: E h b eps), in-plane shear
+        # T = G h dx dy gamma, G = E / (2 (1 + nu)); the cells couple eps_x and eps_y with nu E h / (1 - nu^2)
+        row[EH] = mat.young * h / (1.0 - nu * nu)
         row[GH] = mat.young / (2.0 * (1.0 + nu)) * h
+        row[NUEH] = nu * row[EH]
         row[THICK] = h
         row[SIG0] = mat.yield_stress if mat.plastic else 0.0
         if mat.breakable:

@@ -658,8 +658,10 @@ class _Group:
                 snap["v_inplane"] = prog.read("uy", c, (nx, ny))
                 snap["v_inplane_velocity"] = prog.read("vuy", c, (nx, ny)) + 0.5 * st.dt * prog.read("fuy", c, (nx, ny)) / m
             # membrane force resultants per unit width [N/m] from the joint forces of the diagnostics pass
+            nu_cells = {} if not hasattr(prog, "ncx") else {
+                "ncx": prog.read("ncx", c, (nx - 1, ny - 1)), "ncy": prog.read("ncy", c, (nx - 1, ny - 1))}
             snap.update(membrane_resultants(p, prog.read("nax", c, (nx, ny)), None if p.is_beam else prog.read("nay", c, (nx, ny)),
-                                            None if p.is_beam else prog.read("tsh", c, (nx - 1, ny - 1))))
+                                            None if p.is_beam else prog.read("tsh", c, (nx - 1, ny - 1)), **nu_cells))
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt
@@ -779,15 +781,26 @@ def _section_plastic_state(p, prog, c, tx, ty):
     return out
 
 
-def membrane_resultants(p, nax, nay=None, tsh=None) -> dict:
+def membrane_resultants(p, nax, nay=None, tsh=None, ncx=None, ncy=None) -> dict:
     """Membrane force resultants per unit width [N/m] at the nodes, (nx, ny) arrays, from the joint
     forces of kinematics="von_karman" (sim/forces/membrane.py): "N_x", the mean of the x joints
     (i-1, j)-(i, j) and (i, j)-(i+1, j) that exist, each N / b_j = E h eps_x; "N_y" likewise from
     the y joints (N / a_i = E h eps_y); "N_xy", the mean of the up to four shear cells around the
     node, T / (dx dy) = G h gamma. nax, nay: the joint force fields (entries past the last joint
-    are not read); tsh: the cells' T. A beam (nay, tsh None) has N_y = N_xy = 0."""
+    are not read); tsh: the cells' T; ncx, ncy: with nu, the axial forces each cell adds to its x
+    and y joints (so a joint's N / b_j = E h (eps_x + nu eps_y) / (1 - nu^2), eps_y the mean over
+    its cells). A beam (nay, tsh None) has N_y = N_xy = 0."""
     nx, ny = p.shape
     a, b = p.tributary_x(), p.tributary_y()
+    nax = np.array(nax, dtype=float)[:nx - 1]
+    if ncx is not None:
+        nay = np.array(nay, dtype=float)[:, :ny - 1]
+        cx = np.asarray(ncx)[:nx - 1, :ny - 1]
+        cy = np.asarray(ncy)[:nx - 1, :ny - 1]
+        nax[:, :-1] += cx
+        nax[:, 1:] += cx
+        nay[:-1, :] += cy
+        nay[1:, :] += cy
 
     def node_mean(joint, axis):
         s = np.zeros((nx, ny))

@@ -207,8 +207,8 @@ def plate_lambda_max(plate, estimate, node_mass=None) -> float:
 # The membrane joints linearised about the flat state act on (u, v) alone (the w-u coupling is
 # quadratic in the slope), so the tangent operator at rest is block diagonal: lambda_max of the
 # whole system is the larger of the bending and the in-plane one. Every entry of the in-plane
-# M^-1 K is E / (rho dx^2) times a number of the grid, held edges and dy/dx alone (nu = 0 on a
-# plate), a different scaling from the bending operator's D / (rho h dx^4); so it has a
+# M^-1 K is E / (rho dx^2) times a number of the grid, the in-plane edges, dy/dx and nu alone,
+# a different scaling from the bending operator's D / (rho h dx^4); so it has a
 # dimensionless value of its own, under a key of its own ("inplane|..."), cached beside the
 # bending one.
 INPLANE_VERSION = 1
@@ -217,7 +217,9 @@ INPLANE_VERSION = 1
 def inplane_key(plate) -> str:
     aspect = 1.0 if plate.is_beam else float(plate.dy / plate.dx)
     held = ",".join(plate.inplane[e] for e in ("x0", "x1", "y0", "y1"))
-    return f"inplane-v{INPLANE_VERSION}|{plate.nx}x{plate.ny}|{held}|dy/dx={aspect!r}"
+    nu = 0.0 if plate.is_beam else float(plate.material.poisson)
+    tail = "" if nu == 0.0 else f"|nu={nu!r}"   # (keys of nu = 0 as before)
+    return f"inplane-v{INPLANE_VERSION}|{plate.nx}x{plate.ny}|{held}|dy/dx={aspect!r}{tail}"
 
 
 def inplane_scale(plate) -> float:

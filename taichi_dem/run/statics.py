@@ -37,7 +37,7 @@ import numpy as np
 
 # fields a DIAGNOSE or OPERATOR pass writes (the state a trial evaluation overwrites), put back afterwards
 _TOUCHED = ("w", "ux", "uy", "force", "fux", "fuy", "mx", "my", "mt", "nax", "qax", "nay", "qay", "tsh", "pwx",
-            "pwy", "diag", "rec", "rec_i")
+            "pwy", "ncx", "ncy", "diag", "rec", "rec_i")
 
 
 class _Preserved:
@@ -90,17 +90,37 @@ def _operators(plate):
 
 
 def _joint_weights(plate):
-    """Stiffness of each joint in its energy 1/2 c strain^2: E h b_j dx (x joints), E h a_i dy (y
-    joints), G h dx dy (cells, G = E / (2 (1 + nu)), as the kernel's parameter row has it)."""
+    """Stiffness of each joint in its energy 1/2 c strain^2: E' h b_j dx (x joints), E' h a_i dy (y
+    joints), G h dx dy (cells, G = E / (2 (1 + nu))), E' = E / (1 - nu^2) on a plate (E on a beam),
+    and "nu": nu E' h dx dy, the cells' coupling of their mean x and y strains, as the kernel's
+    parameter row has them."""
     nx, ny = plate.shape
-    E, h = plate.material.young, plate.thickness
-    G = E / (2.0 * (1.0 + plate.material.poisson))
+    nu = 0.0 if plate.is_beam else plate.material.poisson
+    E, h = plate.material.young / (1.0 - nu * nu), plate.thickness
+    G = plate.material.young / (2.0 * (1.0 + nu))
     a, b = plate.tributary_x(), plate.tributary_y()
     c = {"x": (E * h * plate.dx * np.broadcast_to(b[None, :], (nx - 1, ny))).ravel()}
     if not plate.is_beam:
         c["y"] = (E * h * plate.dy * np.broadcast_to(a[:, None], (nx, ny - 1))).ravel()
         c["g"] = np.full((nx - 1) * (ny - 1), G * h * plate.dx * plate.dy)
+        c["nu"] = nu * E * h * plate.dx * plate.dy
     return c
+
+
+def _cell_means(plate):
+    """(Ax, Ay): the mean over each cell of its two x joints' and its two y joints' values (cells x
+    x joints, cells x y joints; the orderings of Dx, Dy and the shear cells)."""
+    import scipy.sparse as sp
+
+    nx, ny = plate.shape
+    I, J = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
+    cell = (I * (ny - 1) + J).ravel()
+    rows = np.concatenate([cell, cell])
+    ax = np.concatenate([(I * ny + J).ravel(), (I * ny + J + 1).ravel()])
+    ay = np.concatenate([(I * (ny - 1) + J).ravel(), ((I + 1) * (ny - 1) + J).ravel()])
+    m = cell.size
+    return (sp.csr_matrix((np.full(2 * m, 0.5), (rows, ax)), shape=(m, (nx - 1) * ny)),
+            sp.csr_matrix((np.full(2 * m, 0.5), (rows, ay)), shape=(m, nx * (ny - 1))))
 
 
 def membrane_gradient_and_tangent(plate, w, u, v=None, ops=None):
@@ -133,12 +153,23 @@ def membrane_gradient_and_tangent(plate, w, u, v=None, ops=None):
         J = sp.vstack([sp.hstack([sp.diags(sx) @ Dx, Dx, Z]),
                        sp.hstack([sp.diags(sy) @ Dy, Zy, Dy]),
                        sp.hstack([sp.diags(wy) @ Cx + sp.diags(wx) @ Cy, Cy, Cx])]).tocsr()
-        cc = np.concatenate([c["x"], c["y"], c["g"]])
+        # U = 1/2 s^T C s, s = [eps_x, eps_y, gamma]: C diagonal, plus with nu the cells' coupling
+        # exc eyc nu E' h dx dy of their mean joint strains (off-diagonal blocks Ax^T Ay)
+        C = sp.diags(np.concatenate([c["x"], c["y"], c["g"]]))
+        if c["nu"] != 0.0:
+            Ax, Ay = _cell_means(plate)
+            Cxy = c["nu"] * (Ax.T @ Ay)
+            C = C + sp.bmat([[None, Cxy, None], [Cxy.T, None, None], [None, None, sp.csr_matrix((g.size, g.size))]],
+                            format="csr")
         s = np.concatenate([ex, ey, g])
-        tg = c["g"] * g
-        geo = Dx.T @ sp.diags(c["x"] * ex) @ Dx + Dy.T @ sp.diags(c["y"] * ey) @ Dy \
-            + Cx.T @ sp.diags(tg) @ Cy + Cy.T @ sp.diags(tg) @ Cx
+        sig = C @ s                                   # dU/ds: the joints' forces times their lengths
+        mx_, my_ = ex.size, ey.size
+        geo = Dx.T @ sp.diags(sig[:mx_]) @ Dx + Dy.T @ sp.diags(sig[mx_:mx_ + my_]) @ Dy \
+            + Cx.T @ sp.diags(sig[mx_ + my_:]) @ Cy + Cy.T @ sp.diags(sig[mx_ + my_:]) @ Cx
         nd = 3 * n
+        grad = J.T @ sig
+        K = J.T @ C @ J + sp.block_diag([geo, sp.csr_matrix((nd - n, nd - n))])
+        return grad, K.tocsr()
     grad = J.T @ (cc * s)
     K = J.T @ sp.diags(cc) @ J + sp.block_diag([geo, sp.csr_matrix((nd - n, nd - n))])
     return grad, K.tocsr()
@@ -324,7 +355,9 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
         tsh = None if beam else prog.read("tsh", c, (plate.nx - 1, plate.ny - 1))
         out = {"w": full[:n].reshape(plate.shape).copy(), "u": full[n:2 * n].reshape(plate.shape).copy(),
                "v_inplane": np.zeros(plate.shape) if beam else full[2 * n:].reshape(plate.shape).copy()}
-        out.update(membrane_resultants(plate, nax, nay, tsh))
+        nu_cells = {} if not hasattr(prog, "ncx") else {
+            "ncx": prog.read("ncx", c, (plate.nx - 1, plate.ny - 1)), "ncy": prog.read("ncy", c, (plate.nx - 1, plate.ny - 1))}
+        out.update(membrane_resultants(plate, nax, nay, tsh, **nu_cells))
     out["newton_iterations"] = it
     out["relative_residual"] = rn / fnorm
     return out

@@ -40,7 +40,7 @@ breaks (so the links next to it carry nothing).
 import taichi as ti
 
 from .section import LAYERS, RANGE, section_energy, section_update
-from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HELD, INV_DX, INV_DY, SIG0, THICK
+from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HELD, INV_DX, INV_DY, NUEH, SIG0, THICK
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
@@ -101,6 +101,21 @@ class MembraneJoints:
                         self.pwy[c, i, j] = t * wy
                         if record:
                             e += 0.5 * t * g
+                        if ti.static(self.poisson):
+                            # plane stress with nu: the cell couples the means of its two x links'
+                            # and two y links' strains, U_c = nu E h / (1 - nu^2) dx dy eps_x eps_y
+                            sb = (w10 - w00) * inv_dx
+                            st = (w11 - w01) * inv_dx
+                            sl = (w01 - w00) * inv_dy
+                            sr = (w11 - w10) * inv_dy
+                            exc = 0.5 * ((self.ux[c, i + 1, j] - self.ux[c, i, j] + self.ux[c, i + 1, j + 1]
+                                          - self.ux[c, i, j + 1]) * inv_dx + 0.5 * (sb * sb + st * st))
+                            eyc = 0.5 * ((self.uy[c, i, j + 1] - self.uy[c, i, j] + self.uy[c, i + 1, j + 1]
+                                          - self.uy[c, i + 1, j]) * inv_dy + 0.5 * (sl * sl + sr * sr))
+                            self.ncx[c, i, j] = 0.5 * prm[NUEH] * prm[DY] * eyc
+                            self.ncy[c, i, j] = 0.5 * prm[NUEH] * prm[DX] * exc
+                            if record:
+                                e += prm[NUEH] * prm[DX] * prm[DY] * exc * eyc
         if record:
             self.diag[c, ELASTIC] += e
             self.diag[c, MEMBRANE] += e
@@ -137,6 +152,24 @@ class MembraneJoints:
                     fu -= sy * hy * t
                     fv -= sx * hx * t
                     fw -= sx * hx * self.pwy[c, ci, cj] + sy * hy * self.pwx[c, ci, cj]
+                    if ti.static(self.poisson):
+                        # the cell's coupling forces on its x link and y link through this node (the
+                        # node is their second node where sx, sy = +1)
+                        nxc = self.ncx[c, ci, cj]
+                        nyc = self.ncy[c, ci, cj]
+                        s_x = 0.0
+                        s_y = 0.0
+                        if ti.static(di == 0):   # (di, dj static: the neighbour read exists)
+                            s_x = (self.w[c, i, j] - self.w[c, i - 1, j]) * prm[INV_DX]
+                        else:
+                            s_x = (self.w[c, i + 1, j] - self.w[c, i, j]) * prm[INV_DX]
+                        if ti.static(dj == 0):
+                            s_y = (self.w[c, i, j] - self.w[c, i, j - 1]) * prm[INV_DY]
+                        else:
+                            s_y = (self.w[c, i, j + 1] - self.w[c, i, j]) * prm[INV_DY]
+                        fu -= sx * nxc
+                        fv -= sy * nyc
+                        fw -= sx * nxc * s_x + sy * nyc * s_y
         return fw, fu, fv
 
     @ti.func

@@ -121,7 +121,22 @@ vk = {"vk_t": res.t, "vk_vz": res.ball_velocity[:, 2], "vk_vx": res.ball_velocit
       "vk_fracture": res.series["fracture_energy"], "vk_error": res.series["energy_error"]}
 info["vk_stepping"] = sim.stepping
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk)
+
+# (f) an elastic von Karman plate with Poisson's ratio (the cells' plane-stress coupling) and
+# sliding in-plane edges on x, held on y, under pressure, from a rough in-plane start
+mat = td.Material(young=70e9, density=2700.0, poisson=0.3)
+plate = td.Plate(size=(1.0, 0.8), shape=(15, 13), thickness=0.01, material=mat,
+                 edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")},
+                 inplane={"x0": "sliding", "x1": "sliding", "y0": "held", "y1": "held"})
+rng = np.random.default_rng(5)
+sim = td.Simulation(plate, loads=[td.PressureLoad(2e5)], kinematics="von_karman",
+                    initial_u=1e-6 * rng.standard_normal(plate.shape), initial_v=1e-6 * rng.standard_normal(plate.shape))
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+nu = {"nu_w": snap["w"], "nu_u": snap["u"], "nu_v": snap["v_inplane"], "nu_Nx": snap["N_x"],
+      "nu_membrane": res.series["membrane_energy"], "nu_error": res.series["energy_error"]}
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -280,3 +295,17 @@ def test_von_karman_impact_matches_the_cpu(runs, arch):
     for key in ("vk_vz", "vk_w", "vk_u", "vk_theta_p_x", "vk_plastic", "vk_membrane", "vk_fracture"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["vk_error"] - gpu["vk_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_plane_stress_plate_with_sliding_edges_matches_the_cpu(runs, arch):
+    """The membrane's Poisson coupling and the sliding edges (elastic von Karman plate, nu = 0.3,
+    pressure, a rough in-plane start) give the CPU's state on the GPU path. (Written when the node
+    update read slopes from the deflections it was updating: the rows raced on the GPU, w differed
+    by 84 %.)"""
+    info, gpu = _backend(runs, arch)
+    cpu_info, cpu = _backend(runs, "cpu")
+    assert cpu["nu_membrane"].max() > 0 and np.max(np.abs(cpu["nu_v"][0, 1:-1])) > 0   # the x edges slide
+    for key in ("nu_w", "nu_u", "nu_v", "nu_Nx", "nu_membrane"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["nu_error"]).max() < 2e-4 and np.abs(cpu["nu_error"] - gpu["nu_error"]).max() <= BALL_RTOL

@@ -369,7 +369,8 @@ def test_the_in_plane_tangent_at_rest_has_only_the_rigid_zero_modes(nu):
 def test_a_checkerboard_in_plane_start_stays_bounded_and_the_ledger_closes(sim_factory):
     """nu = 0.3, every edge free: an in-plane checkerboard u = +-d (the pattern a coupling of
     averaged strains could fail to see) oscillates and stays bounded over 4000 steps at the default
-    step, with the energy ledger closed (kinetic + stored = initial) to 1e-9."""
+    step, with the energy ledger closed (kinetic + stored = initial) to 1e-9; and a simply supported
+    plate under a pressure applied at once closes its ledger as one with nu = 0 does."""
     mat = td.Material(young=E, density=RHO, poisson=STEEL_NU)
     plate = td.Plate(size=(A, A), shape=(9, 9), thickness=HP, material=mat, edges={e: "free" for e in ("x0", "x1", "y0", "y1")})
     d = 1e-6 * A
@@ -381,6 +382,14 @@ def test_a_checkerboard_in_plane_start_stays_bounded_and_the_ledger_closes(sim_f
     s = sim.snapshot()
     assert np.max(np.abs(s["u"])) < 3 * d and np.max(np.abs(s["v_inplane"])) < 3 * d
     assert np.max(np.abs(r.series["energy_error"])) < 1e-9
+    # with deflection (the coupling's slope terms): a pressure applied at once, simply supported,
+    # 1000 steps: the ledger closes as with nu = 0 (3.6e-5 measured, 3.7e-5 at nu = 0; 9e-2 when the
+    # node update read the slopes from the deflections it was updating)
+    ss = td.Plate(size=(A, 0.8 * A), shape=(15, 13), thickness=HP, material=mat, edges={e: SS for e in ("x0", "x1", "y0", "y1")})
+    sim = sim_factory(ss, loads=[td.PressureLoad(2e5)], kinematics="von_karman")
+    r = sim.run(1000 * sim.dt, samples=50)
+    assert sim.snapshot()["w"].max() > 0.05 * HP
+    assert np.max(np.abs(r.series["energy_error"])) < 2e-4
 
 
 # ---------------------------------------------------------------------------- 3. small loads, state, inputs

@@ -37,7 +37,7 @@ import numpy as np
 
 # fields a DIAGNOSE or OPERATOR pass writes (the state a trial evaluation overwrites), put back afterwards
 _TOUCHED = ("w", "ux", "uy", "force", "fux", "fuy", "mx", "my", "mt", "nax", "qax", "nay", "qay", "tsh", "pwx",
-            "pwy", "ncx", "ncy", "diag", "rec", "rec_i")
+            "pwy", "ncx", "ncy", "qcb", "qct", "qcl", "qcr", "diag", "rec", "rec_i")
 
 
 class _Preserved:

@@ -51,7 +51,8 @@ STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displac
                      "mx", "my", "mt",                      # joint moments last applied (fracture energy)
                      "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
                      "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
-                     "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy", "ncx", "ncy")
+                     "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy", "ncx", "ncy",
+                     "qcb", "qct", "qcl", "qcr")
 STATE_LINK_FIELDS = ("hs", "hf", "ep", "er")
 MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
 OUTPUTS = ("force", "fux", "fuy")
@@ -202,6 +203,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
                     # the cell's Poisson coupling: the axial force it adds to each of its x links
                     # (1/2 nu E h dy eps_y,cell / (1 - nu^2)) and y links [N]
                     self.ncx, self.ncy = node_field(), node_field()
+                    # ... times the slopes of its bottom, top x links and left, right y links [N]
+                    self.qcb, self.qct, self.qcl, self.qcr = node_field(), node_field(), node_field(), node_field()
         if self.sections:
             # per link (stored at its first node) and end: [N, M, eps, kappa] of the last update,
             # flags (sim.forces.membrane BROKEN_BIT, PLASTIC_BIT), the fibres' plastic strains

@@ -112,8 +112,16 @@ class MembraneJoints:
                                           - self.ux[c, i, j + 1]) * inv_dx + 0.5 * (sb * sb + st * st))
                             eyc = 0.5 * ((self.uy[c, i, j + 1] - self.uy[c, i, j] + self.uy[c, i + 1, j + 1]
                                           - self.uy[c, i + 1, j]) * inv_dy + 0.5 * (sl * sl + sr * sr))
-                            self.ncx[c, i, j] = 0.5 * prm[NUEH] * prm[DY] * eyc
-                            self.ncy[c, i, j] = 0.5 * prm[NUEH] * prm[DX] * exc
+                            nxc = 0.5 * prm[NUEH] * prm[DY] * eyc
+                            nyc = 0.5 * prm[NUEH] * prm[DX] * exc
+                            self.ncx[c, i, j] = nxc
+                            self.ncy[c, i, j] = nyc
+                            # times the slopes of the bottom and top x links, left and right y links
+                            # (stored: the node update must not read w, which it is updating)
+                            self.qcb[c, i, j] = nxc * sb
+                            self.qct[c, i, j] = nxc * st
+                            self.qcl[c, i, j] = nyc * sl
+                            self.qcr[c, i, j] = nyc * sr
                             if record:
                                 e += prm[NUEH] * prm[DX] * prm[DY] * exc * eyc
         if record:
@@ -155,21 +163,13 @@ class MembraneJoints:
                     if ti.static(self.poisson):
                         # the cell's coupling forces on its x link and y link through this node (the
                         # node is their second node where sx, sy = +1)
-                        nxc = self.ncx[c, ci, cj]
-                        nyc = self.ncy[c, ci, cj]
-                        s_x = 0.0
-                        s_y = 0.0
-                        if ti.static(di == 0):   # (di, dj static: the neighbour read exists)
-                            s_x = (self.w[c, i, j] - self.w[c, i - 1, j]) * prm[INV_DX]
-                        else:
-                            s_x = (self.w[c, i + 1, j] - self.w[c, i, j]) * prm[INV_DX]
-                        if ti.static(dj == 0):
-                            s_y = (self.w[c, i, j] - self.w[c, i, j - 1]) * prm[INV_DY]
-                        else:
-                            s_y = (self.w[c, i, j + 1] - self.w[c, i, j]) * prm[INV_DY]
-                        fu -= sx * nxc
-                        fv -= sy * nyc
-                        fw -= sx * nxc * s_x + sy * nyc * s_y
+                        # (the node's x link in the cell is its top one where dj = 0, its y link the
+                        # right one where di = 0; di, dj are static)
+                        qx = self.qct[c, ci, cj] if ti.static(dj == 0) else self.qcb[c, ci, cj]
+                        qy = self.qcr[c, ci, cj] if ti.static(di == 0) else self.qcl[c, ci, cj]
+                        fu -= sx * self.ncx[c, ci, cj]
+                        fv -= sy * self.ncy[c, ci, cj]
+                        fw -= sx * qx + sy * qy
         return fw, fu, fv
 
     @ti.func

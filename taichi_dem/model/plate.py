@@ -193,18 +193,9 @@ class Plate:
         return u, v
 
     def held_mask(self) -> np.ndarray:
-        """True where a node lies on an edge held in-plane (u = v = 0), shape (nx, ny)."""
-        held = np.zeros(self.shape, dtype=bool)
-        if self.inplane["x0"] == "held":
-            held[0, :] = True
-        if self.inplane["x1"] == "held":
-            held[-1, :] = True
-        if not self.is_beam:
-            if self.inplane["y0"] == "held":
-                held[:, 0] = True
-            if self.inplane["y1"] == "held":
-                held[:, -1] = True
-        return held
+        """True where a node's u and v are both held at zero in-plane (a beam: u), shape (nx, ny)."""
+        u, v = self.inplane_fixed()
+        return u if self.is_beam else u & v
 
     def joint_weights_x(self) -> np.ndarray:
         """Weight of the x-bending joint at column i, shape (nx,): 1 inside, 1/2 at a clamped end, else 0."""

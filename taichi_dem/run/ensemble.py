@@ -658,10 +658,7 @@ class _Group:
                 snap["v_inplane"] = prog.read("uy", c, (nx, ny))
                 snap["v_inplane_velocity"] = prog.read("vuy", c, (nx, ny)) + 0.5 * st.dt * prog.read("fuy", c, (nx, ny)) / m
             # membrane force resultants per unit width [N/m] from the joint forces of the diagnostics pass
-            nu_cells = {} if not hasattr(prog, "ncx") else {
-                "ncx": prog.read("ncx", c, (nx - 1, ny - 1)), "ncy": prog.read("ncy", c, (nx - 1, ny - 1))}
-            snap.update(membrane_resultants(p, prog.read("nax", c, (nx, ny)), None if p.is_beam else prog.read("nay", c, (nx, ny)),
-                                            None if p.is_beam else prog.read("tsh", c, (nx - 1, ny - 1)), **nu_cells))
+            snap.update(program_membrane_resultants(prog, c, p))
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt
@@ -779,6 +776,18 @@ def _section_plastic_state(p, prog, c, tx, ty):
         yielded |= at_node & has
     out["yielded"] = yielded
     return out
+
+
+def program_membrane_resultants(prog, c, p) -> dict:
+    """:func:`membrane_resultants` from the joint force fields of the case in slot c of ``prog``
+    (its last diagnostics pass), plate p."""
+    nx, ny = p.shape
+    if p.is_beam:
+        return membrane_resultants(p, prog.read("nax", c, (nx, ny)))
+    cells = (nx - 1, ny - 1)
+    nu_cells = {} if not hasattr(prog, "ncx") else {"ncx": prog.read("ncx", c, cells), "ncy": prog.read("ncy", c, cells)}
+    return membrane_resultants(p, prog.read("nax", c, (nx, ny)), prog.read("nay", c, (nx, ny)), prog.read("tsh", c, cells),
+                               **nu_cells)
 
 
 def membrane_resultants(p, nax, nay=None, tsh=None, ncx=None, ncy=None) -> dict:

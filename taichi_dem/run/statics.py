@@ -137,10 +137,12 @@ def membrane_gradient_and_tangent(plate, w, u, v=None, ops=None):
     Z = sp.csr_matrix(Dx.shape)
     sx = Dx @ w
     ex = Dx @ u + 0.5 * sx * sx
+    # U = 1/2 s^T C s over the joint strains s = [eps_x(, eps_y, gamma)]: C diagonal, plus on a plate
+    # with nu the cells' coupling exc eyc nu E' h dx dy of their mean joint strains (blocks Ax^T Ay)
     if plate.is_beam:
         J = sp.hstack([sp.diags(sx) @ Dx, Dx]).tocsr()
-        cc, s = c["x"], ex
-        geo = Dx.T @ sp.diags(c["x"] * ex) @ Dx
+        C = sp.diags(c["x"])
+        s = ex
         nd = 2 * n
     else:
         v = np.ravel(v)
@@ -153,8 +155,6 @@ def membrane_gradient_and_tangent(plate, w, u, v=None, ops=None):
         J = sp.vstack([sp.hstack([sp.diags(sx) @ Dx, Dx, Z]),
                        sp.hstack([sp.diags(sy) @ Dy, Zy, Dy]),
                        sp.hstack([sp.diags(wy) @ Cx + sp.diags(wx) @ Cy, Cy, Cx])]).tocsr()
-        # U = 1/2 s^T C s, s = [eps_x, eps_y, gamma]: C diagonal, plus with nu the cells' coupling
-        # exc eyc nu E' h dx dy of their mean joint strains (off-diagonal blocks Ax^T Ay)
         C = sp.diags(np.concatenate([c["x"], c["y"], c["g"]]))
         if c["nu"] != 0.0:
             Ax, Ay = _cell_means(plate)
@@ -162,16 +162,16 @@ def membrane_gradient_and_tangent(plate, w, u, v=None, ops=None):
             C = C + sp.bmat([[None, Cxy, None], [Cxy.T, None, None], [None, None, sp.csr_matrix((g.size, g.size))]],
                             format="csr")
         s = np.concatenate([ex, ey, g])
-        sig = C @ s                                   # dU/ds: the joints' forces times their lengths
-        mx_, my_ = ex.size, ey.size
-        geo = Dx.T @ sp.diags(sig[:mx_]) @ Dx + Dy.T @ sp.diags(sig[mx_:mx_ + my_]) @ Dy \
-            + Cx.T @ sp.diags(sig[mx_ + my_:]) @ Cy + Cy.T @ sp.diags(sig[mx_ + my_:]) @ Cx
         nd = 3 * n
-        grad = J.T @ sig
-        K = J.T @ C @ J + sp.block_diag([geo, sp.csr_matrix((nd - n, nd - n))])
-        return grad, K.tocsr()
-    grad = J.T @ (cc * s)
-    K = J.T @ sp.diags(cc) @ J + sp.block_diag([geo, sp.csr_matrix((nd - n, nd - n))])
+    sig = C @ s                                       # dU/ds: the joints' forces times their lengths
+    mx_ = ex.size
+    geo = Dx.T @ sp.diags(sig[:mx_]) @ Dx
+    if not plate.is_beam:
+        my_ = ey.size
+        geo = geo + Dy.T @ sp.diags(sig[mx_:mx_ + my_]) @ Dy \
+            + Cx.T @ sp.diags(sig[mx_ + my_:]) @ Cy + Cy.T @ sp.diags(sig[mx_ + my_:]) @ Cx
+    grad = J.T @ sig
+    K = J.T @ C @ J + sp.block_diag([geo, sp.csr_matrix((nd - n, nd - n))])
     return grad, K.tocsr()
 
 
@@ -247,7 +247,7 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
-    from .ensemble import membrane_resultants
+    from .ensemble import program_membrane_resultants
     from ..sim.ledger import ELASTIC, N_DIAG
 
     case = group.cases[k]
@@ -350,14 +350,9 @@ def solve_von_karman(group, k: int, t: float, rtol: float, max_iter: int) -> dic
         full = np.zeros(nd)
         full[sel] = x
         c = group.slots[k]
-        nax = prog.read("nax", c, plate.shape)
-        nay = None if beam else prog.read("nay", c, plate.shape)
-        tsh = None if beam else prog.read("tsh", c, (plate.nx - 1, plate.ny - 1))
         out = {"w": full[:n].reshape(plate.shape).copy(), "u": full[n:2 * n].reshape(plate.shape).copy(),
                "v_inplane": np.zeros(plate.shape) if beam else full[2 * n:].reshape(plate.shape).copy()}
-        nu_cells = {} if not hasattr(prog, "ncx") else {
-            "ncx": prog.read("ncx", c, (plate.nx - 1, plate.ny - 1)), "ncy": prog.read("ncy", c, (plate.nx - 1, plate.ny - 1))}
-        out.update(membrane_resultants(plate, nax, nay, tsh, **nu_cells))
+        out.update(program_membrane_resultants(prog, c, plate))
     out["newton_iterations"] = it
     out["relative_residual"] = rn / fnorm
     return out

@@ -60,9 +60,9 @@ def layer_z(k, h):
 
 @ti.func
 def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin):
-    """Stresses of the fibres of the section point stored at ep[c, i, j, off:off + POINT] (its
-    LAYERS plastic strains, updated, then its elastic range) at membrane strain eps and curvature
-    kappa [1/m]. Three ways to the same numbers (to round-off), the cheapest that applies:
+    """Stresses of the fibres of a section point: their plastic strains ep[c, i, j, off + k]
+    (k < LAYERS, updated), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
+    and curvature kappa [1/m]. Three ways to the same numbers (to round-off), the cheapest that applies:
 
     - virgin = 1 (no fibre has yielded yet) and the outermost fibre stays elastic: the closed form
       of the elastic section (the fibres reproduce it exactly);

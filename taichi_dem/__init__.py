@@ -12,12 +12,12 @@ from .model.case import Case
 from .io.checkpoint import load
 from .run.ensemble import Ensemble
 from .model.loads import PointLoad, PressureLoad
-from .model.material import Material
+from .model.material import CowperSymonds, LinearHardening, Material, PowerHardening
 from .model.plate import Plate
 from .io.results import Result
 from .run.simulation import InstabilityError, Simulation
 
 __version__ = "0.1.0"
 __all__ = ["init", "Material", "Plate", "PointLoad", "PressureLoad", "RigidBall", "Simulation", "Result",
-           "InstabilityError", "Case", "Ensemble", "load", "stop", "sweep", "ballistic",
+           "InstabilityError", "Case", "LinearHardening", "PowerHardening", "CowperSymonds", "Ensemble", "load", "stop", "sweep", "ballistic",
            "scenes", "__version__"]

@@ -66,7 +66,7 @@ def case_spec(case, k: int) -> tuple:
                       "pressure": _history(f"case {k}: the PressureLoad's pressure", case.pressure.pressure)})
     spec = {
         "plate": {"size": list(p.size), "shape": list(p.shape), "thickness": p.thickness,
-                  "material": asdict(p.material), "edges": dict(p.edges),
+                  "material": p.material.to_dict(), "edges": dict(p.edges),
                   "inplane": dict(p.inplane) if p.inplane is not None else None},
         "loads": loads,
         "ball": None if case.ball is None else {key: (list(v) if isinstance(v, tuple) else v)
@@ -93,7 +93,7 @@ def case_from_spec(spec: dict, arrays: dict):
 
     ps = spec["plate"]
     plate = Plate(size=tuple(ps["size"]), shape=tuple(ps["shape"]), thickness=ps["thickness"],
-                  material=Material(**ps["material"]), edges=ps["edges"], inplane=ps["inplane"])
+                  material=Material.from_dict(ps["material"]), edges=ps["edges"], inplane=ps["inplane"])
     loads = []
     for ld in spec["loads"]:
         if ld["type"] == "PointLoad":

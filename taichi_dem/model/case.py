@@ -110,7 +110,14 @@ class Case:
                                  f"fracture_toughness ({mat.fracture_toughness!r}): the softening hinge is built for "
                                  f"small mode's joints only; the section points of von Karman mode take one rule: "
                                  f"give fracture_strain or fracture_toughness")
-        elif initial_u is not None or initial_v is not None:
+        else:
+            mat = plate.material
+            if mat.hardening is not None or mat.rate is not None:
+                raise ValueError(f"kinematics={kinematics!r} with Material.hardening={mat.hardening!r}, "
+                                 f"rate={mat.rate!r}: hardening and strain-rate dependence act on the fibres of "
+                                 f"the layered sections, which kinematics='von_karman' uses; small mode's "
+                                 f"moment-angle law (eqs. 8-12) is elastic-perfectly plastic")
+        if kinematics != "von_karman" and (initial_u is not None or initial_v is not None):
             raise ValueError("initial_u / initial_v (in-plane displacements) need kinematics='von_karman'")
         if plate.is_beam and initial_v is not None:
             raise ValueError("initial_v: a beam (ny == 1) has no in-plane displacement v")

@@ -1,10 +1,80 @@
-"""Material of the plate: elastic constants, optional yield stress and a fracture rule."""
+"""Material of the plate: elastic constants, optional yield stress (with hardening and strain-rate
+dependence of the layered sections' fibres) and a fracture rule."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Optional
+import math
+from dataclasses import asdict, dataclass
+from typing import Optional, Union
 
 from .._checks import require_real
+
+
+@dataclass(frozen=True)
+class LinearHardening:
+    """Linear isotropic hardening of a fibre: sigma_y = sigma_0 + H eps_p, eps_p its accumulated
+    (equivalent) plastic strain. modulus: H = d sigma_y / d eps_p [Pa], >= 0 (the tangent modulus of
+    the uniaxial stress-strain curve is E H / (E + H))."""
+
+    modulus: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "modulus",
+                           require_real("LinearHardening.modulus (H [Pa])", self.modulus, nonnegative=True))
+
+    def stress(self, sigma0: float, a: float) -> float:
+        """sigma_y [Pa] after an accumulated plastic strain a."""
+        return sigma0 + self.modulus * a
+
+    def work(self, sigma0: float, a: float) -> float:
+        """int_0^a sigma_y da' [J/m^3]."""
+        return sigma0 * a + 0.5 * self.modulus * a * a
+
+
+@dataclass(frozen=True)
+class PowerHardening:
+    """Power-law isotropic hardening of a fibre (Ludwik; the static part of Johnson-Cook's law):
+    sigma_y = sigma_0 + B eps_p^n, eps_p its accumulated plastic strain. coefficient: B [Pa] >= 0;
+    exponent: n, 0 < n <= 1. Example, aluminium 6061-T6: sigma_0 = 324 MPa, B = 114 MPa, n = 0.42."""
+
+    coefficient: float
+    exponent: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "coefficient",
+                           require_real("PowerHardening.coefficient (B [Pa])", self.coefficient, nonnegative=True))
+        object.__setattr__(self, "exponent",
+                           require_real("PowerHardening.exponent (n, allowed 0 < n <= 1)", self.exponent,
+                                        low=0.0, high=1.0, low_open=True))
+
+    def stress(self, sigma0: float, a: float) -> float:
+        return sigma0 + self.coefficient * a**self.exponent
+
+    def work(self, sigma0: float, a: float) -> float:
+        n = self.exponent
+        return sigma0 * a + self.coefficient * a ** (n + 1.0) / (n + 1.0)
+
+
+@dataclass(frozen=True)
+class CowperSymonds:
+    """Cowper-Symonds strain-rate dependence of a fibre's yield stress: sigma_y (1 + (r / D)^(1/q)),
+    r the rate of its plastic strain [1/s] (a consistency viscoplastic law: a fibre below its static
+    yield stress is elastic; one above it flows at the rate that makes its stress the dynamic
+    yield stress). D [1/s] > 0, q > 0; mild steel: D = 40.4 /s, q = 5 (the yield stress doubles at
+    r = D and is 2.9 times the static one at 1000 /s)."""
+
+    D: float
+    q: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "D", require_real("CowperSymonds.D [1/s]", self.D, positive=True))
+        object.__setattr__(self, "q", require_real("CowperSymonds.q", self.q, positive=True))
+
+    def factor(self, rate: float) -> float:
+        """sigma_dynamic / sigma_static at plastic strain rate ``rate`` [1/s]."""
+        return 1.0 + (abs(rate) / self.D) ** (1.0 / self.q)
+
+
+HARDENINGS = {"linear": LinearHardening, "power": PowerHardening}
 
 
 @dataclass(frozen=True)
@@ -16,7 +86,13 @@ class Material:
     poisson:         nu, Poisson's ratio, -1 < nu < 0.5 (the paper uses 0). Plates use
                      D = E h^3 / (12 (1 - nu^2)); beams ignore nu.
     yield_stress:    sigma_0 [Pa] or None (elastic). Switches on the elastic-perfectly plastic
-                     moment-angle law of eqs. (8)-(12).
+                     moment-angle law of eqs. (8)-(12) (small mode), the layered sections' fibres
+                     (kinematics="von_karman").
+    hardening:       None (perfectly plastic), a :class:`LinearHardening` or a :class:`PowerHardening`:
+                     isotropic hardening of the fibres of the layered sections (von Karman mode;
+                     small mode's moment-angle law is perfectly plastic and refuses it).
+    rate:            None (rate-independent) or a :class:`CowperSymonds`: the fibres' yield stress
+                     rises with their plastic strain rate (von Karman mode, like hardening).
     fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None. The paper's rule:
                      a joint of length d breaks at the angle theta_d = 2 eps_d d / h, so the
                      energy a broken joint dissipates per unit crack area shrinks with the grid.
@@ -40,6 +116,8 @@ class Material:
     yield_stress: Optional[float] = None
     fracture_strain: Optional[float] = None
     fracture_toughness: Optional[float] = None
+    hardening: Optional[Union[LinearHardening, PowerHardening]] = None
+    rate: Optional[CowperSymonds] = None
 
     def __post_init__(self):
         object.__setattr__(self, "young", require_real("Material.young", self.young, positive=True))
@@ -66,6 +144,80 @@ class Material:
                     f"which needs a yield_stress (it softens from the moment-angle law's backbone); got "
                     f"fracture_strain={self.fracture_strain!r}, fracture_toughness={self.fracture_toughness!r}, "
                     f"yield_stress=None. Give one of the two for an elastic material")
+
+        if self.hardening is not None:
+            if not isinstance(self.hardening, (LinearHardening, PowerHardening)):
+                raise TypeError(f"Material.hardening must be None, a taichi_dem.LinearHardening or a "
+                                f"taichi_dem.PowerHardening, got {self.hardening!r}")
+            if self.yield_stress is None:
+                raise ValueError(f"Material.hardening ({self.hardening!r}) needs a yield_stress (it raises the "
+                                 f"yield stress sigma_0 as the fibres flow); got yield_stress=None")
+        if self.rate is not None:
+            if not isinstance(self.rate, CowperSymonds):
+                raise TypeError(f"Material.rate must be None or a taichi_dem.CowperSymonds, got {self.rate!r}")
+            if self.yield_stress is None:
+                raise ValueError(f"Material.rate ({self.rate!r}) needs a yield_stress (it scales the yield "
+                                 f"stress with the plastic strain rate); got yield_stress=None")
+
+    @property
+    def hardening_kind(self) -> str:
+        """"none", "linear" or "power": what the fibres' law compiles."""
+        for kind, cls in HARDENINGS.items():
+            if isinstance(self.hardening, cls):
+                return kind
+        return "none"
+
+    def static_yield(self, a: float) -> float:
+        """The fibres' static yield stress [Pa] after an accumulated plastic strain a."""
+        return self.yield_stress if self.hardening is None else self.hardening.stress(self.yield_stress, a)
+
+    def uniaxial_strain_at_energy(self, g: float) -> float:
+        """The strain at which a fibre in monotonic uniaxial tension (rate-independent) has taken
+        the energy g [J/m^3]: sqrt(2 g / E) while elastic; beyond, eps = sigma_y(a) / E + a with a
+        the plastic strain at which sigma_y(a)^2 / (2 E) + int_0^a sigma_y = g."""
+        e = self.young
+        eps_el = math.sqrt(2.0 * g / e)
+        if not self.plastic or eps_el <= self.yield_stress / e:
+            return eps_el
+        s0 = self.yield_stress
+        if self.hardening is None:
+            return g / s0 + s0 / (2.0 * e)
+
+        def energy(a):
+            return self.static_yield(a) ** 2 / (2.0 * e) + self.hardening.work(s0, a)
+
+        lo, hi = 0.0, g / s0           # energy(hi) >= s0 hi = g
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if energy(mid) < g:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-15 * hi:
+                break
+        a = 0.5 * (lo + hi)
+        return self.static_yield(a) / e + a
+
+    def to_dict(self) -> dict:
+        """JSON-able definition (the hardening and rate law with their kind), read by :meth:`from_dict`."""
+        d = asdict(self)
+        d["hardening"] = None if self.hardening is None else {"kind": self.hardening_kind, **asdict(self.hardening)}
+        d["rate"] = None if self.rate is None else {"kind": "cowper_symonds", **asdict(self.rate)}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Material":
+        d = dict(d)
+        h = d.get("hardening")
+        if h is not None:
+            h = dict(h)
+            d["hardening"] = HARDENINGS[h.pop("kind")](**h)
+        r = d.get("rate")
+        if r is not None:
+            r = dict(r)
+            r.pop("kind")
+            d["rate"] = CowperSymonds(**r)
+        return cls(**d)
 
     @property
     def plastic(self) -> bool:

@@ -29,7 +29,8 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- EPS_DY, THIX, THIY, DSX, DSY, NUEH, NX, NY, CLAMP, FIXED, HELD, N_PARAMS) = (*range(41), 44, 48, 52)
+ EPS_DY, THIX, THIY, DSX, DSY, NUEH, HARD_K, HARD_N, RATE_D, RATE_Q, NX, NY, CLAMP, FIXED, HELD,
+ N_PARAMS) = (*range(45), 48, 52, 56)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
 # w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
@@ -40,7 +41,9 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # (von Karman, Structure.sections; equal unless fracture_toughness makes them depend on the link length);
 # THIX, THIY, DSX, DSY: a softening hinge's initiation angle theta_i and softening span Delta of the
 # x and y bending joints (Physics.softening: the joint breaks at THD = theta_i + Delta); NUEH: the
-# plane-stress membrane's coupling nu E h / (1 - nu^2) [N/m] (von Karman plate with nu != 0)
+# plane-stress membrane's coupling nu E h / (1 - nu^2) [N/m] (von Karman plate with nu != 0);
+# HARD_K, HARD_N: the fibres' hardening, H [Pa] (linear) or B [Pa] and n (power law); RATE_D, RATE_Q:
+# Cowper-Symonds D [1/s] and q (Physics.hardening, Physics.rate)
 
 
 def load_slots(n_loads: int) -> int:
@@ -61,7 +64,8 @@ class Physics:
     pressure: a uniform pressure (one more load-table column); plastic_twist: twisting joints
     follow the moment law (Case twisting="plastic"); softening: the bending joints soften from the
     fracture strain's angle until they have dissipated the fracture toughness (a material with
-    yield_stress, fracture_strain and fracture_toughness).
+    yield_stress, fracture_strain and fracture_toughness); hardening: "none", "linear" or "power",
+    the isotropic hardening of the layered sections' fibres; rate: their Cowper-Symonds rate law.
 
     The grid size, the edges, the number of cases and every parameter are run-time data: one
     program serves every grid that fits its box of fields (Program.box), every set of edges and
@@ -80,6 +84,8 @@ class Physics:
     pressure: bool = False
     plastic_twist: bool = False
     softening: bool = False
+    hardening: str = "none"
+    rate: bool = False
 
     @property
     def von_karman(self) -> bool:
@@ -115,13 +121,16 @@ class Structure:
     pressure: bool = False
     plastic_twist: bool = False
     softening: bool = False
+    hardening: str = "none"
+    rate: bool = False
 
     @property
     def physics(self) -> Physics:
         return Physics(beam=self.beam, plastic=self.plastic, breakable=self.breakable, poisson=self.poisson,
                        ball=self.ball, load_slots=load_slots(self.n_loads), stepping=self.stepping,
                        precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
-                       plastic_twist=self.plastic_twist, softening=self.softening)
+                       plastic_twist=self.plastic_twist, softening=self.softening,
+                       hardening=self.hardening, rate=self.rate)
 
     @property
     def von_karman(self) -> bool:
@@ -162,7 +171,7 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
                      stepping=stepping, precision=precision, kinematics=case.kinematics, inplane=inplane,
                      pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
-                     softening=bool(mat.softening))
+                     softening=bool(mat.softening), hardening=mat.hardening_kind, rate=mat.rate is not None)
 
 
 def contact_constant(case) -> float:
@@ -245,15 +254,11 @@ def critical_strain(mat, d: float, h: float) -> float:
     """Fracture surface strain of the section points of a link of length d [m] (von Karman mode):
     the material's eps_d, or with ``mat.fracture_toughness`` the uniaxial strain at which a fibre has
     taken G_c / d per unit volume (the crack band of one link): sqrt(2 G_c / (E d)) elastic, and
-    G_c / (d sigma_0) + sigma_0 / (2 E) once it yields (elastic-perfectly plastic fibres)."""
+    G_c / (d sigma_0) + sigma_0 / (2 E) once it yields (elastic-perfectly plastic fibres; with
+    hardening, on the static hardening curve: :meth:`Material.uniaxial_strain_at_energy`)."""
     if mat.fracture_toughness is None:
         return mat.fracture_strain
-    g = mat.fracture_toughness / d                       # [J/m^3]
-    e = mat.young
-    eps_el = math.sqrt(2.0 * g / e)
-    if not mat.plastic or eps_el <= mat.yield_stress / e:
-        return eps_el
-    return g / mat.yield_stress + mat.yield_stress / (2.0 * e)
+    return mat.uniaxial_strain_at_energy(mat.fracture_toughness / d)
 
 
 def parameters(case, dt: float) -> np.ndarray:
@@ -289,6 +294,11 @@ def parameters(case, dt: float) -> np.ndarray:
         row[NUEH] = nu * row[EH]
         row[THICK] = h
         row[SIG0] = mat.yield_stress if mat.plastic else 0.0
+        hd = mat.hardening
+        if hd is not None:
+            row[HARD_K], row[HARD_N] = (hd.modulus, 1.0) if mat.hardening_kind == "linear" else (hd.coefficient, hd.exponent)
+        if mat.rate is not None:
+            row[RATE_D], row[RATE_Q] = mat.rate.D, mat.rate.q
         if mat.breakable:
             row[EPS_D], row[EPS_DY] = critical_strain(mat, dx, h), critical_strain(mat, dy, h)
     if mat.plastic:

@@ -32,7 +32,7 @@ from .forces.membrane import MembraneJoints
 from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
 from .forces.shear import EquivalentShear
 from .forces.twisting import TwistingJoints
-from .forces.section import LAYERS, RANGE
+from .forces.section import HARDENING, LAYERS, RANGE, fibre_values
 from ..model.structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
@@ -75,6 +75,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
+        # the fibres' law (forces.section): hardening code 0 none, 1 linear, 2 power; a rate law;
+        # values per fibre (its plastic strain, and its accumulated plastic strain if it hardens)
+        self.hard = HARDENING[S.hardening]
+        self.rate = int(S.rate)
+        self.fibre = LAYERS * fibre_values(S.hardening)
         self.with_ball = S.ball
         self.load_slots = S.load_slots   # point loads per case at most (their number is run-time data)
         self.von_karman = S.von_karman
@@ -218,7 +223,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
             self.hf = link_field(ti.i32, 2 * nd)    # flags of point q
             self._section_fields = [self.hs, self.hf]
             if self.plastic:
-                self.ep = link_field(real, 2 * nd * LAYERS)   # plastic strains of point q's fibres at LAYERS q
+                # plastic strains of point q's fibres at self.fibre q (and their accumulated plastic strains after them)
+                self.ep = link_field(real, 2 * nd * self.fibre)
                 self.er = link_field(real, 2 * nd * RANGE)    # the elastic range of point q at RANGE q (forces.section)
                 self._section_fields += [self.ep, self.er]
             if self.with_ball:

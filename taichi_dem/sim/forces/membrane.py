@@ -39,8 +39,9 @@ breaks (so the links next to it carry nothing).
 """
 import taichi as ti
 
-from .section import LAYERS, RANGE, section_energy, section_update
-from ...model.structure import DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HELD, INV_DX, INV_DY, NUEH, SIG0, THICK
+from .section import RANGE, section_energy, section_update
+from ...model.structure import (DT, DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HARD_K, HARD_N, HELD, INV_DX, INV_DY,
+                                NUEH, RATE_D, RATE_Q, SIG0, THICK)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
@@ -243,7 +244,7 @@ class MembraneJoints:
                         work = 0.0
                     u_n = 0.0
                     if ti.static(self.plastic):
-                        u_n = section_energy(self.ep, c, i, j, LAYERS * q, e_n, k_n, young, h, b, virgin)
+                        u_n = section_energy(self.ep, c, i, j, ti.static(self.fibre) * q, e_n, k_n, young, h, b, virgin)
                     else:
                         u_n = 0.5 * b * young * h * (e_n * e_n + h * h / 12.0 * k_n * k_n)
                     self.diag[c, FRACTURE] += 0.5 * d * u_n + work
@@ -254,7 +255,9 @@ class MembraneJoints:
             if (f & BROKEN_BIT) == 0:
                 r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
                 if ti.static(self.plastic):
-                    r = section_update(self.ep, self.er, c, i, j, LAYERS * q, RANGE * q, eps, kappa, young, prm[SIG0], h, b, virgin)
+                    law = ti.Vector([prm[HARD_K], prm[HARD_N], prm[RATE_D], prm[RATE_Q]])
+                    r = section_update(self.ep, self.er, c, i, j, ti.static(self.fibre) * q, RANGE * q, eps, kappa, young,
+                                       prm[SIG0], h, b, virgin, law, prm[DT], ti.static(self.hard), ti.static(self.rate))
                     if virgin == 1 and r[4] > 0.5:
                         self.hf[c, i, j, q] = f | PLASTIC_BIT
                 else:

@@ -8,9 +8,17 @@ scaled by s = 1 / sqrt(1 - 1/LAYERS^2) so that the fibres reproduce the exact el
 
 Its strain is eps(z) = eps_m + z kappa (eps_m the membrane strain, kappa = theta / d_e the
 curvature); each fibre keeps a plastic strain eps_p,k, its stress is sigma_k = E (eps - eps_p,k)
-returned to |sigma_k| <= sigma_0 (perfect plasticity, elastic unloading), and the section carries
+returned to |sigma_k| <= sigma_y (elastic unloading), and the section carries
 
     N = b sum_k w_k sigma_k,   M = b sum_k w_k sigma_k z_k.
+
+The yield stress sigma_y of a fibre is sigma_0 (perfect plasticity, the default), or it hardens
+isotropically with the fibre's accumulated plastic strain a_k (kept beside eps_p,k, only when the
+material hardens): sigma_0 + H a (linear) or sigma_0 + B a^n (power law); with a Cowper-Symonds
+rate law it is multiplied by 1 + (r / D)^(1/q), r = Delta a / Delta t the fibre's plastic strain
+rate over the step (backward Euler: the return mapping solves for the plastic increment Delta a
+that puts the stress on the dynamic yield stress of its own rate; a scalar, monotone equation,
+solved by Newton's method kept inside its bracket [0, f / E], f the trial overstress).
 
 Limits (tests/test_section.py): pure bending follows the paper's eq. 12 (M0 = b sigma_0 h^2/6 at
 first yield, 1.5 M0 fully plastic) to 0.6 % of M0 at LAYERS = 16 with the exact elastic slope (the
@@ -58,11 +66,80 @@ def layer_z(k, h):
     return ti.static(_SCALE) * h * (-0.5 + (k + 0.5) * ti.static(1.0 / LAYERS))
 
 
+HARDENING = {"none": 0, "linear": 1, "power": 2}   # Physics.hardening -> the code compiled
+
+
+def fibre_values(hardening: str) -> int:
+    """Values stored per fibre: its plastic strain, and its accumulated plastic strain if it hardens."""
+    return 1 if hardening == "none" else 2
+
+
 @ti.func
-def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin):
+def static_yield(a, sigma0, kh, nh, hard: ti.template()):
+    """Vector([sigma_y, d sigma_y / d a]) after accumulated plastic strain a (hard: 0 none, 1 linear
+    sigma_0 + kh a, 2 power law sigma_0 + kh a^nh; the slope of the power law at a = 0 is not used)."""
+    y = sigma0
+    dy = 0.0
+    if ti.static(hard == 1):
+        y = sigma0 + kh * a
+        dy = kh
+    elif ti.static(hard == 2):
+        if a > 0.0:
+            p = ti.pow(a, nh)
+            y = sigma0 + kh * p
+            dy = kh * nh * p / a
+    return ti.Vector([y, dy])
+
+
+@ti.func
+def plastic_increment(st, alpha, y0, young, sigma0, law, dt, hard: ti.template(), rate: ti.template()):
+    """The plastic strain increment d >= 0 of a fibre at trial stress magnitude st > y0 = sigma_y(alpha):
+    the root of phi(d) = st - E d - sigma_y(alpha + d) R(d), R = 1 + (d / (dt D))^(1/q) with a rate
+    law, else 1. law = [kh, nh, D, q]. Closed form without rate for perfect plasticity and linear
+    hardening; else Newton's method from d = (st - y0) / E (where phi <= 0), kept inside the bracket
+    (phi decreases strictly in d), to round-off."""
+    d = 0.0
+    if ti.static(rate == 0 and hard != 2):
+        hmod = 0.0
+        if ti.static(hard == 1):
+            hmod = law[0]
+        d = (st - y0) / (young + hmod)
+    else:
+        lo = 0.0
+        hi = (st - y0) / young
+        d = hi
+        for _ in range(60):
+            yv = static_yield(alpha + d, sigma0, law[0], law[1], hard)
+            r = 1.0
+            dr = 0.0
+            if ti.static(rate == 1):
+                rx = ti.pow(d / (dt * law[2]), 1.0 / law[3])
+                r = 1.0 + rx
+                dr = rx / (law[3] * d)
+            phi = st - young * d - yv[0] * r
+            if phi > 0.0:
+                lo = d
+            else:
+                hi = d
+            dn = d + phi / (young + yv[1] * r + yv[0] * dr)
+            if not (dn > lo and dn < hi):
+                dn = 0.5 * (lo + hi)
+            step = ti.abs(dn - d)
+            d = dn
+            if step <= 1e-15 * d or hi - lo <= 1e-15 * hi:
+                break
+    return d
+
+
+@ti.func
+def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin,
+                   law, dt, hard: ti.template(), rate: ti.template()):
     """Stresses of the fibres of a section point: their plastic strains ep[c, i, j, off + k]
-    (k < LAYERS, updated), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
-    and curvature kappa [1/m]. Three ways to the same numbers (to round-off), the cheapest that applies:
+    (k < LAYERS, updated; with hardening, hard != 0, their accumulated plastic strains at
+    off + LAYERS + k), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
+    and curvature kappa [1/m]; law = [kh, nh, D, q] of the hardening and rate law (see
+    :func:`plastic_increment`), dt the step [s] (rate law only). Three ways to the same numbers
+    (to round-off), the cheapest that applies:
 
     - virgin = 1 (no fibre has yielded yet) and the outermost fibre stays elastic: the closed form
       of the elastic section (the fibres reproduce it exactly);
@@ -71,9 +148,14 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
       P1 = sum w_k z_k eps_p,k, Q = sum w_k eps_p,k^2 (N = b E (h eps - P0), M = b E (h^3/12 kappa -
       P1), u = b E / 2 (h eps^2 + h^3/12 kappa^2 - 2 eps P0 - 2 kappa P1 + Q));
     - else the fibres one by one (return mapping), which also stores the elastic range: the
-      moments above, the state (eps_r, kappa_r) and the margin m_r = min_k (sigma_0 - |sigma_k|) / E.
-      A later state is inside the range when |eps - eps_r| + z_max |kappa - kappa_r| < m_r: no fibre
-      stress can then have changed by as much as its margin to yield.
+      moments above, the state (eps_r, kappa_r) and the margin m_r = min_k (sigma_y,k - |sigma_k|) / E
+      (sigma_y,k the fibre's static yield stress; a fibre flowing above it under a rate law makes
+      the margin negative: no range). A later state is inside the range when |eps - eps_r| +
+      z_max |kappa - kappa_r| < m_r: no fibre stress can then have changed by as much as its margin
+      to yield.
+
+    The plastic work of a fibre's update is the mean of its static yield stress before and after
+    times d (exact for linear hardening), and sigma d with a rate law (the overstress dissipates).
 
     Returns Vector([N [N], M [N m], plastic work of the update [J/m], stored energy [J/m],
     1 if a fibre has yielded at some time, the way taken: 0 closed form, 1 elastic range, 2 fibres])
@@ -115,13 +197,27 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
             z = layer_z(k, h)
             epk = ep[c, i, j, off + k]
             s = young * (eps + z * kappa - epk)
-            if ti.abs(s) > sigma0:
+            alpha = 0.0
+            if ti.static(hard != 0):
+                alpha = ep[c, i, j, off + ti.static(LAYERS) + k]
+            y = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
+            if ti.abs(s) > y:
                 sg = ti.select(s > 0.0, 1.0, -1.0)
-                d = (ti.abs(s) - sigma0) / young
+                d = plastic_increment(ti.abs(s), alpha, y, young, sigma0, law, dt, hard, rate)
                 epk += sg * d
                 ep[c, i, j, off + k] = epk
-                dwp += sigma0 * d * wk
-                s = sg * sigma0
+                s = sg * (ti.abs(s) - young * d)
+                if ti.static(hard != 0):
+                    alpha += d
+                    ep[c, i, j, off + ti.static(LAYERS) + k] = alpha
+                    y1 = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
+                    if ti.static(rate == 1):
+                        dwp += ti.abs(s) * d * wk
+                    else:
+                        dwp += 0.5 * (y + y1) * d * wk
+                    y = y1
+                else:
+                    dwp += ti.abs(s) * d * wk
                 yielded = 1.0
             n += wk * s
             m += wk * s * z
@@ -129,7 +225,7 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
             p0 += wk * epk
             p1 += wk * z * epk
             qq += wk * epk * epk
-            margin = ti.min(margin, sigma0 - ti.abs(s))
+            margin = ti.min(margin, y - ti.abs(s))
         n *= b
         m *= b
         dwp *= b
@@ -161,13 +257,15 @@ def section_energy(ep: ti.template(), c, i, j, off, eps, kappa, young, h, b, vir
 
 @ti.kernel
 def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.types.ndarray(), er: ti.types.ndarray(),
-                 out: ti.types.ndarray(), young: ti.f64, sigma0: ti.f64, h: ti.f64, b: ti.f64):
+                 out: ti.types.ndarray(), young: ti.f64, sigma0: ti.f64, h: ti.f64, b: ti.f64,
+                 kh: ti.f64, nh: ti.f64, rd: ti.f64, rq: ti.f64, dt: ti.f64, hard: ti.template(), rate: ti.template()):
     ti.loop_config(serialize=True)
     for _ in range(1):
         virgin = 1
         wp = 0.0
+        law = ti.Vector([kh, nh, rd, rq])
         for q in range(eps.shape[0]):
-            r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin)
+            r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin, law, dt, hard, rate)
             if r[4] > 0.5:
                 virgin = 0
             wp += r[2]
@@ -178,9 +276,11 @@ def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.type
             out[q, 4] = r[5]
 
 
-def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0) -> dict:
+def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0,
+                 hardening=None, rate=None, dt: float = None) -> dict:
     """Drive one layered section through the strain history (eps[q], kappa[q]) (arrays [-, 1/m])
-    with the solver's own fibre law.
+    with the solver's own fibre law; hardening (a LinearHardening or PowerHardening) and rate (a
+    CowperSymonds, with dt [s] the time between entries) as in :class:`~taichi_dem.Material`.
 
     Returns NumPy arrays "N" [N], "M" [N m] (resultants of a section of the given width),
     "plastic_work" [J/m] (cumulative, per unit length of section), "energy" [J/m] (stored
@@ -195,6 +295,21 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     yield_stress = require_real("yield_stress", yield_stress, positive=True)
     thickness = require_real("thickness", thickness, positive=True)
     width = require_real("width", width, positive=True)
+    from ...model.material import Material
+
+    mat = Material(young=young, density=1.0, yield_stress=yield_stress, hardening=hardening, rate=rate)
+    kh = nh = rd = rq = 0.0
+    if mat.hardening_kind == "linear":
+        kh, nh = hardening.modulus, 1.0
+    elif mat.hardening_kind == "power":
+        kh, nh = hardening.coefficient, hardening.exponent
+    if rate is not None:
+        if dt is None:
+            raise ValueError("section_path: a rate law needs dt, the time between the path's entries [s]")
+        dt = require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
+        rd, rq = rate.D, rate.q
+    else:
+        dt = 0.0
     e = np.ascontiguousarray(eps, dtype=np.float64).ravel()
     k = np.ascontiguousarray(kappa, dtype=np.float64).ravel()
     if e.shape != k.shape:
@@ -202,9 +317,10 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
         raise ValueError("eps and kappa must be finite")
     ensure_initialized()
-    ep = np.zeros((1, 1, 1, LAYERS), dtype=np.float64)
+    ep = np.zeros((1, 1, 1, LAYERS * fibre_values(mat.hardening_kind)), dtype=np.float64)
     er = np.zeros((1, 1, 1, RANGE), dtype=np.float64)
     out = np.zeros((e.size, 5), dtype=np.float64)
-    _path_kernel(e, k, ep, er, out, young, yield_stress, thickness, width)
+    _path_kernel(e, k, ep, er, out, young, yield_stress, thickness, width, kh, nh, rd, rq, dt,
+                 HARDENING[mat.hardening_kind], int(rate is not None))
     return {"N": out[:, 0], "M": out[:, 1], "plastic_work": out[:, 2], "energy": out[:, 3],
             "inside_range": out[:, 4] == 1.0}

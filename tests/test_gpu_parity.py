@@ -136,7 +136,19 @@ snap = sim.snapshot()
 nu = {"nu_w": snap["w"], "nu_u": snap["u"], "nu_v": snap["v_inplane"], "nu_Nx": snap["N_x"],
       "nu_membrane": res.series["membrane_energy"], "nu_error": res.series["energy_error"]}
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu)
+
+# (g) a clamped steel beam with membrane action whose fibres harden (power law) and follow the
+# Cowper-Symonds rate law, under a central step load past its collapse load
+mat = td.Material(young=210e9, density=7850.0, yield_stress=250e6, hardening=td.PowerHardening(500e6, 0.3),
+                  rate=td.CowperSymonds(40.4, 5.0))
+beam = td.Plate(size=(0.2, 0.01), shape=(41, 1), thickness=0.002, material=mat, edges={"x0": "clamped", "x1": "clamped"})
+sim = td.Simulation(beam, loads=[td.PointLoad(at=(0.1, 0.005), force=300.0)], kinematics="von_karman")
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+hr = {"hr_w": snap["w"], "hr_u": snap["u"], "hr_plastic": res.series["plastic_work"],
+      "hr_membrane": res.series["membrane_energy"], "hr_error": res.series["energy_error"]}
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -165,7 +177,7 @@ def runs(tmp_path_factory, gpu_backend_installed):
 
     def collect(out, proc):
         try:
-            _, err = proc.communicate(timeout=600)
+            _, err = proc.communicate(timeout=1200)
         except subprocess.TimeoutExpired:
             proc.kill()
             _, err = proc.communicate()
@@ -309,3 +321,15 @@ def test_plane_stress_plate_with_sliding_edges_matches_the_cpu(runs, arch):
     for key in ("nu_w", "nu_u", "nu_v", "nu_Nx", "nu_membrane"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["nu_error"]).max() < 2e-4 and np.abs(cpu["nu_error"] - gpu["nu_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_hardening_rate_dependent_fibres_match_the_cpu(runs, arch):
+    """Power-law hardening (each fibre's accumulated plastic strain) and the Cowper-Symonds return
+    map (a Newton iteration per flowing fibre) give the CPU's state on the GPU path."""
+    info, gpu = _backend(runs, arch)
+    cpu_info, cpu = _backend(runs, "cpu")
+    assert cpu["hr_plastic"][-1] > 0 and cpu["hr_membrane"].max() > 0
+    for key in ("hr_w", "hr_u", "hr_plastic", "hr_membrane"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["hr_error"]).max() < 1e-5 and np.abs(cpu["hr_error"] - gpu["hr_error"]).max() <= BALL_RTOL

@@ -251,3 +251,85 @@ def test_material_definition_round_trips_through_its_dict():
                 td.Material(young=E, density=2700.0, yield_stress=S0, hardening=LIN, fracture_strain=0.2),
                 td.Material(young=E, density=2700.0)):
         assert td.Material.from_dict(mat.to_dict()) == mat
+
+
+# ------------------------------------------------------------------------- in the solver
+# A clamped steel beam with membrane action under a central step load of 3x its plastic collapse
+# load (8 M_p / L): its sections yield at the load and then carry it by membrane tension.
+BL, BH, BB, BF = 0.2, 0.002, 0.01, 300.0
+
+
+def beam_case(hardening=None, rate=None, dt=None):
+    mat = td.Material(young=210e9, density=7850.0, yield_stress=250e6, hardening=hardening, rate=rate)
+    beam = td.Plate(size=(BL, BB), shape=(41, 1), thickness=BH, material=mat, edges={"x0": "clamped", "x1": "clamped"})
+    return td.Case(beam, loads=[td.PointLoad(at=(BL / 2, BB / 2), force=BF)], kinematics="von_karman", dt=dt)
+
+
+STEEL_POW = td.PowerHardening(coefficient=500e6, exponent=0.3)
+VANISHING = (td.PowerHardening(coefficient=1e-6, exponent=0.4), td.CowperSymonds(D=1e30, q=1.0))
+
+
+@pytest.fixture(scope="module")
+def beams():
+    """One program (power-law hardening and a rate law) for three cases: a law too weak to act, the
+    power law alone (a rate law too slow to act), both; and the perfectly plastic beam (a program
+    without either)."""
+    cases = [beam_case(*VANISHING), beam_case(STEEL_POW, VANISHING[1]), beam_case(STEEL_POW, CS)]
+    ens = td.Ensemble(cases)
+    res = ens.run(2e-3, probes={"c": (BL / 2, BB / 2)}, samples=200)
+    perfect = td.Ensemble([beam_case()]).run(2e-3, probes={"c": (BL / 2, BB / 2)}, samples=200)[0]
+    ens.close()
+    return res, perfect
+
+
+def test_a_law_too_weak_to_act_is_the_perfectly_plastic_beam(beams):
+    """The hardening program's fibres keep two values each (plastic strain, accumulated plastic
+    strain) and take the rate law's return map: with B = 1e-6 Pa and D = 1e30 /s they give the
+    perfectly plastic program's history to round-off."""
+    res, perfect = beams
+    assert perfect.series["plastic_work"][-1] > 0
+    for key in ("plastic_work", "membrane_energy", "elastic_energy"):
+        a, b = res[0].series[key], perfect.series[key]
+        assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b)), key
+    assert np.max(np.abs(res[0].probes["c"] - perfect.probes["c"])) < 1e-12 * np.max(np.abs(perfect.probes["c"]))
+
+
+def test_hardening_and_rate_make_the_beam_stiffer_and_the_ledger_closes(beams):
+    res, perfect = beams
+    peak = [np.max(np.abs(r.probes["c"])) for r in (perfect, res[1], res[2])]
+    assert peak[0] > 1.05 * peak[1] > 1.05 ** 2 * peak[2]
+    for r in res:
+        assert np.max(np.abs(r.series["energy_error"])) < 1e-5
+        assert r.series["plastic_work"][-1] > 0.05 * r.series["external_work"][-1]
+
+
+def test_the_ledger_closes_at_second_order_in_the_step():
+    """With the rate law the plastic work of a fibre's update counts the overstress (the trapezoid
+    between the stress at which it starts to flow and the one it ends at): the energy error falls
+    with dt^2."""
+    errs = []
+    for dt in (8e-7, 4e-7):
+        r = td.Ensemble([beam_case(STEEL_POW, CS, dt=dt)]).run(2e-3, samples=100)[0]
+        errs.append(np.max(np.abs(r.series["energy_error"])))
+    assert errs[0] < 1e-5 and 3.0 < errs[0] / errs[1] < 5.0
+
+
+def test_a_hardening_rate_dependent_beam_saves_and_loads_bit_for_bit(tmp_path):
+    """The fibres' accumulated plastic strains travel in the checkpoint with the material's laws."""
+    t_end = 6e-4
+    case = beam_case(STEEL_POW, CS)
+    ens_ref = td.Ensemble([case])
+    ens_ref.run(t_end)
+    ens = td.Ensemble([case])
+    ens.run(0.4 * t_end, samples=3)
+    back = td.load(ens.save(tmp_path / "beam.npz"))
+    ens.close()
+    assert back.cases[0].plate.material == case.plate.material
+    back.run(t_end)
+    a, b = ens_ref.snapshot(0), back.snapshot(0)
+    for key in a:
+        if isinstance(a[key], np.ndarray):
+            assert np.array_equal(a[key], b[key]), key
+    assert ens_ref.energies(0) == back.energies(0)
+    for e in (ens_ref, back):
+        e.close()

@@ -256,8 +256,14 @@ class MembraneJoints:
                 r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
                 if ti.static(self.plastic):
                     law = ti.Vector([prm[HARD_K], prm[HARD_N], prm[RATE_D], prm[RATE_Q]])
+                    e_o = 0.0
+                    k_o = 0.0
+                    if ti.static(self.rate):      # the previous state: where a fibre's flow in this step starts
+                        e_o = self.hs[c, i, j, 4 * q + 2]
+                        k_o = self.hs[c, i, j, 4 * q + 3]
                     r = section_update(self.ep, self.er, c, i, j, ti.static(self.fibre) * q, RANGE * q, eps, kappa, young,
-                                       prm[SIG0], h, b, virgin, law, prm[DT], ti.static(self.hard), ti.static(self.rate))
+                                       prm[SIG0], h, b, virgin, law, prm[DT], e_o, k_o, ti.static(self.hard),
+                                       ti.static(self.rate))
                     if virgin == 1 and r[4] > 0.5:
                         self.hf[c, i, j, q] = f | PLASTIC_BIT
                 else:

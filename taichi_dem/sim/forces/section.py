@@ -133,12 +133,13 @@ def plastic_increment(st, alpha, y0, young, sigma0, law, dt, hard: ti.template()
 
 @ti.func
 def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin,
-                   law, dt, hard: ti.template(), rate: ti.template()):
+                   law, dt, eps_o, kappa_o, hard: ti.template(), rate: ti.template()):
     """Stresses of the fibres of a section point: their plastic strains ep[c, i, j, off + k]
     (k < LAYERS, updated; with hardening, hard != 0, their accumulated plastic strains at
     off + LAYERS + k), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
     and curvature kappa [1/m]; law = [kh, nh, D, q] of the hardening and rate law (see
-    :func:`plastic_increment`), dt the step [s] (rate law only). Three ways to the same numbers
+    :func:`plastic_increment`), dt the step [s] and (eps_o, kappa_o) the point's previous state
+    (rate law only). Three ways to the same numbers
     (to round-off), the cheapest that applies:
 
     - virgin = 1 (no fibre has yielded yet) and the outermost fibre stays elastic: the closed form
@@ -154,8 +155,11 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
       z_max |kappa - kappa_r| < m_r: no fibre stress can then have changed by as much as its margin
       to yield.
 
-    The plastic work of a fibre's update is the mean of its static yield stress before and after
-    times d (exact for linear hardening), and sigma d with a rate law (the overstress dissipates).
+    The plastic work of a fibre's update is the mean of the stress at which it starts to flow in the
+    step and its stress at the end, times d: without a rate law the static yield stress before and
+    after (exact for linear hardening); with one, flow starts at the larger of the static yield
+    stress and the fibre's previous stress (it may have been flowing above it), so the work of
+    the overstress is counted, and the ledger closes at second order in the step.
 
     Returns Vector([N [N], M [N m], plastic work of the update [J/m], stored energy [J/m],
     1 if a fibre has yielded at some time, the way taken: 0 closed form, 1 elastic range, 2 fibres])
@@ -204,20 +208,22 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
             if ti.abs(s) > y:
                 sg = ti.select(s > 0.0, 1.0, -1.0)
                 d = plastic_increment(ti.abs(s), alpha, y, young, sigma0, law, dt, hard, rate)
+                s_o = 0.0
+                if ti.static(rate == 1):   # the previous stress, along the flow
+                    s_o = sg * young * (eps_o + z * kappa_o - epk)
                 epk += sg * d
                 ep[c, i, j, off + k] = epk
                 s = sg * (ti.abs(s) - young * d)
+                y0 = y
                 if ti.static(hard != 0):
                     alpha += d
                     ep[c, i, j, off + ti.static(LAYERS) + k] = alpha
-                    y1 = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
-                    if ti.static(rate == 1):
-                        dwp += ti.abs(s) * d * wk
-                    else:
-                        dwp += 0.5 * (y + y1) * d * wk
-                    y = y1
+                    y = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
+                # the stress at which the fibre starts to flow in the step and the one it ends at
+                if ti.static(rate == 1):
+                    dwp += 0.5 * (ti.max(y0, s_o) + ti.abs(s)) * d * wk
                 else:
-                    dwp += ti.abs(s) * d * wk
+                    dwp += 0.5 * (y0 + y) * d * wk
                 yielded = 1.0
             n += wk * s
             m += wk * s * z
@@ -264,8 +270,13 @@ def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.type
         virgin = 1
         wp = 0.0
         law = ti.Vector([kh, nh, rd, rq])
+        e_o = 0.0
+        k_o = 0.0
         for q in range(eps.shape[0]):
-            r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin, law, dt, hard, rate)
+            r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin, law, dt,
+                               e_o, k_o, hard, rate)
+            e_o = eps[q]
+            k_o = kappa[q]
             if r[4] > 0.5:
                 virgin = 0
             wp += r[2]

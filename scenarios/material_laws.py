@@ -1,6 +1,6 @@
 """What hardening and strain-rate dependence change: the ballistic limit of the Table 1 impact with
 membrane action (kinematics="von_karman", layered sections, the paper's strain rule eps_d = 0.09,
-joint fracture, Hertz contact) for five materials of the same plate and ball:
+joint fracture, Hertz contact) for five materials of the same plate and ball, and one other fracture rule:
 
   table1            the paper's aluminium alloy, elastic-perfectly plastic (sigma_0 = 505 MPa)
   table1_hardening  + power-law hardening sigma_0 + B a^n, B = 477 MPa, n = 0.52 (of the order
@@ -11,6 +11,9 @@ joint fracture, Hertz contact) for five materials of the same plate and ball:
                     plastic (the same eps_d, to compare the laws, not the metals' ductility)
   steel_rate        + Cowper-Symonds D = 40.4 /s, q = 5 (the classical constants of mild steel:
                     the yield stress doubles at a plastic strain rate of 40 /s)
+  table1_eps_p      the paper's material with the fibres' rule in place of the surface strain: a
+                    point breaks once a fibre has flowed by eps_f = eps_d - sigma_0 / E = 0.083 in
+                    all (the plastic strain of the surface fibre at eps_d in monotonic bending)
 
 For each grid and material: v_bl by batched bisection to +-tol m/s, runs continued until decided
 (t_end 600 us, up to 10 t_end), dt 0.9 of the critical step (automatic, contact and membrane
@@ -41,6 +44,8 @@ LAWS = {
     "table1_rate": dict(rate=td.CowperSymonds(D=6500.0, q=4.0)),
     "steel": dict(STEEL),
     "steel_rate": dict(STEEL, rate=td.CowperSymonds(D=40.4, q=5.0)),
+    "table1_eps_p": dict(fracture_strain=None,
+                         fracture_plastic_strain=TABLE1["fracture_strain"] - TABLE1["yield_stress"] / TABLE1["young"]),
 }
 
 

@@ -17,6 +17,12 @@ lavapipe (Mesa 22.3, Taichi 1.7.4), relative to each history's peak:
   to <= 2e-14, the same joints yield and break at the same samples;
 - von Karman impact (Table 1 at 400 m/s, layered sections, 600 steps): histories agree to ~1e-15.
 
+Mesa's lavapipe ends a loop after 65 535 iterations in one shader invocation (counted over every
+pass through that loop; its loop limiter): a serial loop run long in one launch gives wrong numbers
+past that point on lavapipe only (a loop whose 60 Newton iterations ran with a flag rather than a
+break, and `while` loops in the fibres' float64 power, did; both are gone), which is why the
+one-thread helpers (section_path) launch in short pieces.
+
 The tolerances below (1e-12 linear, 1e-9 ball) leave a margin of about 1000 x and 1e5 x: the
 nonlinear run amplifies round-off, and a GPU may fuse multiply-adds differently from lavapipe.
 """
@@ -148,7 +154,22 @@ snap = sim.snapshot()
 hr = {"hr_w": snap["w"], "hr_u": snap["u"], "hr_plastic": res.series["plastic_work"],
       "hr_membrane": res.series["membrane_energy"], "hr_error": res.series["energy_error"]}
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr)
+
+# (h) the fibre law alone, driven through a cyclic path by section_path (a serial loop in short
+# launches) with each hardening and rate law
+from taichi_dem.sim.forces.section import section_path
+s = np.linspace(0.0, 1.0, 2001)
+e0, k0 = 300e6 / 70e9, 2 * 300e6 / (70e9 * 0.006)
+laws = {"lin": dict(hardening=td.LinearHardening(5e9)), "pow": dict(hardening=td.PowerHardening(114e6, 0.42)),
+        "rate": dict(rate=td.CowperSymonds(40.4, 5.0), dt=2e-8),
+        "both": dict(hardening=td.PowerHardening(114e6, 0.42), rate=td.CowperSymonds(40.4, 5.0), dt=2e-8)}
+sp = {}
+for name, law in laws.items():
+    r = section_path(3 * e0 * np.sin(5 * s) * s, 6 * k0 * np.sin(9 * s) * (1 - 0.5 * s), young=70e9,
+                     yield_stress=300e6, thickness=0.006, width=0.01, **law)
+    for key in ("N", "M", "plastic_work"):
+        sp[f"sp_{name}_{key}"] = r[key]
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr, **sp)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -333,3 +354,17 @@ def test_hardening_rate_dependent_fibres_match_the_cpu(runs, arch):
     for key in ("hr_w", "hr_u", "hr_plastic", "hr_membrane"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["hr_error"]).max() < 1e-5 and np.abs(cpu["hr_error"] - gpu["hr_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_the_fibre_laws_along_a_path_match_the_cpu(runs, arch):
+    """section_path on the GPU path, each hardening and rate law: the same resultants and plastic
+    work. (One launch for the whole path ran into lavapipe's limit of 65 535 iterations of a loop in
+    one invocation: entries past it were wrong. section_path now launches 32 entries at a time.)"""
+    info, gpu = _backend(runs, arch)
+    cpu_info, cpu = _backend(runs, "cpu")
+    for name in ("lin", "pow", "rate", "both"):
+        assert cpu[f"sp_{name}_plastic_work"][-1] > 0
+        for key in ("N", "M", "plastic_work"):
+            k = f"sp_{name}_{key}"
+            assert _rel(cpu[k], gpu[k]) <= LINEAR_RTOL, (k, _rel(cpu[k], gpu[k]))

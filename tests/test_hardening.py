@@ -333,3 +333,33 @@ def test_a_hardening_rate_dependent_beam_saves_and_loads_bit_for_bit(tmp_path):
     assert ens_ref.energies(0) == back.energies(0)
     for e in (ens_ref, back):
         e.close()
+
+
+def test_the_float64_power_used_by_the_fibres_is_numpys_to_a_few_ulps():
+    """Vulkan's SPIR-V has no 64-bit pow, exp or log, so the fibres' power law and rate law use
+    section.pow64 (range reduction and series) on every backend: against NumPy over the ranges they
+    meet (plastic strains 1e-12..10, rate ratios 1e-12..1e9, exponents 0.05..1)."""
+    import taichi as ti
+
+    from taichi_dem.backend import ensure_initialized
+    from taichi_dem.sim.forces.section import pow64
+
+    ensure_initialized()
+
+    @ti.kernel
+    def powers(x: ti.types.ndarray(), y: ti.types.ndarray(), out: ti.types.ndarray()):
+        for k in range(x.shape[0]):
+            out[k] = pow64(x[k], y[k])
+
+    rng = np.random.default_rng(3)
+    x = 10.0 ** rng.uniform(-12, 9, 20000)
+    y = rng.uniform(0.05, 1.0, x.size)
+    x[:4], y[:4] = [1.0, 2.0, 0.5, 1e-12], [0.3, 1.0, 1.0, 1.0]
+    out = np.zeros_like(x)
+    powers(x, y, out)
+    rel = np.abs(out / x**y - 1.0)
+    # the error of exp(y log x) is that of its argument's last bit (|y log x| < 28 here: 4e-15)
+    assert rel.max() < 8e-15, (rel.max(), x[rel.argmax()], y[rel.argmax()])
+    z = np.zeros(1)
+    powers(np.zeros(1), np.full(1, 0.4), z)
+    assert z[0] == 0.0

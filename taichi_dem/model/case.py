@@ -112,6 +112,11 @@ class Case:
                                  f"give fracture_strain or fracture_toughness")
         else:
             mat = plate.material
+            if mat.fracture_plastic_strain is not None:
+                raise ValueError(f"kinematics={kinematics!r} with Material.fracture_plastic_strain="
+                                 f"{mat.fracture_plastic_strain!r}: the rule acts on the fibres of the layered "
+                                 f"sections, which kinematics='von_karman' uses; small mode's joints break on "
+                                 f"fracture_strain or fracture_toughness")
             if mat.hardening is not None or mat.rate is not None:
                 raise ValueError(f"kinematics={kinematics!r} with Material.hardening={mat.hardening!r}, "
                                  f"rate={mat.rate!r}: hardening and strain-rate dependence act on the fibres of "

@@ -88,6 +88,10 @@ class Material:
     yield_stress:    sigma_0 [Pa] or None (elastic). Switches on the elastic-perfectly plastic
                      moment-angle law of eqs. (8)-(12) (small mode), the layered sections' fibres
                      (kinematics="von_karman").
+    fracture_plastic_strain: eps_f, or None: fracture on the fibres' equivalent (accumulated)
+                     plastic strain, the natural rule of the layered sections (von Karman mode,
+                     with a yield_stress; instead of fracture_strain / fracture_toughness): a
+                     section point breaks once one of its fibres has flowed by eps_f in all.
     hardening:       None (perfectly plastic), a :class:`LinearHardening` or a :class:`PowerHardening`:
                      isotropic hardening of the fibres of the layered sections (von Karman mode;
                      small mode's moment-angle law is perfectly plastic and refuses it).
@@ -118,6 +122,7 @@ class Material:
     fracture_toughness: Optional[float] = None
     hardening: Optional[Union[LinearHardening, PowerHardening]] = None
     rate: Optional[CowperSymonds] = None
+    fracture_plastic_strain: Optional[float] = None
 
     def __post_init__(self):
         object.__setattr__(self, "young", require_real("Material.young", self.young, positive=True))
@@ -145,6 +150,18 @@ class Material:
                     f"fracture_strain={self.fracture_strain!r}, fracture_toughness={self.fracture_toughness!r}, "
                     f"yield_stress=None. Give one of the two for an elastic material")
 
+        if self.fracture_plastic_strain is not None:
+            object.__setattr__(self, "fracture_plastic_strain",
+                               require_real("Material.fracture_plastic_strain (eps_f)", self.fracture_plastic_strain,
+                                            positive=True))
+            if self.yield_stress is None:
+                raise ValueError(f"Material.fracture_plastic_strain ({self.fracture_plastic_strain!r}) needs a "
+                                 f"yield_stress (the fibres break on the plastic strain they accumulate); got "
+                                 f"yield_stress=None")
+            if self.fracture_strain is not None or self.fracture_toughness is not None:
+                raise ValueError(f"Material: fracture_plastic_strain ({self.fracture_plastic_strain!r}) is a fracture "
+                                 f"rule of its own; give it without fracture_strain ({self.fracture_strain!r}) and "
+                                 f"fracture_toughness ({self.fracture_toughness!r})")
         if self.hardening is not None:
             if not isinstance(self.hardening, (LinearHardening, PowerHardening)):
                 raise TypeError(f"Material.hardening must be None, a taichi_dem.LinearHardening or a "
@@ -230,4 +247,5 @@ class Material:
 
     @property
     def breakable(self) -> bool:
-        return self.fracture_strain is not None or self.fracture_toughness is not None
+        return (self.fracture_strain is not None or self.fracture_toughness is not None
+                or self.fracture_plastic_strain is not None)

@@ -29,8 +29,8 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # columns of the per-case parameter table (the field Program.par)
 (DX, DY, INV_DX, INV_DY, D_DX, D_DY, NU_D_DXDY, KT, RHO_H, LY, DT, M0W, TH0X, TH0Y, THDX, THDY,
  BALL_R, BALL_M, R_E, K_C, WIN, WIN_Y, HERTZ, ELEMENT_MODE, EH, GH, NODE_MASS, VANISH, TH0T, THICK, SIG0, EPS_D,
- EPS_DY, THIX, THIY, DSX, DSY, NUEH, HARD_K, HARD_N, RATE_D, RATE_Q, NX, NY, CLAMP, FIXED, HELD,
- N_PARAMS) = (*range(45), 48, 52, 56)
+ EPS_DY, THIX, THIY, DSX, DSY, NUEH, HARD_K, HARD_N, RATE_D, RATE_Q, EPS_PF, NX, NY, CLAMP, FIXED, HELD,
+ N_PARAMS) = (*range(46), 49, 53, 57)
 # The grid and its edges are run-time data of the row, not compiled code: NX, NY: nodes per side;
 # CLAMP + k, FIXED + k, HELD + k (k = 0..3: edges x0, x1, y0, y1): 1 if the edge is clamped, if
 # w = 0 there (clamped or simply supported), if it is held in-plane (von Karman)
@@ -43,7 +43,8 @@ MAX_PROBES = 32       # probes recorded inside a launch
 # x and y bending joints (Physics.softening: the joint breaks at THD = theta_i + Delta); NUEH: the
 # plane-stress membrane's coupling nu E h / (1 - nu^2) [N/m] (von Karman plate with nu != 0);
 # HARD_K, HARD_N: the fibres' hardening, H [Pa] (linear) or B [Pa] and n (power law); RATE_D, RATE_Q:
-# Cowper-Symonds D [1/s] and q (Physics.hardening, Physics.rate)
+# Cowper-Symonds D [1/s] and q (Physics.hardening, Physics.rate); EPS_PF: the fracture plastic strain
+# of the fibres (Physics.plastic_fracture)
 
 
 def load_slots(n_loads: int) -> int:
@@ -65,7 +66,8 @@ class Physics:
     follow the moment law (Case twisting="plastic"); softening: the bending joints soften from the
     fracture strain's angle until they have dissipated the fracture toughness (a material with
     yield_stress, fracture_strain and fracture_toughness); hardening: "none", "linear" or "power",
-    the isotropic hardening of the layered sections' fibres; rate: their Cowper-Symonds rate law.
+    the isotropic hardening of the layered sections' fibres; rate: their Cowper-Symonds rate law;
+    plastic_fracture: the section points break on a fibre's accumulated plastic strain.
 
     The grid size, the edges, the number of cases and every parameter are run-time data: one
     program serves every grid that fits its box of fields (Program.box), every set of edges and
@@ -86,6 +88,7 @@ class Physics:
     softening: bool = False
     hardening: str = "none"
     rate: bool = False
+    plastic_fracture: bool = False
 
     @property
     def von_karman(self) -> bool:
@@ -123,6 +126,7 @@ class Structure:
     softening: bool = False
     hardening: str = "none"
     rate: bool = False
+    plastic_fracture: bool = False
 
     @property
     def physics(self) -> Physics:
@@ -130,7 +134,7 @@ class Structure:
                        ball=self.ball, load_slots=load_slots(self.n_loads), stepping=self.stepping,
                        precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
                        plastic_twist=self.plastic_twist, softening=self.softening,
-                       hardening=self.hardening, rate=self.rate)
+                       hardening=self.hardening, rate=self.rate, plastic_fracture=self.plastic_fracture)
 
     @property
     def von_karman(self) -> bool:
@@ -171,7 +175,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
                      poisson=(not beam and mat.poisson != 0.0), ball=ball, n_loads=len(case.loads),
                      stepping=stepping, precision=precision, kinematics=case.kinematics, inplane=inplane,
                      pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
-                     softening=bool(mat.softening), hardening=mat.hardening_kind, rate=mat.rate is not None)
+                     softening=bool(mat.softening), hardening=mat.hardening_kind, rate=mat.rate is not None,
+                     plastic_fracture=mat.fracture_plastic_strain is not None)
 
 
 def contact_constant(case) -> float:
@@ -299,7 +304,9 @@ def parameters(case, dt: float) -> np.ndarray:
             row[HARD_K], row[HARD_N] = (hd.modulus, 1.0) if mat.hardening_kind == "linear" else (hd.coefficient, hd.exponent)
         if mat.rate is not None:
             row[RATE_D], row[RATE_Q] = mat.rate.D, mat.rate.q
-        if mat.breakable:
+        if mat.fracture_plastic_strain is not None:
+            row[EPS_PF] = mat.fracture_plastic_strain
+        if mat.fracture_strain is not None or mat.fracture_toughness is not None:
             row[EPS_D], row[EPS_DY] = critical_strain(mat, dx, h), critical_strain(mat, dy, h)
     if mat.plastic:
         # M0 per unit joint width, theta_0 = M0/k = 2 sigma_0 d / (E h)   (eq. 11)
@@ -311,8 +318,9 @@ def parameters(case, dt: float) -> np.ndarray:
         if not beam:
             row[TH0T] = 2.0 * row[M0W] / row[KT]
     if mat.breakable:
-        row[THDX] = critical_angle(mat, D, dx, h)
-        row[THDY] = critical_angle(mat, D, dy, h)
+        if mat.fracture_plastic_strain is None:   # the joints' angles (small mode); unused by section points
+            row[THDX] = critical_angle(mat, D, dx, h)
+            row[THDY] = critical_angle(mat, D, dy, h)
         if mat.softening:
             row[THIX], row[DSX] = softening_hinge(mat, D, dx, h)
             row[THIY], row[DSY] = softening_hinge(mat, D, dy, h)

@@ -775,6 +775,19 @@ def _section_plastic_state(p, prog, c, tx, ty):
             at_node[:, 1:] |= plastic[:, :-1, 1]
         yielded |= at_node & has
     out["yielded"] = yielded
+    if prog.accum:
+        # the fibres' accumulated plastic strains follow their plastic strains in ep (forces.section)
+        from ..sim.forces.section import LAYERS
+
+        ep = prog.read("ep", c, (nx, ny))
+        n_pts = ep.shape[-1] // prog.fibre
+        pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., LAYERS:].max(axis=-1)   # per point q
+        a = pts[..., 0].copy()
+        a[1:, :] = np.maximum(a[1:, :], pts[:-1, :, 1])
+        if not p.is_beam:
+            a = np.maximum(a, pts[..., 2])
+            a[:, 1:] = np.maximum(a[:, 1:], pts[:, :-1, 3])
+        out["plastic_strain"] = a
     return out
 
 

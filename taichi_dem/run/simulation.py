@@ -279,7 +279,10 @@ class Simulation:
         velocities "u_velocity", "v_inplane_velocity" [m/s] (a beam's v is zero), and the membrane
         force resultants per unit width "N_x", "N_y", "N_xy" [N/m] at the nodes (nu = 0:
         N_x = E h eps_x, N_y = E h eps_y, N_xy = G h gamma; each node the mean of the axial joints,
-        or shear cells, that touch it: see ``ensemble.membrane_resultants``; a beam's N_y, N_xy are zero).
+        or shear cells, that touch it: see ``ensemble.membrane_resultants``; a beam's N_y, N_xy are zero);
+        with layered sections whose fibres keep their accumulated plastic strain (hardening, or
+        Material.fracture_plastic_strain) "plastic_strain", its largest value over the fibres of
+        the section points at each node.
         """
         return self._ens.snapshot(0)
 

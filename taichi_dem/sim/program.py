@@ -79,7 +79,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, BallConta
         # values per fibre (its plastic strain, and its accumulated plastic strain if it hardens)
         self.hard = HARDENING[S.hardening]
         self.rate = int(S.rate)
-        self.fibre = LAYERS * fibre_values(S.hardening)
+        self.plastic_fracture = S.plastic_fracture   # section points break on a fibre's accumulated plastic strain
+        self.accum = int(fibre_values(S.hardening, S.plastic_fracture) == 2)   # fibres keep it
+        self.fibre = LAYERS * fibre_values(S.hardening, S.plastic_fracture)
         self.with_ball = S.ball
         self.load_slots = S.load_slots   # point loads per case at most (their number is run-time data)
         self.von_karman = S.von_karman

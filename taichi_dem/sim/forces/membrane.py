@@ -41,10 +41,12 @@ import taichi as ti
 
 from .section import RANGE, section_energy, section_update
 from ...model.structure import (DT, DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HARD_K, HARD_N, HELD, INV_DX, INV_DY,
-                                NUEH, RATE_D, RATE_Q, SIG0, THICK)
+                                EPS_PF, NUEH, RATE_D, RATE_Q, SIG0, THICK)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
-BROKEN_BIT, PLASTIC_BIT = 1, 2   # flags of a section point (hf_x, hf_y)
+# flags of a section point (hf_x, hf_y): broken; a fibre has yielded; a fibre's accumulated plastic
+# strain has reached the fracture plastic strain (Material.fracture_plastic_strain): it breaks at its next update
+BROKEN_BIT, PLASTIC_BIT, DOOMED_BIT = 1, 2, 4
 
 
 class MembraneJoints:
@@ -210,12 +212,17 @@ class MembraneJoints:
         return (self.uy[c, i, j + 1] - self.uy[c, i, j]) * prm[INV_DY] + 0.5 * s * s, s
 
     @ti.func
-    def _reaches_eps_d(self, prm: ti.template(), eps, kappa, axis):
-        """1 if the surface strain |eps| + h/2 |kappa| of a section point of a link along axis
-        (0: x, 1: y; run-time) has reached that link's eps_d."""
+    def _reaches_eps_d(self, prm: ti.template(), eps, kappa, axis, f):
+        """1 if a section point of a link along axis (0: x, 1: y; run-time) with flags f meets its
+        fracture rule: its surface strain |eps| + h/2 |kappa| has reached that link's eps_d, or
+        (Material.fracture_plastic_strain) its last update took a fibre's accumulated plastic strain
+        to the fracture plastic strain."""
         b = 0
         if ti.static(self.breakable):
-            b = int(ti.abs(eps) + 0.5 * prm[THICK] * ti.abs(kappa) >= ti.select(axis == 0, prm[EPS_D], prm[EPS_DY]))
+            if ti.static(self.plastic_fracture):
+                b = int((f & DOOMED_BIT) != 0)
+            else:
+                b = int(ti.abs(eps) + 0.5 * prm[THICK] * ti.abs(kappa) >= ti.select(axis == 0, prm[EPS_D], prm[EPS_DY]))
         return b
 
     @ti.func
@@ -234,7 +241,7 @@ class MembraneJoints:
             h = prm[THICK]
             virgin = int((f & PLASTIC_BIT) == 0)
             if ti.static(self.breakable):
-                if brk == 1 or self._reaches_eps_d(prm, eps, kappa, q // 2) == 1:
+                if brk == 1 or self._reaches_eps_d(prm, eps, kappa, q // 2, f) == 1:
                     e_n = self.hs[c, i, j, 4 * q + 2]
                     k_n = self.hs[c, i, j, 4 * q + 3]
                     work = 0.25 * d * (self.hs[c, i, j, 4 * q] * (eps - e_n) + self.hs[c, i, j, 4 * q + 1] * (kappa - k_n))
@@ -253,7 +260,7 @@ class MembraneJoints:
                     for k in ti.static(range(4)):
                         self.hs[c, i, j, 4 * q + k] = 0.0
             if (f & BROKEN_BIT) == 0:
-                r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+                r = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
                 if ti.static(self.plastic):
                     law = ti.Vector([prm[HARD_K], prm[HARD_N], prm[RATE_D], prm[RATE_Q]])
                     e_o = 0.0
@@ -263,13 +270,17 @@ class MembraneJoints:
                         k_o = self.hs[c, i, j, 4 * q + 3]
                     r = section_update(self.ep, self.er, c, i, j, ti.static(self.fibre) * q, RANGE * q, eps, kappa, young,
                                        prm[SIG0], h, b, virgin, law, prm[DT], e_o, k_o, ti.static(self.hard),
-                                       ti.static(self.rate))
+                                       ti.static(self.rate), ti.static(self.accum))
                     if virgin == 1 and r[4] > 0.5:
-                        self.hf[c, i, j, q] = f | PLASTIC_BIT
+                        f = f | PLASTIC_BIT
+                        self.hf[c, i, j, q] = f
+                    if ti.static(self.plastic_fracture):
+                        if r[6] >= prm[EPS_PF]:
+                            self.hf[c, i, j, q] = f | DOOMED_BIT
                 else:
                     ei = young * h * h * h / 12.0
                     r = ti.Vector([b * young * h * eps, b * ei * kappa, 0.0,
-                                   0.5 * b * (young * h * eps * eps + ei * kappa * kappa), 0.0, 0.0])
+                                   0.5 * b * (young * h * eps * eps + ei * kappa * kappa), 0.0, 0.0, 0.0])
                 self.hs[c, i, j, 4 * q] = r[0]
                 self.hs[c, i, j, 4 * q + 1] = r[1]
                 self.hs[c, i, j, 4 * q + 2] = eps
@@ -417,21 +428,21 @@ class MembraneJoints:
                 if i > 0:
                     if (self.hf[c, i - 1, j, 1] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i - 1, j)
-                        f |= self._reaches_eps_d(prm, eps, kx, 0)
+                        f |= self._reaches_eps_d(prm, eps, kx, 0, self.hf[c, i - 1, j, 1])
                 if i < self._nx(prm) - 1:
                     if (self.hf[c, i, j, 0] & BROKEN_BIT) == 0:
                         eps, s = self._link_x(c, prm, i, j)
-                        f |= self._reaches_eps_d(prm, eps, kx, 0)
+                        f |= self._reaches_eps_d(prm, eps, kx, 0, self.hf[c, i, j, 0])
                 if ti.static(not self.beam):
                     ky = self._theta_y(c, prm, i, j) * prm[INV_DY]
                     if j > 0:
                         if (self.hf[c, i, j - 1, 3] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j - 1)
-                            f |= self._reaches_eps_d(prm, eps, ky, 1)
+                            f |= self._reaches_eps_d(prm, eps, ky, 1, self.hf[c, i, j - 1, 3])
                     if j < self._ny(prm) - 1:
                         if (self.hf[c, i, j, 2] & BROKEN_BIT) == 0:
                             eps, s = self._link_y(c, prm, i, j)
-                            f |= self._reaches_eps_d(prm, eps, ky, 1)
+                            f |= self._reaches_eps_d(prm, eps, ky, 1, self.hf[c, i, j, 2])
                 if ti.static(self.with_ball):
                     if f == 1 and was == 0:
                         self.diag[c, FRACTURE] += self._released_contact(c, prm, i, j)

@@ -67,11 +67,57 @@ def layer_z(k, h):
 
 
 HARDENING = {"none": 0, "linear": 1, "power": 2}   # Physics.hardening -> the code compiled
+PATH_CHUNK = 32                                    # entries of a section_path per launch (see section_path)
+_LN2 = math.log(2.0)
 
 
-def fibre_values(hardening: str) -> int:
-    """Values stored per fibre: its plastic strain, and its accumulated plastic strain if it hardens."""
-    return 1 if hardening == "none" else 2
+@ti.func
+def log64(x):
+    """Natural logarithm of a normal float64 x > 0 on every backend (Vulkan's SPIR-V has no 64-bit
+    log or pow): x = m 2^e from its bits, m in [1/sqrt 2, sqrt 2), log m = 2 atanh((m - 1)/(m + 1))
+    by its series (12 terms: |z| < 0.172), to a few ulps."""
+    bits = ti.bit_cast(ti.cast(x, ti.f64), ti.i64)
+    e = ti.cast((bits >> ti.i64(52)) & ti.i64(2047), ti.i32) - 1023
+    m = ti.bit_cast((bits & ti.i64(4503599627370495)) | ti.i64(4607182418800017408), ti.f64)   # mantissa, exponent 0: [1, 2)
+    if m >= 1.4142135623730951:
+        m *= 0.5
+        e += 1
+    z = (m - 1.0) / (m + 1.0)
+    z2 = z * z
+    s = 1.0 / 23.0
+    for k in ti.static(range(10, -1, -1)):
+        s = s * z2 + 1.0 / (2 * k + 1)
+    return 2.0 * z * s + e * ti.static(_LN2)
+
+
+@ti.func
+def exp64(t):
+    """e^t in float64 on every backend: t = k ln 2 + r, |r| < ln 2, e^r by its Taylor series (20
+    terms), times 2^k built from its bits; 0 below -708 (no subnormals)."""
+    out = 0.0
+    if t > -708.0:
+        k = int(t / ti.static(_LN2))
+        r = t - k * ti.static(_LN2)
+        s = 1.0
+        for n in ti.static(range(20, 0, -1)):
+            s = 1.0 + s * r / n
+        out = s * ti.bit_cast(ti.cast(k + 1023, ti.i64) << ti.i64(52), ti.f64)
+    return out
+
+
+@ti.func
+def pow64(x, y):
+    """x^y for x >= 0 (0 at x = 0, y > 0), float64 on every backend."""
+    out = 0.0
+    if x > 0.0:
+        out = exp64(y * log64(x))
+    return out
+
+
+def fibre_values(hardening: str, plastic_fracture: bool = False) -> int:
+    """Values stored per fibre: its plastic strain, and its accumulated plastic strain if it hardens
+    or breaks on it."""
+    return 1 if hardening == "none" and not plastic_fracture else 2
 
 
 @ti.func
@@ -85,7 +131,7 @@ def static_yield(a, sigma0, kh, nh, hard: ti.template()):
         dy = kh
     elif ti.static(hard == 2):
         if a > 0.0:
-            p = ti.pow(a, nh)
+            p = pow64(a, nh)
             y = sigma0 + kh * p
             dy = kh * nh * p / a
     return ti.Vector([y, dy])
@@ -108,12 +154,12 @@ def plastic_increment(st, alpha, y0, young, sigma0, law, dt, hard: ti.template()
         lo = 0.0
         hi = (st - y0) / young
         d = hi
-        for _ in range(60):
+        for it in range(60):
             yv = static_yield(alpha + d, sigma0, law[0], law[1], hard)
             r = 1.0
             dr = 0.0
             if ti.static(rate == 1):
-                rx = ti.pow(d / (dt * law[2]), 1.0 / law[3])
+                rx = pow64(d / (dt * law[2]), 1.0 / law[3])
                 r = 1.0 + rx
                 dr = rx / (law[3] * d)
             phi = st - young * d - yv[0] * r
@@ -133,10 +179,10 @@ def plastic_increment(st, alpha, y0, young, sigma0, law, dt, hard: ti.template()
 
 @ti.func
 def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, kappa, young, sigma0, h, b, virgin,
-                   law, dt, eps_o, kappa_o, hard: ti.template(), rate: ti.template()):
+                   law, dt, eps_o, kappa_o, hard: ti.template(), rate: ti.template(), accum: ti.template()):
     """Stresses of the fibres of a section point: their plastic strains ep[c, i, j, off + k]
-    (k < LAYERS, updated; with hardening, hard != 0, their accumulated plastic strains at
-    off + LAYERS + k), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
+    (k < LAYERS, updated; with accum = 1, which hardening needs, their accumulated plastic strains
+    at off + LAYERS + k), its elastic range er[c, i, j, ro:ro + RANGE], at membrane strain eps
     and curvature kappa [1/m]; law = [kh, nh, D, q] of the hardening and rate law (see
     :func:`plastic_increment`), dt the step [s] and (eps_o, kappa_o) the point's previous state
     (rate law only). Three ways to the same numbers
@@ -162,7 +208,8 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
     the overstress is counted, and the ledger closes at second order in the step.
 
     Returns Vector([N [N], M [N m], plastic work of the update [J/m], stored energy [J/m],
-    1 if a fibre has yielded at some time, the way taken: 0 closed form, 1 elastic range, 2 fibres])
+    1 if a fibre has yielded at some time, the way taken: 0 closed form, 1 elastic range, 2 fibres,
+    the largest accumulated plastic strain of the fibres (accum = 1 and the fibres' way, else 0)])
     per unit length of section.
     """
     eh = young * h
@@ -171,6 +218,7 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
     dwp = 0.0
     u = 0.0
     yielded = 1.0 - virgin
+    amax = 0.0
     r0 = ro
     way = 2.0
     inside = 0
@@ -202,7 +250,7 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
             epk = ep[c, i, j, off + k]
             s = young * (eps + z * kappa - epk)
             alpha = 0.0
-            if ti.static(hard != 0):
+            if ti.static(accum == 1):
                 alpha = ep[c, i, j, off + ti.static(LAYERS) + k]
             y = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
             if ti.abs(s) > y:
@@ -215,9 +263,10 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
                 ep[c, i, j, off + k] = epk
                 s = sg * (ti.abs(s) - young * d)
                 y0 = y
-                if ti.static(hard != 0):
+                if ti.static(accum == 1):
                     alpha += d
                     ep[c, i, j, off + ti.static(LAYERS) + k] = alpha
+                if ti.static(hard != 0):
                     y = static_yield(alpha, sigma0, law[0], law[1], hard)[0]
                 # the stress at which the fibre starts to flow in the step and the one it ends at
                 if ti.static(rate == 1):
@@ -232,6 +281,7 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
             p1 += wk * z * epk
             qq += wk * epk * epk
             margin = ti.min(margin, y - ti.abs(s))
+            amax = ti.max(amax, alpha)
         n *= b
         m *= b
         dwp *= b
@@ -242,7 +292,7 @@ def section_update(ep: ti.template(), er: ti.template(), c, i, j, off, ro, eps, 
         er[c, i, j, r0 + 3] = eps
         er[c, i, j, r0 + 4] = kappa
         er[c, i, j, r0 + 5] = margin / young
-    return ti.Vector([n, m, dwp, u, yielded, way])
+    return ti.Vector([n, m, dwp, u, yielded, way, amax])
 
 
 @ti.func
@@ -263,18 +313,21 @@ def section_energy(ep: ti.template(), c, i, j, off, eps, kappa, young, h, b, vir
 
 @ti.kernel
 def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.types.ndarray(), er: ti.types.ndarray(),
-                 out: ti.types.ndarray(), young: ti.f64, sigma0: ti.f64, h: ti.f64, b: ti.f64,
-                 kh: ti.f64, nh: ti.f64, rd: ti.f64, rq: ti.f64, dt: ti.f64, hard: ti.template(), rate: ti.template()):
+                 out: ti.types.ndarray(), par: ti.types.ndarray(), state: ti.types.ndarray(), q0: ti.i32, q1: ti.i32,
+                 hard: ti.template(), rate: ti.template()):
+    # entries q0 <= q < q1 in one thread; par = [E, sigma_0, h, b, kh, nh, D, q, dt]; state = [virgin,
+    # plastic work, eps and kappa of the entry before] carried between launches
     ti.loop_config(serialize=True)
     for _ in range(1):
-        virgin = 1
-        wp = 0.0
-        law = ti.Vector([kh, nh, rd, rq])
-        e_o = 0.0
-        k_o = 0.0
-        for q in range(eps.shape[0]):
+        virgin = int(state[0])
+        wp = state[1]
+        e_o = state[2]
+        k_o = state[3]
+        young, sigma0, h, b, dt = par[0], par[1], par[2], par[3], par[8]
+        law = ti.Vector([par[4], par[5], par[6], par[7]])
+        for q in range(q0, q1):
             r = section_update(ep, er, 0, 0, 0, 0, 0, eps[q], kappa[q], young, sigma0, h, b, virgin, law, dt,
-                               e_o, k_o, hard, rate)
+                               e_o, k_o, hard, rate, ti.static(int(hard != 0)))
             e_o = eps[q]
             k_o = kappa[q]
             if r[4] > 0.5:
@@ -285,6 +338,10 @@ def _path_kernel(eps: ti.types.ndarray(), kappa: ti.types.ndarray(), ep: ti.type
             out[q, 2] = wp
             out[q, 3] = r[3]
             out[q, 4] = r[5]
+        state[0] = virgin
+        state[1] = wp
+        state[2] = e_o
+        state[3] = k_o
 
 
 def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0,
@@ -328,10 +385,24 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
         raise ValueError("eps and kappa must be finite")
     ensure_initialized()
-    ep = np.zeros((1, 1, 1, LAYERS * fibre_values(mat.hardening_kind)), dtype=np.float64)
-    er = np.zeros((1, 1, 1, RANGE), dtype=np.float64)
-    out = np.zeros((e.size, 5), dtype=np.float64)
-    _path_kernel(e, k, ep, er, out, young, yield_stress, thickness, width, kh, nh, rd, rq, dt,
-                 HARDENING[mat.hardening_kind], int(rate is not None))
+    # Taichi ndarrays, resident where the kernel runs across the launches (zero-filled)
+    ep = ti.ndarray(ti.f64, (1, 1, 1, LAYERS * fibre_values(mat.hardening_kind)))
+    er = ti.ndarray(ti.f64, (1, 1, 1, RANGE))
+    out = ti.ndarray(ti.f64, (e.size, 5))
+    arrays = {}
+    for name, a in (("eps", e), ("kappa", k), ("par", [young, yield_stress, thickness, width, kh, nh, rd, rq, dt]),
+                    ("state", [1.0, 0.0, 0.0, 0.0])):
+        a = np.asarray(a, dtype=np.float64)
+        arrays[name] = ti.ndarray(ti.f64, a.shape)
+        arrays[name].from_numpy(a)
+    for f in (ep, er, out):
+        f.fill(0.0)
+    # in launches of PATH_CHUNK entries: Mesa's software Vulkan driver (lavapipe) ends a loop after
+    # 65 535 iterations in one invocation (counted over all entries of the serial loop), so one long
+    # launch left the later entries wrong there; 32 entries stay below it (16 fibres, <= 60 Newton steps)
+    for q0 in range(0, e.size, PATH_CHUNK):
+        _path_kernel(arrays["eps"], arrays["kappa"], ep, er, out, arrays["par"], arrays["state"], q0,
+                     min(q0 + PATH_CHUNK, e.size), HARDENING[mat.hardening_kind], int(rate is not None))
+    out = out.to_numpy()
     return {"N": out[:, 0], "M": out[:, 1], "plastic_work": out[:, 2], "energy": out[:, 3],
             "inside_range": out[:, 4] == 1.0}

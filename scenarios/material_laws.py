@@ -16,9 +16,13 @@ joint fracture, Hertz contact) for five materials of the same plate and ball, an
                     all (the plastic strain of the surface fibre at eps_d in monotonic bending)
 
 For each grid and material: v_bl by batched bisection to +-tol m/s, runs continued until decided
-(t_end 600 us, up to 10 t_end), dt 0.9 of the critical step (automatic, contact and membrane
-stiffening included), and at the lowest perforating speed the fracture energy, the plastic work and
-the broken joints; the search's wall time (the rate law's Newton iterations cost time).
+(t_end 600 us, up to 10 t_end), dt = SAFETY = 0.5 of the critical step (contact and membrane
+stiffening included) for every material and grid, and at the lowest perforating speed the fracture
+energy, the plastic work and the broken joints; the search's wall time (the rate law's Newton
+iterations cost time). Why 0.5 and not the default 0.9: at 0.9 the search with the aluminium rate
+law met a run (21 x 21, 327 m/s) whose energy balance ran away after 500 us, when a punched-out
+fragment still tied to the plate by intact links had moved 0.45 m (slopes far beyond the 1 the
+automatic step allows for); at 0.45 the same run stays closed to 1e-4.
 
     python scenarios/material_laws.py                 # 21 and 41 points a side (about 15 min on 2 cores)
     python scenarios/material_laws.py --grids 21
@@ -56,7 +60,10 @@ def material(law: str) -> td.Material:
     return td.Material(**m)
 
 
-def make_case(speed: float, grid: int, law: str, safety: float = 0.9):
+SAFETY = 0.5
+
+
+def make_case(speed: float, grid: int, law: str, safety: float = SAFETY):
     """The Table 1 impact at ``speed`` on ``grid`` points a side, von Karman, with material ``law``."""
     base = table1_case(speed, shape=(grid, grid), dt=None, safety=safety, kinematics="von_karman")
     p = base.plate
@@ -76,7 +83,8 @@ def run(grids, laws, tol: float, out: Path, t_end: float = 600e-6) -> dict:
     import json
 
     out.mkdir(parents=True, exist_ok=True)
-    res = {"tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "laws": {k: repr(material(k)) for k in LAWS},
+    res = {"tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "safety": SAFETY,
+           "laws": {k: repr(material(k)) for k in LAWS},
            "searches": []}
     known = out / "material_laws.json"
     if known.exists():

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.sim.forces.section import LAYERS, layer_heights, section_path
+from _fibre_reference import fibre_by_fibre
+from taichi_dem.sim.forces.section import section_path
 
 E, S0, H, B = 70e9, 300e6, 0.006, 0.01
 M0 = B * S0 * H**2 / 6
@@ -111,28 +112,6 @@ def test_work_in_equals_stored_energy_plus_plastic_work(law):
     assert closure < 1e-4
 
 
-def fibre_by_fibre_linear(eps, kappa):
-    """Linear isotropic hardening written out in NumPy, every fibre at every state."""
-    z = layer_heights(H)
-    wk = H / LAYERS
-    hm = LIN.modulus
-    ep, al = np.zeros(LAYERS), np.zeros(LAYERS)
-    out = {k: np.zeros(len(eps)) for k in ("N", "M", "plastic_work", "energy")}
-    wp = 0.0
-    for q, (e, k) in enumerate(zip(eps, kappa)):
-        s = E * (e + z * k - ep)
-        y = S0 + hm * al
-        over = np.abs(s) > y
-        d = np.where(over, (np.abs(s) - y) / (E + hm), 0.0)
-        ep = ep + np.sign(s) * d
-        wp += B * np.sum(0.5 * (y + y + hm * d) * d * wk)
-        al = al + d
-        s = s - np.sign(s) * E * d
-        out["N"][q], out["M"][q] = B * wk * s.sum(), B * wk * (s * z).sum()
-        out["plastic_work"][q], out["energy"][q] = wp, 0.5 * B / E * wk * (s * s).sum()
-    return out
-
-
 def test_the_elastic_shortcuts_give_the_fibre_by_fibre_law_with_hardening():
     """With hardening the elastic range of a point is bounded by its fibres' grown yield stresses:
     on a noisy cyclic path the solver's law equals the fibre law written out, to round-off, and
@@ -141,7 +120,8 @@ def test_the_elastic_shortcuts_give_the_fibre_by_fibre_law_with_hardening():
     s = np.linspace(0, 1, 3001)
     eps = 2 * E0 * np.sin(7 * s) * s + 0.05 * E0 * rng.standard_normal(s.size)
     kappa = 5 * K0 * np.sin(11 * s) * (1 - 0.4 * s) + 0.05 * K0 * rng.standard_normal(s.size)
-    r, ref = path(eps, kappa, hardening=LIN), fibre_by_fibre_linear(eps, kappa)
+    r = path(eps, kappa, hardening=LIN)
+    ref = fibre_by_fibre(eps, kappa, young=E, yield_stress=S0, thickness=H, width=B, hardening_modulus=LIN.modulus)
     for key, scale in (("N", NP), ("M", 1.5 * M0), ("plastic_work", NP * E0), ("energy", NP * E0)):
         assert np.max(np.abs(r[key] - ref[key])) < 1e-9 * scale, key
     after = ref["plastic_work"] > 0

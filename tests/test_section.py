@@ -12,8 +12,10 @@ A rectangular section of elastic-perfectly plastic fibres has, in closed form:
 import numpy as np
 import pytest
 
+import _fibre_reference
+
 from taichi_dem.sim.forces.plasticity import moment_angle_path
-from taichi_dem.sim.forces.section import LAYERS, Z_MAX, layer_heights, section_path
+from taichi_dem.sim.forces.section import LAYERS, Z_MAX, section_path
 
 E, S0, H, B = 70e9, 300e6, 0.006, 0.01
 EI, EA = E * B * H**3 / 12, E * B * H
@@ -128,22 +130,7 @@ def test_work_in_equals_stored_energy_plus_plastic_work():
 
 
 def fibre_by_fibre(eps, kappa):
-    """The fibre law written out in NumPy, every fibre at every state (no elastic shortcut)."""
-    z = layer_heights(H)
-    wk = H / LAYERS
-    ep = np.zeros(LAYERS)
-    out = {k: np.zeros(len(eps)) for k in ("N", "M", "plastic_work", "energy")}
-    wp = 0.0
-    for q, (e, k) in enumerate(zip(eps, kappa)):
-        s = E * (e + z * k - ep)
-        over = np.abs(s) > S0
-        d = (np.abs(s) - S0) / E
-        ep = np.where(over, ep + np.sign(s) * d, ep)
-        wp += B * np.sum(np.where(over, S0 * d * wk, 0.0))
-        s = np.clip(s, -S0, S0)
-        out["N"][q], out["M"][q] = B * wk * s.sum(), B * wk * (s * z).sum()
-        out["plastic_work"][q], out["energy"][q] = wp, 0.5 * B / E * wk * (s * s).sum()
-    return out
+    return _fibre_reference.fibre_by_fibre(eps, kappa, young=E, yield_stress=S0, thickness=H, width=B)
 
 
 def test_the_elastic_shortcuts_give_the_fibre_by_fibre_law():

@@ -184,6 +184,18 @@ class Material:
                 return kind
         return "none"
 
+    def fibre_law(self) -> tuple:
+        """(kh, nh, D, q): the constants of the fibres' hardening (H and 1 linear, B and n power law)
+        and rate law, 0 where the material has none (the kernels' law vector, sim.forces.section)."""
+        kh = nh = rd = rq = 0.0
+        if self.hardening_kind == "linear":
+            kh, nh = self.hardening.modulus, 1.0
+        elif self.hardening_kind == "power":
+            kh, nh = self.hardening.coefficient, self.hardening.exponent
+        if self.rate is not None:
+            rd, rq = self.rate.D, self.rate.q
+        return kh, nh, rd, rq
+
     def static_yield(self, a: float) -> float:
         """The fibres' static yield stress [Pa] after an accumulated plastic strain a."""
         return self.yield_stress if self.hardening is None else self.hardening.stress(self.yield_stress, a)

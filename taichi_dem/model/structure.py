@@ -299,11 +299,7 @@ def parameters(case, dt: float) -> np.ndarray:
         row[NUEH] = nu * row[EH]
         row[THICK] = h
         row[SIG0] = mat.yield_stress if mat.plastic else 0.0
-        hd = mat.hardening
-        if hd is not None:
-            row[HARD_K], row[HARD_N] = (hd.modulus, 1.0) if mat.hardening_kind == "linear" else (hd.coefficient, hd.exponent)
-        if mat.rate is not None:
-            row[RATE_D], row[RATE_Q] = mat.rate.D, mat.rate.q
+        row[HARD_K], row[HARD_N], row[RATE_D], row[RATE_Q] = mat.fibre_law()
         if mat.fracture_plastic_strain is not None:
             row[EPS_PF] = mat.fracture_plastic_strain
         if mat.fracture_strain is not None or mat.fracture_toughness is not None:

@@ -749,6 +749,17 @@ class _Group:
         self.lease.release()
 
 
+def _at_nodes(end0, end1, axis, combine):
+    """Per node, ``combine`` of the value of its link's end-0 section point (the link stored at the
+    node) and the end-1 point of the link before it along ``axis`` (0: x, 1: y); (nx, ny) arrays."""
+    out = end0.copy()
+    if axis == 0:
+        out[1:, :] = combine(out[1:, :], end1[:-1, :])
+    else:
+        out[:, 1:] = combine(out[:, 1:], end1[:, :-1])
+    return out
+
+
 def _section_plastic_state(p, prog, c, tx, ty):
     """theta_p_x/y and yielded of the joints made by layered section points (Structure.sections)."""
     from ..sim.forces.membrane import PLASTIC_BIT
@@ -768,12 +779,7 @@ def _section_plastic_state(p, prog, c, tx, ty):
         out["theta_p_" + d] = np.where(has, theta - m / np.where(has, cw * k, 1.0), 0.0)
         flags = prog.read("hf", c, (nx, ny))[..., 2 * axis: 2 * axis + 2]
         plastic = (flags & PLASTIC_BIT) != 0
-        at_node = plastic[..., 0].copy()                  # end 0 of the link stored at the node
-        if axis == 0:
-            at_node[1:, :] |= plastic[:-1, :, 1]           # end 1 of the link from the node before
-        else:
-            at_node[:, 1:] |= plastic[:, :-1, 1]
-        yielded |= at_node & has
+        yielded |= _at_nodes(plastic[..., 0], plastic[..., 1], axis, np.logical_or) & has
     out["yielded"] = yielded
     if prog.accum:
         # the fibres' accumulated plastic strains follow their plastic strains in ep (forces.section)
@@ -781,13 +787,9 @@ def _section_plastic_state(p, prog, c, tx, ty):
 
         ep = prog.read("ep", c, (nx, ny))
         n_pts = ep.shape[-1] // prog.fibre
-        pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., LAYERS:].max(axis=-1)   # per point q
-        a = pts[..., 0].copy()
-        a[1:, :] = np.maximum(a[1:, :], pts[:-1, :, 1])
-        if not p.is_beam:
-            a = np.maximum(a, pts[..., 2])
-            a[:, 1:] = np.maximum(a[:, 1:], pts[:, :-1, 3])
-        out["plastic_strain"] = a
+        pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., LAYERS:].max(axis=-1)   # per point q = 2 axis + end
+        out["plastic_strain"] = np.max([_at_nodes(pts[..., 2 * axis], pts[..., 2 * axis + 1], axis, np.maximum)
+                                        for axis in range(n_pts // 2)], axis=0)
     return out
 
 

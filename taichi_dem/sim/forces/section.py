@@ -366,16 +366,11 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     from ...model.material import Material
 
     mat = Material(young=young, density=1.0, yield_stress=yield_stress, hardening=hardening, rate=rate)
-    kh = nh = rd = rq = 0.0
-    if mat.hardening_kind == "linear":
-        kh, nh = hardening.modulus, 1.0
-    elif mat.hardening_kind == "power":
-        kh, nh = hardening.coefficient, hardening.exponent
+    kh, nh, rd, rq = mat.fibre_law()
     if rate is not None:
         if dt is None:
             raise ValueError("section_path: a rate law needs dt, the time between the path's entries [s]")
         dt = require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
-        rd, rq = rate.D, rate.q
     else:
         dt = 0.0
     e = np.ascontiguousarray(eps, dtype=np.float64).ravel()

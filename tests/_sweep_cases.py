@@ -43,7 +43,8 @@ class SyntheticEnsemble:
     """The Ensemble interface, no Taichi: a ball perforates iff its speed exceeds V_BL (times
     sqrt(yield stress / YS_REF) when YS_REF is set); a ball at exactly 999 m/s "blows up"
     (InstabilityError) at any step, one at exactly 998 m/s at a step above a quarter of 1 us (the
-    tiny case's). DELAY (or $SWEEP_TEST_DELAY) seconds of sleep per case. With DECIDE_T0
+    tiny case's), with BLOW_AT set one at 997 m/s in a run past BLOW_AT: like td.Ensemble, the others finish and the error carries their Results, and a
+    case that blew up is not finite in later runs. DELAY (or $SWEEP_TEST_DELAY) seconds of sleep per case. With DECIDE_T0
     set, a ball is decided only from t = decide_time(v) on, "embedded" (in contact, moving down)
     before. Each Result's info["calls"]: how many runs this ensemble has made."""
 
@@ -51,6 +52,7 @@ class SyntheticEnsemble:
     YS_REF = None
     DELAY = None
     DECIDE_T0 = None
+    BLOW_AT = None
 
     def __init__(self, cases):
         self.cases = list(cases)
@@ -63,20 +65,27 @@ class SyntheticEnsemble:
         time.sleep(delay * len(self.cases))
         t0, self.now = self.now, t_end
         self.calls += 1
-        out = []
+        out, errors = [], []
         for c in self.cases:
             v = -c.ball.velocity[2]
+            err = None
             if v == 999.0:
-                raise td.InstabilityError("synthetic blow-up at 999 m/s", step=10, time=1e-6)
+                err = td.InstabilityError("synthetic blow-up at 999 m/s", step=10, time=1e-6)
+            if v == 997.0 and self.BLOW_AT is not None and t_end > self.BLOW_AT:
+                err = td.InstabilityError(f"synthetic blow-up at 997 m/s past {self.BLOW_AT:g} s", step=10, time=t_end)
             if v == 998.0 and c.dt > 0.25e-6 * (1.0 + 1e-12):
-                raise td.InstabilityError(f"synthetic blow-up at 998 m/s, dt = {c.dt:g} s", step=10, time=1e-6)
+                err = td.InstabilityError(f"synthetic blow-up at 998 m/s, dt = {c.dt:g} s", step=10, time=1e-6)
+            errors.append(err)
+            if err is not None:
+                out.append(None)
+                continue
             v_bl = V_BL if self.YS_REF is None else V_BL * (c.plate.material.yield_stress / self.YS_REF) ** 0.5
             vr = float(residual(v, v_bl))
             through = v > v_bl
             z = -0.05 if through else 0.01
             vz = -vr if through else 0.1 * v
             force = 0.0
-            if self.DECIDE_T0 is not None and t_end < decide_time(v, self.DECIDE_T0, v_bl):
+            if (self.DECIDE_T0 is not None and t_end < decide_time(v, self.DECIDE_T0, v_bl)) or v == 997.0:
                 z, vz, force = 0.0, -1.0, 1.0       # still in the plate
             t = np.array([t0, t_end])
             series = {"kinetic_energy": np.array([0.5 * c.ball.mass * v**2, 0.5 * c.ball.mass * vz**2]),
@@ -87,6 +96,10 @@ class SyntheticEnsemble:
                               ball_position=np.array([c.ball.center, (c.ball.center[0], c.ball.center[1], z)]),
                               ball_velocity=np.array([c.ball.velocity, (0.0, 0.0, vz)]),
                               info={"calls": self.calls, "dt": c.dt}))
+        bad = [k for k, e in enumerate(errors) if e is not None]
+        if bad:
+            e = errors[bad[0]]
+            raise td.InstabilityError(str(e), step=e.step, time=e.time, case=bad[0], results=out, errors=errors)
         return out
 
     def close(self):
@@ -102,6 +115,13 @@ class LateSyntheticEnsemble(SyntheticEnsemble):
     """Decided only from decide_time(v, 1e-5 s) on: 1 m/s from V_BL at 2.4 ms, 10 m/s at 0.24 ms."""
 
     DECIDE_T0 = 1e-5
+
+
+class LateBlowingSyntheticEnsemble(LateSyntheticEnsemble):
+    """LateSyntheticEnsemble, and a ball at 997 m/s stays embedded until it blows up in a run
+    past 0.25 ms (in a continuation window of a 0.1 ms run)."""
+
+    BLOW_AT = 2.5e-4
 
 
 class SlowSyntheticEnsemble(SyntheticEnsemble):

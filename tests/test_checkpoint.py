@@ -241,21 +241,34 @@ class DiesAfter(td.Ensemble):
         return super().run(*args, **kw)
 
 
+def table1_or_unstable(speed, dt=0.0):
+    """The Table 1 impact; with dt > 0 at that step (allowed to be unstable: never retried)."""
+    from taichi_dem.studies.ballistic import table1_row
+
+    case = table1_row(speed)
+    return case.replace(dt=dt, allow_unstable=True) if dt else case
+
+
+@pytest.mark.parametrize("unstable", [False, True])
 @pytest.mark.parametrize("dies_at", [2, 4])   # in the run to t_end; in the continuation windows
-def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, dies_at):
+def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, dies_at, unstable):
     """Two Table 1 impacts still undecided at t_end = 50 us (150 m/s stops at ~105 us, 320 m/s
     goes through at ~285 us), checkpointed every 20 us and after each continuation window: a
     batch that dies and is run again (as Dask reschedules it) gives the very records of the batch
-    that never died, running only the windows it had not saved."""
+    that never died, running only the windows it had not saved. With a third case at 10x its
+    critical step, which blows up in the first window and drops out of the batch: the checkpoint
+    remembers it, and the resumed batch finds its error again in one run of its own."""
     from taichi_dem import sweep
-    from taichi_dem.studies.ballistic import table1_row
 
-    rows = [{"speed": 150.0}, {"speed": 320.0}]
+    rows = [{"speed": 150.0}, {"speed": 320.0}] + ([{"speed": 200.0, "dt": 9e-6}] if unstable else [])
     kw = dict(t_end=50e-6, samples=25, ensemble=DiesAfter, checkpoint_every=20e-6)
+    table1_row = table1_or_unstable
     DiesAfter.runs, DiesAfter.limit = 0, None
     whole = sweep.run_batch(table1_row, rows, checkpoint_dir=tmp_path / "whole", **kw)
     n_runs = DiesAfter.runs
-    assert n_runs >= 5 and [r["outcome"] for r in whole] == ["stopped", "perforation"]
+    assert n_runs >= 5 and [r["outcome"] for r in whole[:2]] == ["stopped", "perforation"]
+    if unstable:
+        assert whole[2]["error"].startswith("InstabilityError: simulation unstable at step")
     assert not list((tmp_path / "whole").iterdir()), "a finished batch removes its checkpoint"
 
     DiesAfter.runs, DiesAfter.limit = 0, dies_at
@@ -264,7 +277,7 @@ def test_a_sweep_batch_whose_worker_died_resumes_from_its_checkpoint(tmp_path, d
     assert len(list((tmp_path / "died").iterdir())) == 1
     DiesAfter.runs, DiesAfter.limit = 0, None
     again = sweep.run_batch(table1_row, rows, checkpoint_dir=tmp_path / "died", **kw)
-    assert DiesAfter.runs == n_runs - dies_at, "the resumed batch runs only the windows not saved"
+    assert DiesAfter.runs == n_runs - dies_at + unstable, "the resumed batch runs only the windows not saved"
     assert again == whole
     assert not list((tmp_path / "died").iterdir())
 

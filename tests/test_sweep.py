@@ -99,11 +99,12 @@ def test_an_invalid_or_unstable_case_is_a_row_with_its_error_not_a_failed_sweep(
     assert got[0]["outcome"] == "stopped" and got[3]["outcome"] == "perforation"
     assert got[0]["error"] is None and got[3]["error"] is None
     assert got[0]["step_halvings"] == 0 and got[0]["time_step"] == 1e-6
-    # the batch's ensemble of 3 failed, and was split up so that the others still ran; the unstable
-    # case ran again at 1/2 and 1/4 of its step (unstable each time)
-    assert S.SyntheticEnsemble.launched == [3, 1, 1, 1, 1, 1]
+    # the batch's ensemble of 3 ran its stable cases to the end, the unstable one dropped out of
+    # it and ran again on its own at 1/2 and 1/4 of its step (unstable each time); nothing else
+    # ran twice
+    assert S.SyntheticEnsemble.launched == [3, 1, 1]
     assert synthetic(rows, out=tmp_path / "runs.csv") == got      # stored errors are not rerun
-    assert S.SyntheticEnsemble.launched == [3, 1, 1, 1, 1, 1]
+    assert S.SyntheticEnsemble.launched == [3, 1, 1]
     # unstable_retries=0: the error at once
     S.SyntheticEnsemble.launched.clear()
     assert synthetic([rows[2]], unstable_retries=0)[0]["error"] == "InstabilityError: synthetic blow-up at 999 m/s"
@@ -119,7 +120,7 @@ def test_a_case_that_goes_unstable_runs_again_with_half_its_step_until_it_is_sta
     assert got[0]["error"] is None and got[0]["outcome"] == "perforation"
     assert got[0]["step_halvings"] == 2 and got[0]["time_step"] == 2.5e-7
     assert got[1]["step_halvings"] == 0 and got[1]["time_step"] == 1e-6
-    assert S.SyntheticEnsemble.launched == [2, 1, 1, 1, 1]
+    assert S.SyntheticEnsemble.launched == [2, 1, 1]
     stored = {s["speed"]: s for s in csv_rows(tmp_path / "runs.csv")}
     assert stored["998.0"]["step_halvings"] == "2" and float(stored["998.0"]["time_step"]) == 2.5e-7
     one = synthetic(rows[:1], unstable_retries=1)[0]
@@ -187,6 +188,50 @@ def test_a_run_undecided_at_t_end_is_continued_in_its_ensemble_until_decided_or_
     assert [r["outcome"] == "embedded" for r in capped] == \
         [S.decide_time(v, S.LateSyntheticEnsemble.DECIDE_T0) > T_END for v in speeds]
     assert len(csv_rows(tmp_path / "runs.csv")) == 2 * len(speeds)
+
+
+def test_a_case_unstable_in_a_continuation_window_drops_out_and_the_others_run_on_in_place():
+    """997 m/s stays embedded and blows up in the window to 4 t_end: the others of its ensemble
+    go on in it to the same ends as without it (no case runs again from t = 0); it runs again on
+    its own at half and a quarter of its step and stays an error that says so."""
+    speeds = [100.0, 233.0, 236.0, 238.5, 400.0]
+    S.SyntheticEnsemble.launched.clear()
+    plain = sweep.run(S.synthetic_case, sweep.grid(speed=speeds), t_end=T_END, measure=late_measure,
+                      ensemble=S.LateSyntheticEnsemble, progress=False)
+    S.SyntheticEnsemble.launched.clear()
+    got = sweep.run(S.synthetic_case, sweep.grid(speed=speeds + [997.0]), t_end=T_END, measure=late_measure,
+                    ensemble=S.LateBlowingSyntheticEnsemble, progress=False)
+    assert S.SyntheticEnsemble.launched == [len(speeds) + 1, 1, 1]
+    assert got[:-1] == plain
+    assert got[-1]["error"].startswith("InstabilityError: synthetic blow-up at 997 m/s past 0.00025 s")
+    assert got[-1]["error"].endswith("at each of 2 halvings of it; this is the last)")
+
+
+def test_a_real_batch_with_an_unstable_case_finishes_the_others_unchanged():
+    """A real ensemble of tiny impacts, one of them at four times its critical step (asked for,
+    allow_unstable=True: not retried): the others are what they are run on their own, in the one
+    ensemble; the unstable one's row names the step."""
+    import taichi_dem as td
+
+    built = []
+
+    class Counting(td.Ensemble):
+        def __init__(self, cases, *a, **kw):
+            built.append(len(cases))
+            super().__init__(cases, *a, **kw)
+
+    def make(speed, dt):
+        case = S.tiny_case(speed)
+        return case.replace(dt=dt, allow_unstable=True) if dt else case
+
+    rows = [{"speed": 150.0, "dt": 0.0}, {"speed": 150.0, "dt": 8e-6}, {"speed": 400.0, "dt": 0.0}]
+    got = sweep.run(make, rows, t_end=T_END, ensemble=Counting, progress=False, batch=3)
+    assert built == [3]
+    assert got[1]["error"].startswith("InstabilityError: simulation unstable") and "allow_unstable" in got[1]["error"]
+    alone = sweep.run(make, [rows[0], rows[2]], t_end=T_END, ensemble=Counting, progress=False, batch=1)
+    assert built == [3, 1, 1]
+    for a, b in zip(alone, [got[0], got[2]]):
+        assert a["error"] is None and a == b
 
 
 def test_a_stored_row_embedded_short_of_the_cap_runs_again_and_replaces_its_line(tmp_path):

@@ -44,16 +44,18 @@ CHUNK_WORK = 40_000_000   # node-updates of a fused launch under constant loads 
 class InstabilityError(RuntimeError):
     """The explicit integration blew up (non-finite values or runaway energy).
 
-    step, time: where it was seen; case: the index of the case (in an Ensemble); results: the
-    Results of the other cases of the run (None for the unstable ones), when raised by a run.
+    step, time: where it was seen; case: the index of the (first) unstable case (in an Ensemble);
+    results: the Results of the run's cases (None for the unstable ones) and errors: each case's
+    own InstabilityError (None for the others), when raised by a run.
     """
 
-    def __init__(self, message, *, step, time, case=None, results=None):
+    def __init__(self, message, *, step, time, case=None, results=None, errors=None):
         super().__init__(message)
         self.step = step
         self.time = time
         self.case = case
         self.results = results
+        self.errors = errors
 
 
 def stepping_for(arch: str, plate, stepping: str) -> str:
@@ -1057,7 +1059,8 @@ class Ensemble:
             e = errors[bad[0]]
             more = f" ({len(bad)} unstable cases: {bad})" if len(bad) > 1 else ""
             prefix = f"case {bad[0]}: " if n > 1 else ""
-            raise InstabilityError(f"{prefix}{e}{more}", step=e.step, time=e.time, case=bad[0], results=results)
+            raise InstabilityError(f"{prefix}{e}{more}", step=e.step, time=e.time, case=bad[0], results=results,
+                                   errors=errors)
         return results
 
     def snapshot(self, k: int) -> dict:

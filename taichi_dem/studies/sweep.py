@@ -17,8 +17,9 @@ reached, until it is decided or reaches ``max_t_end`` (default 10 t_end); its ro
 time it reached.
 
 Unstable runs: a case that goes unstable (an explicit step is estimated for the plate at rest, and
-a von Karman plate's cracked-out strip turned steep stiffens beyond it) runs again from t = 0 at
-half its step, up to ``unstable_retries`` times (default 2); its row's ``step_halvings`` and
+a von Karman plate's cracked-out strip turned steep stiffens beyond it) drops out of its batch, whose
+other cases run on in their ensemble undisturbed, and runs again on its own from t = 0 at half its
+step, up to ``unstable_retries`` times (default 2); its row's ``step_halvings`` and
 ``time_step`` say so, and only a case unstable at every step tried is a row with its error.
 
 Resume: with ``out="runs.csv"`` every finished batch is appended to that CSV (one complete
@@ -375,15 +376,17 @@ def _window_samples(samples, t, t_next, t_end):
 
 
 def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=None, todo=None,
-              saved=None) -> list:
+              saved=None, lost=None) -> list:
     """Continue the cases that ``stop`` has not ended by t_end (and that ``decides(case)``: have
     something to decide), from where they are, in windows that double the time reached (2, 4, 8
     t_end, ...) up to ``max_t_end``, each recorded as densely as the first window; a case decided
     in a window stops there. The others in the ensemble stop at their first sample of a window.
     t, todo: where a resumed batch stands (the time reached, the cases still going); saved(t,
-    todo, results): called after each window (the batch's checkpoint)."""
+    todo, results): called after each window (the batch's checkpoint); lost: see :func:`_window`."""
+    lost = {} if lost is None else lost
     if todo is None:
-        todo = [k for k, (c, r) in enumerate(zip(cases, results)) if decides(c) and not _decided(r, c, stop)]
+        todo = [k for k, (c, r) in enumerate(zip(cases, results))
+                if k not in lost and decides(c) and not _decided(r, c, stop)]
     t = t_end if t is None else t
     while todo and t < max_t_end:
         t_next = min(2.0 * t, max_t_end)
@@ -393,7 +396,8 @@ def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=N
         def window_stop(state, going=going):
             return id(state["case"]) not in going or bool(stop(state))
 
-        more = list(ens.run(t_next, samples=m, stop=window_stop))
+        more = _window(ens, t_next, m, window_stop, lost)
+        todo = [k for k in todo if k not in lost]
         for k in todo:
             results[k] = _joined(results[k], more[k])
         todo = [k for k in todo if not _decided(more[k], cases[k], stop)]
@@ -403,14 +407,38 @@ def _continue(ens, cases, results, t_end, stop, samples, max_t_end, decides, t=N
     return results
 
 
-def _first_run(ens, t_end, stop, samples, every, t, results, saved):
+def _window(ens, t_next, samples, stop, lost) -> list:
+    """``ens.run(t_next, ...)``: the Results of its cases. A case that goes unstable in it is
+    entered in ``lost`` (its index: its InstabilityError) and its Result is None; in later windows
+    it stops at once (its state is not finite), so the others run on as if it were not there."""
+    from ..run.simulation import InstabilityError
+
+    if lost:
+        gone, user = {id(ens.cases[k]) for k in lost}, stop
+
+        def stop(state):
+            return id(state["case"]) in gone or (user is not None and bool(user(state)))
+    try:
+        return list(ens.run(t_next, samples=samples, stop=stop))
+    except InstabilityError as exc:
+        if exc.results is None or getattr(exc, "errors", None) is None:
+            raise   # not an ensemble's run of its cases: the caller splits the batch up
+        for k, err in enumerate(exc.errors):
+            if err is not None:
+                lost.setdefault(k, err)
+        return [None if k in lost else r for k, r in enumerate(exc.results)]
+
+
+def _first_run(ens, t_end, stop, samples, every, t, results, saved, lost):
     """The run to t_end, in windows of ``every`` [s] of simulated time when checkpointing (each
-    recorded with its share of ``samples``), from time t (a resumed batch's)."""
+    recorded with its share of ``samples``), from time t (a resumed batch's); lost: see
+    :func:`_window`."""
     while t < t_end:
         t_next = t_end if every is None or t + every >= t_end * (1.0 - 1e-9) else t + every
         m = samples if every is None else _window_samples(samples, t, t_next, t_end)
-        more = list(ens.run(t_next, samples=m, stop=stop))
-        results = more if results is None else [_joined(a, b) for a, b in zip(results, more)]
+        more = _window(ens, t_next, m, stop, lost)
+        results = more if results is None else [None if (a is None or b is None) else _joined(a, b)
+                                                for a, b in zip(results, more)]
         t = t_next
         if saved is not None:
             saved(t, None, results)
@@ -418,7 +446,8 @@ def _first_run(ens, t_end, stop, samples, every, t, results, saved):
 
 
 def _resume(ensemble_cls, cases, checkpoint, key):
-    """(ensemble, results, t, todo) of a batch's checkpoint of this ``key``, or None."""
+    """(ensemble, results, t, todo, lost) of a batch's checkpoint of this ``key``, or None (lost:
+    the cases that went unstable in the batch before it was saved)."""
     from ..io.checkpoint import load_run
 
     if checkpoint is None or not os.path.isfile(checkpoint):
@@ -439,70 +468,88 @@ def _resume(ensemble_cls, cases, checkpoint, key):
         g, q = ens._where[k]
         g.cases[q] = g.states[q].case = case
     log.info("sweep: batch resumed from %s at t = %.6g s", checkpoint, extra["t"])
-    return ens, results, float(extra["t"]), extra["todo"]
+    return ens, results, float(extra["t"]), extra["todo"], extra.get("lost", [])
 
 
 def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None, checkpoint=None,
                every=None, key=None, halvings: int = 0) -> list:
     """Results (or the error of each failing case) for ``cases`` run as one ensemble to t_end,
     the cases still undecided there continued up to ``max_t_end`` (see :func:`_continue`; None:
-    none is); a failing ensemble is split up so that one bad case does not take the others with it.
+    none is). A case that goes unstable in the batch drops out of it (the others run on) and is
+    then run on its own; any other failure of the ensemble splits it up, so that one bad case
+    does not take the others with it.
     checkpoint: a file the batch's state is saved to after each window (and every ``every`` s of
     simulated time up to t_end), from which a batch run again (its worker died) resumes.
-    halvings: a case that goes unstable on its own runs again from t = 0 with half its time step,
-    up to this many times (:func:`_with_half_step`); its Result's info["step_halvings"] counts them."""
+    halvings: a case that goes unstable runs again from t = 0 with half its time step, up to this
+    many times (:func:`_with_half_step`); its Result's info["step_halvings"] counts them."""
     from ..io.checkpoint import save
-    from ..run.simulation import InstabilityError
 
     ens = None
-    failed = None
+    lost = {}   # case index -> its InstabilityError: unstable within this batch
     saved = None
     if checkpoint is not None:
         def saved(t, todo, results):
-            save(ens, checkpoint, "Ensemble", results=results, extra={"batch": key, "t": t, "todo": todo})
+            save(ens, checkpoint, "Ensemble", results=results,
+                 extra={"batch": key, "t": t, "todo": todo, "lost": sorted(lost)})
     try:
         back = _resume(ensemble_cls, cases, checkpoint, key)
         t, todo, results = 0.0, None, None
         if back is not None:
-            ens, results, t, todo = back
+            ens, results, t, todo, was_lost = back
+            lost.update({k: None for k in was_lost})   # their errors are not kept: run again below
         else:
             ens = ensemble_cls(cases)
         if todo is None:
-            results = _first_run(ens, t_end, stop, samples, every, t, results, saved)
+            results = _first_run(ens, t_end, stop, samples, every, t, results, saved, lost)
         if stop is not None and max_t_end is not None and max_t_end > t_end:
             results = _continue(ens, cases, results, t_end, stop, samples, max_t_end,
-                                decides or (lambda case: True), t=max(t, t_end), todo=todo, saved=saved)
-        if checkpoint is not None and os.path.exists(checkpoint):
-            os.remove(checkpoint)   # the batch is done: its records go to the caller
-        return results
+                                decides or (lambda case: True), t=max(t, t_end), todo=todo, saved=saved,
+                                lost=lost)
     except Exception as exc:  # noqa: BLE001 - sorted below
         if not _case_error(exc):
             raise
         if checkpoint is not None and os.path.exists(checkpoint):
             os.remove(checkpoint)   # the cases run one by one from the start
         if len(cases) == 1:
-            failed = exc
-        else:
-            log.info("a batch of %d cases failed (%s); running them one by one", len(cases), _error_text(exc))
+            return [_unstable_again(ensemble_cls, cases[0], exc, t_end, stop, samples, max_t_end, decides,
+                                    halvings)]
+        log.info("a batch of %d cases failed (%s); running them one by one", len(cases), _error_text(exc))
+        out = []
+        for c in cases:
+            out += _run_cases(ensemble_cls, [c], t_end, stop, samples, max_t_end, decides, halvings=halvings)
+        return out
     finally:
         if ens is not None:
             ens.close()
-    if failed is not None:
-        smaller = _with_half_step(cases[0]) if isinstance(failed, InstabilityError) and halvings > 0 else None
-        if smaller is None:
-            return [failed]
-        log.info("a case went unstable (%s); running it again from t = 0 with half its time step", failed)
-        got = _run_cases(ensemble_cls, [smaller], t_end, stop, samples, max_t_end, decides,
-                         halvings=halvings - 1)[0]
-        if isinstance(got, BaseException):
-            got.step_halvings = getattr(got, "step_halvings", 0) + 1
+    if checkpoint is not None and os.path.exists(checkpoint):
+        os.remove(checkpoint)   # the batch is done: its records go to the caller
+    for k, err in sorted(lost.items()):
+        if err is None:   # lost before a resume: its error is found again on its own
+            results[k] = _run_cases(ensemble_cls, [cases[k]], t_end, stop, samples, max_t_end, decides,
+                                    halvings=halvings)[0]
         else:
-            got.info["step_halvings"] = got.info.get("step_halvings", 0) + 1
-        return [got]
-    out = []
-    for c in cases:
-        out += _run_cases(ensemble_cls, [c], t_end, stop, samples, max_t_end, decides, halvings=halvings)
-    return out
+            if len(cases) > 1:
+                log.info("case %d of a batch of %d went unstable (%s); the others ran on", k, len(cases), err)
+            results[k] = _unstable_again(ensemble_cls, cases[k], err, t_end, stop, samples, max_t_end, decides,
+                                         halvings)
+    return results
+
+
+def _unstable_again(ensemble_cls, case, failed, t_end, stop, samples, max_t_end, decides, halvings):
+    """The answer for a case whose run failed with ``failed``: that error, or, where it went
+    unstable and ``halvings`` > 0, the run again from t = 0 at half its step (and so on)."""
+    from ..run.simulation import InstabilityError
+
+    smaller = _with_half_step(case) if isinstance(failed, InstabilityError) and halvings > 0 else None
+    if smaller is None:
+        return failed
+    log.info("a case went unstable (%s); running it again from t = 0 with half its time step", failed)
+    got = _run_cases(ensemble_cls, [smaller], t_end, stop, samples, max_t_end, decides, halvings=halvings - 1)[0]
+    if isinstance(got, BaseException):
+        got.step_halvings = getattr(got, "step_halvings", 0) + 1
+    else:
+        got.info["step_halvings"] = got.info.get("step_halvings", 0) + 1
+    return got
 
 
 def _with_half_step(case):

@@ -210,14 +210,18 @@ def test_split_and_restart_are_bit_for_bit_on_vulkan(tmp_path, gpu_backend_insta
     assert "DIFFER [] True" in r.stdout, r.stdout[-2000:]
 
 
-def test_von_karman_sections_split_save_and_load_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("section", ["layered", "resultant"])
+def test_von_karman_sections_split_save_and_load_bit_for_bit(tmp_path, section):
     """Membrane action with layered sections (fibres' plastic strains, section flags, in-plane
-    motion): a sampled, split and reloaded run is the run straight through."""
-    t_end = 30e-6
-    ref = table1_simulation(400.0, kinematics="von_karman")
+    motion), or with resultant links (their plastic strains and cut ends): a sampled, split and
+    reloaded run is the run straight through, through yield and fracture."""
+    t_end = 30e-6 if section == "layered" else 60e-6
+    ref = table1_simulation(400.0, kinematics="von_karman", section=section)
     ref.run(t_end)
     assert ref.energies()["plastic_work"] > 0
-    sim = table1_simulation(400.0, kinematics="von_karman")
+    if section == "resultant":
+        assert ref.energies()["fracture_energy"] > 0
+    sim = table1_simulation(400.0, kinematics="von_karman", section=section)
     sim.run(0.45 * t_end, samples=4)
     sim.snapshot()
     back = td.load(sim.save(tmp_path / "vk.npz"))

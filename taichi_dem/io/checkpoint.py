@@ -73,7 +73,7 @@ def case_spec(case, k: int) -> tuple:
                                                 for key, v in asdict(case.ball).items()},
         "dt": case.dt, "safety": case.safety, "allow_unstable": case.allow_unstable,
         "fracture_mode": case.fracture_mode, "kinematics": case.kinematics, "element_mass": case.element_mass,
-        "failed_elements": case.failed_elements, "twisting": case.twisting,
+        "failed_elements": case.failed_elements, "twisting": case.twisting, "section": case.section,
     }
     arrays = {"initial_deflection": case.w0, "initial_velocity": case.v0}
     if case.kinematics == "von_karman":
@@ -114,7 +114,7 @@ def case_from_spec(spec: dict, arrays: dict):
                 fracture_mode=spec["fracture_mode"], initial_deflection=arrays["initial_deflection"],
                 initial_velocity=arrays["initial_velocity"], kinematics=spec["kinematics"],
                 element_mass=spec["element_mass"], failed_elements=spec["failed_elements"],
-                twisting=spec["twisting"], **extra)
+                twisting=spec["twisting"], section=spec.get("section", "layered"), **extra)
 
 
 # ---------------------------------------------------------------------- save / load

@@ -20,6 +20,7 @@ ELEMENT_MASSES = ("tributary", "sphere")
 FAILED_ELEMENTS = ("meet_ball", "vanish")
 TWISTING = ("elastic", "plastic")
 KINEMATICS = ("small", "von_karman")
+SECTIONS = ("layered", "resultant")
 
 
 def default_element_radius(plate: Plate) -> float:
@@ -54,6 +55,15 @@ class Case:
               elastic-plastic sections (membrane force and moment together, taichi_dem.sim.forces.section)
               and break on the surface strain |eps_m| + h/2 |kappa| = eps_d; a ball meets the
               element spheres at (x + u, y + v, w). A plate (ny > 1) needs Poisson's ratio 0.
+    section:  how the links of a von Karman plate with a yield stress or a fracture strain carry
+              bending and stretching: "layered" (default: the layered sections above, in which the
+              membrane force and the moment share each fibre's yield) or "resultant" (cheaper, about
+              the paper's model's cost: the paper's moment-angle joints for bending, their law and
+              eq. 14's angle, beside axial links that are elastic-perfectly plastic in the membrane
+              force, |N| <= sigma_0 h b, with no interaction between the two; a joint breaks on the
+              same surface strain |eps_m| + h/2 |kappa| = eps_d as a layered section point, and a
+              link carries half its force once the joint at one of its ends has broken, none once
+              both have). Perfect plasticity, Poisson's ratio 0, the strain rule, joint fracture only.
     initial_u, initial_v: in-plane displacements [m] at t = 0 (von_karman only; same forms as
               initial_deflection; zero on edges held in-plane; a beam has no v).
 
@@ -76,7 +86,7 @@ class Case:
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
                  fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
                  kinematics: str = "small", initial_u=None, initial_v=None, element_mass: str = "tributary",
-                 failed_elements: str = "meet_ball", twisting: str = "elastic"):
+                 failed_elements: str = "meet_ball", twisting: str = "elastic", section: str = "layered"):
         if not isinstance(plate, Plate):
             raise TypeError(f"plate must be a taichi_dem.Plate, got {plate!r}")
         if isinstance(loads, (PointLoad, PressureLoad)):
@@ -139,6 +149,7 @@ class Case:
                                  f"the layered sections, which kinematics='von_karman' uses (and, in small mode, a "
                                  f"plate with von Mises points: yield_criterion='von_mises'); the paper's "
                                  f"moment-angle law (eqs. 8-12) is elastic-perfectly plastic")
+        self._check_section(section, plate, kinematics, fracture_mode)
         if kinematics != "von_karman" and (initial_u is not None or initial_v is not None):
             raise ValueError("initial_u / initial_v (in-plane displacements) need kinematics='von_karman'")
         if plate.is_beam and initial_v is not None:
@@ -164,6 +175,7 @@ class Case:
         self.element_mass = element_mass
         self.failed_elements = failed_elements
         self.twisting = twisting
+        self.section = section
         self.initial_deflection = initial_deflection
         self.initial_velocity = initial_velocity
         fixed = plate.fixed_mask()
@@ -199,6 +211,32 @@ class Case:
         args["loads"] = list(self.loads) + ([self.pressure] if self.pressure is not None else [])
         args.update(changes)
         return Case(**args)
+
+    @staticmethod
+    def _check_section(section, plate, kinematics, fracture_mode):
+        """section="resultant" and what it needs, refused before any work."""
+        _choice("section", section, SECTIONS)
+        if section == "layered":
+            return
+        mat = plate.material
+        why = []
+        if kinematics != "von_karman":
+            why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints already)")
+        if not (mat.plastic or mat.breakable):
+            why.append("a material with a yield_stress or a fracture strain (an elastic plate has no sections)")
+        if not plate.is_beam and mat.poisson != 0.0:
+            why.append(f"Poisson's ratio 0 on a plate (got {mat.poisson!r}: von Mises points, layered only)")
+        if mat.hardening is not None or mat.rate is not None or mat.fracture_plastic_strain is not None:
+            why.append("perfect plasticity (hardening, rate and fracture_plastic_strain act on the layered "
+                       "sections' fibres)")
+        if mat.fracture_toughness is not None:
+            why.append(f"the paper's strain rule (got fracture_toughness={mat.fracture_toughness!r}: the crack band "
+                       f"is built for the layered sections and small mode)")
+        if mat.breakable and fracture_mode != "joint":
+            why.append(f"fracture_mode='joint' (got {fracture_mode!r})")
+        if why:
+            raise ValueError(f"section = 'resultant' needs {'; and '.join(why)}; allowed otherwise: "
+                             f"section='layered'")
 
     @staticmethod
     def _check_readings(plate, ball, fracture_mode, element_mass, failed_elements, twisting, kinematics="small"):
@@ -305,6 +343,8 @@ class Case:
             parts.append(f"pressure={self.pressure!r}")
         if self.kinematics != "small":
             parts.append(f"kinematics={self.kinematics!r}")
+        if self.section != "layered":
+            parts.append(f"section={self.section!r}")
         if self.ball is not None:
             parts.append(f"ball={self.ball!r}")
         parts.append(f"dt={self.dt!r}")

@@ -68,7 +68,9 @@ class Physics:
     yield_stress, fracture_strain and fracture_toughness); hardening: "none", "linear" or "power",
     the isotropic hardening of the layered sections' fibres; rate: their Cowper-Symonds rate law;
     plastic_fracture: the section points break on a fibre's accumulated plastic strain;
-    von_mises: a plate's section points carry plane stress in von Mises fibres (Material.von_mises).
+    von_mises: a plate's section points carry plane stress in von Mises fibres (Material.von_mises);
+    section: "layered" or "resultant" (Case.section: von Karman links as the paper's joints beside
+    elastic-plastic axial links, no section points).
 
     The grid size, the edges, the number of cases and every parameter are run-time data: one
     program serves every grid that fits its box of fields (Program.box), every set of edges and
@@ -91,6 +93,7 @@ class Physics:
     rate: bool = False
     plastic_fracture: bool = False
     von_mises: bool = False
+    section: str = "layered"
 
     @property
     def von_karman(self) -> bool:
@@ -98,9 +101,16 @@ class Physics:
 
     @property
     def sections(self) -> bool:
-        """von Karman kinematics with plasticity or fracture: the links between the points are
-        section-integrated (sim.forces.membrane, taichi_dem.sim.forces.section), not the joints of small mode."""
-        return (self.von_karman and (self.plastic or self.breakable)) or self.von_mises
+        """von Karman kinematics with plasticity or fracture (section="layered"): the links between
+        the points are section-integrated (sim.forces.membrane, taichi_dem.sim.forces.section), not
+        the joints of small mode."""
+        return (self.von_karman and (self.plastic or self.breakable) and self.section == "layered") or self.von_mises
+
+    @property
+    def resultant(self) -> bool:
+        """von Karman with section="resultant": small mode's joints (their plasticity and fracture)
+        beside axial links that yield in N and lose half their force per broken end joint."""
+        return self.von_karman and (self.plastic or self.breakable) and self.section == "resultant"
 
 
 @dataclass(frozen=True)
@@ -130,6 +140,7 @@ class Structure:
     rate: bool = False
     plastic_fracture: bool = False
     von_mises: bool = False
+    section: str = "layered"
 
     @property
     def physics(self) -> Physics:
@@ -138,7 +149,7 @@ class Structure:
                        precision=self.precision, kinematics=self.kinematics, pressure=self.pressure,
                        plastic_twist=self.plastic_twist, softening=self.softening,
                        hardening=self.hardening, rate=self.rate, plastic_fracture=self.plastic_fracture,
-                       von_mises=self.von_mises)
+                       von_mises=self.von_mises, section=self.section)
 
     @property
     def von_karman(self) -> bool:
@@ -181,7 +192,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
                      pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
                      softening=bool(mat.softening), hardening=mat.hardening_kind, rate=mat.rate is not None,
                      plastic_fracture=mat.fracture_plastic_strain is not None,
-                     von_mises=not beam and mat.von_mises)
+                     von_mises=not beam and mat.von_mises,
+                     section=case.section if (vk and (mat.plastic or mat.breakable)) else "layered")
 
 
 def contact_constant(case) -> float:

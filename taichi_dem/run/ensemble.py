@@ -661,6 +661,12 @@ class _Group:
                 snap["v_inplane_velocity"] = prog.read("vuy", c, (nx, ny)) + 0.5 * st.dt * prog.read("fuy", c, (nx, ny)) / m
             # membrane force resultants per unit width [N/m] from the joint forces of the diagnostics pass
             snap.update(program_membrane_resultants(prog, c, p))
+            for ax in ("x",) + (() if p.is_beam else ("y",)):
+                if prog.axial_yield:   # section="resultant": the links' plastic strains and weights
+                    snap[f"eps_p_{ax}"] = prog.read(f"ep{ax}", c, (nx, ny))
+                if prog.axial_cuts:
+                    cut = prog.read(f"cut_{ax}", c, (nx, ny)).astype(np.int64)
+                    snap[f"link_weight_{ax}"] = 1.0 - 0.5 * ((cut & 1) + ((cut >> 1) & 1))
         if not p.is_beam:
             snap["theta_y"] = ty
             snap["theta_twist"] = tt

@@ -35,7 +35,9 @@ class Simulation:
               grid (broadcast over the node coordinates); zero on supported edges.
     kinematics: "small" (default, the paper's model) or "von_karman" (membrane action, with
               layered elastic-plastic sections where the material yields or breaks; see
-              :class:`Case`); initial_u, initial_v: its initial in-plane displacements [m].
+              :class:`Case`); initial_u, initial_v: its initial in-plane displacements [m];
+              section: "layered" (default) or "resultant", how its links yield and break (see
+              :class:`Case`).
     element_mass, failed_elements, twisting: readings of the paper it leaves open (see
               :class:`Case`): "tributary" / "sphere" node masses; whether a failed element
               "meet_ball"s or "vanish"es; "elastic" / "plastic" twisting joints. The defaults are
@@ -52,12 +54,13 @@ class Simulation:
                  dt: Optional[float] = None, *, safety: float = 0.9, allow_unstable: bool = False,
                  fracture_mode: str = "joint", initial_deflection=None, initial_velocity=None,
                  stepping: str = "auto", kinematics: str = "small", initial_u=None, initial_v=None,
-                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic"):
+                 element_mass: str = "tributary", failed_elements: str = "meet_ball", twisting: str = "elastic",
+                 section: str = "layered"):
         case = Case(plate, loads, ball, dt, safety=safety, allow_unstable=allow_unstable,
                     fracture_mode=fracture_mode, initial_deflection=initial_deflection,
                     initial_velocity=initial_velocity, kinematics=kinematics, initial_u=initial_u,
                     initial_v=initial_v, element_mass=element_mass, failed_elements=failed_elements,
-                    twisting=twisting)
+                    twisting=twisting, section=section)
         self._init_case(case, stepping)
 
     @classmethod
@@ -78,6 +81,7 @@ class Simulation:
         self.element_mass = case.element_mass
         self.failed_elements = case.failed_elements
         self.twisting = case.twisting
+        self.section = case.section
         self.safety = case.safety
         self._attach(ens if ens is not None else Ensemble([case], stepping=stepping))
 
@@ -282,7 +286,10 @@ class Simulation:
         or shear cells, that touch it: see ``ensemble.membrane_resultants``; a beam's N_y, N_xy are zero);
         with layered sections whose fibres keep their accumulated plastic strain (hardening, or
         Material.fracture_plastic_strain) "plastic_strain", its largest value over the fibres of
-        the section points at each node.
+        the section points at each node; with section="resultant" the links' plastic strains
+        "eps_p_x", "eps_p_y" and, with fracture, their weights "link_weight_x", "link_weight_y"
+        (1 intact, 1/2 cut at one end, 0 at both), each at the link's first node (the x link
+        (i, j)-(i+1, j) at [i, j]; the last row, or column, holds no link and reads 0, or 1).
         """
         return self._ens.snapshot(0)
 

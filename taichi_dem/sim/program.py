@@ -54,7 +54,8 @@ STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displac
                      "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
                      "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
                      "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy", "ncx", "ncy",
-                     "qcb", "qct", "qcl", "qcr")
+                     "qcb", "qct", "qcl", "qcr",
+                     "epx", "epy", "cut_x", "cut_y")                        # section="resultant" links
 STATE_LINK_FIELDS = ("hs", "hf", "ep", "er")
 MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
 OUTPUTS = ("force", "fux", "fuy")
@@ -74,6 +75,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.plastic, self.breakable = S.plastic, S.breakable
         self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
         self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
+        # von Karman, section="resultant": axial links that yield in N (their plastic strains) and
+        # are cut an end at a time by the broken joints there (their cut ends)
+        self.resultant = S.resultant
+        self.axial_yield = S.resultant and S.plastic
+        self.axial_cuts = S.resultant and S.breakable
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
@@ -204,6 +210,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             self.fux = node_field()   # in-plane force [N] (diagnostics)
             self.nax = node_field()   # axial force of the x joint (i, j)-(i+1, j) [N]
             self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
+            if self.axial_yield:
+                self.epx = node_field()   # plastic strain of the x link (i, j)-(i+1, j) (section="resultant")
+            if self.axial_cuts:
+                self.cut_x = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at i, bit 1: at i+1)
             if not self.beam:
                 self.uy = node_field()    # in-plane displacement v [m]
                 self.vuy = node_field()
@@ -212,6 +222,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 self.qay = node_field()
                 # shear cell: T = G h dx dy gamma [N m], T w_x, T w_y
                 self.tsh, self.pwx, self.pwy = node_field(), node_field(), node_field()
+                if self.axial_yield:
+                    self.epy = node_field()   # plastic strain of the y link (i, j)-(i, j+1)
+                if self.axial_cuts:
+                    self.cut_y = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at j, bit 1: at j+1)
                 if self.poisson:
                     # the cell's Poisson coupling: the axial force it adds to each of its x links
                     # (1/2 nu E h dy eps_y,cell / (1 - nu^2)) and y links [N]
@@ -395,6 +409,14 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                         self.fcv[c, i, j] = 0.0
             if ti.static(self.von_karman and not self.beam):
                 self.tsh[c, i, j] = 0.0
+            if ti.static(self.axial_yield):
+                self.epx[c, i, j] = 0.0
+                if ti.static(not self.beam):
+                    self.epy[c, i, j] = 0.0
+            if ti.static(self.axial_cuts):
+                self.cut_x[c, i, j] = 0
+                if ti.static(not self.beam):
+                    self.cut_y[c, i, j] = 0
             if ti.static(self.sections):
                 for f in ti.static(self._section_fields):
                     for k in range(f.shape[3]):

@@ -36,12 +36,13 @@ def table1_row(speed: float, fracture_mode: str = "joint", contact_law: str = "h
                offset_x: float = 0.0, offset_y: float = 0.0, yield_stress: Optional[float] = None,
                fracture_strain: Optional[float] = None, element_mass: str = "tributary",
                failed_elements: str = "meet_ball", twisting: str = "elastic", kinematics: str = "small",
-               fracture_toughness: Optional[float] = None):
+               fracture_toughness: Optional[float] = None, section: str = "layered"):
     """The Table 1 impact as a sweep's make_case: scalar parameters only (``grid`` nodes a side;
     the impact point moved by ``offset_x``, ``offset_y`` [m]; Table 1's yield stress and fracture
     strain unless given; fracture_toughness: G_c [J/m^2], the fracture rule with a length scale in
     place of the strain rule; element_mass, failed_elements, twisting: the Case's readings;
-    kinematics: "small" (the paper's) or "von_karman" (membrane action))."""
+    kinematics: "small" (the paper's) or "von_karman" (membrane action); section: "layered" or
+    "resultant", the von Karman links (see :class:`~taichi_dem.Case`))."""
     from .scenes.ball_impact import table1_case
 
     grid = require_int("grid", grid, low=3)
@@ -49,7 +50,8 @@ def table1_row(speed: float, fracture_mode: str = "joint", contact_law: str = "h
                        offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,
                        fracture_strain=fracture_strain, fracture_toughness=fracture_toughness,
                        element_mass=element_mass,
-                       failed_elements=failed_elements, twisting=twisting, kinematics=kinematics)
+                       failed_elements=failed_elements, twisting=twisting, kinematics=kinematics,
+                       section=section)
 
 
 def _perforated(run: Mapping) -> bool:

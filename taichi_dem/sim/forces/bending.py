@@ -3,7 +3,7 @@ import taichi as ti
 
 from .plasticity import return_map, return_map_softening
 from ...model.structure import (D_DX, D_DY, DSX, DSY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X,
-                                TH0Y, THDX, THDY, THIX, THIY)
+                                TH0Y, THDX, THDY, THICK, THIX, THIY)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
 
 
@@ -79,9 +79,36 @@ class BendingJoints:
                         b |= self.failed[c, i, j - 1]
                     if j < self._ny(prm) - 1:
                         b |= self.failed[c, i, j + 1]
-            elif ti.abs(theta) >= theta_d:
-                b = 1
+            else:
+                t = ti.abs(theta)
+                if ti.static(self.resultant):
+                    # von Karman, section="resultant": the surface strain |eps| + h/2 |kappa| of
+                    # the links at the node (eps_d = theta_d h / 2d), as a layered point's rule
+                    t += self._link_strain_at(c, prm, i, j, axis) * 2.0 * ti.select(axis == 0, prm[DX], prm[DY]) \
+                        / prm[THICK]
+                if t >= theta_d:
+                    b = 1
         return b
+
+    @ti.func
+    def _link_strain_at(self, c, prm: ti.template(), i, j, axis: ti.template()):
+        """The larger |eps| of the links along axis (0: x, 1: y) that meet at node (i, j)."""
+        e = 0.0
+        if ti.static(axis == 0):
+            if i > 0:
+                a, s = self._link_x(c, prm, i - 1, j)
+                e = ti.abs(a)
+            if i < self._nx(prm) - 1:
+                a, s = self._link_x(c, prm, i, j)
+                e = ti.max(e, ti.abs(a))
+        else:
+            if j > 0:
+                a, s = self._link_y(c, prm, i, j - 1)
+                e = ti.abs(a)
+            if j < self._ny(prm) - 1:
+                a, s = self._link_y(c, prm, i, j)
+                e = ti.max(e, ti.abs(a))
+        return e
 
     @ti.func
     def _bending_joints_at(self, c, prm: ti.template(), i, j, tx, ty, interior: ti.template(), record,

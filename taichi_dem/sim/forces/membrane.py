@@ -41,7 +41,7 @@ import taichi as ti
 
 from .section import RANGE, section_energy, section_update
 from ...model.structure import (DT, DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HARD_K, HARD_N, HELD, INV_DX, INV_DY,
-                                EPS_PF, NUEH, RATE_D, RATE_Q, SIG0, THICK)
+                                EPS_PF, NUEH, RATE_D, RATE_Q, SIG0, THDX, THDY, THICK)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 
 # flags of a section point (hf_x, hf_y): broken; a fibre has yielded; a fibre's accumulated plastic
@@ -57,6 +57,7 @@ class MembraneJoints:
         """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints
         (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record."""
         e = 0.0
+        wp = 0.0   # plastic work of the resultant links (section="resultant")
         inv_dx = prm[INV_DX]
         inv_dy = prm[INV_DY]
         for j in range(self._ny(prm)):
@@ -64,21 +65,35 @@ class MembraneJoints:
                 if i < self._nx(prm) - 1:
                     s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx
                     eps = (self.ux[c, i + 1, j] - self.ux[c, i, j]) * inv_dx + 0.5 * s * s
-                    n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
+                    n = 0.0
+                    if ti.static(self.resultant):
+                        r = self._axial_link(c, prm, i, j, 0, eps, self._b(prm, j))
+                        n = r[0]
+                        e += r[1]
+                        wp += r[2]
+                    else:
+                        n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
+                        if record:
+                            e += 0.5 * n * eps * prm[DX]
                     self.nax[c, i, j] = n
                     self.qax[c, i, j] = n * s
-                    if record:
-                        e += 0.5 * n * eps * prm[DX]
             if ti.static(not self.beam):
                 if ti.static(not self.sections):
                     if j < self._ny(prm) - 1:
                         s = (self.w[c, i, j + 1] - self.w[c, i, j]) * inv_dy
                         eps = (self.uy[c, i, j + 1] - self.uy[c, i, j]) * inv_dy + 0.5 * s * s
-                        n = prm[EH] * self._a(prm, i) * eps
+                        n = 0.0
+                        if ti.static(self.resultant):
+                            r = self._axial_link(c, prm, i, j, 1, eps, self._a(prm, i))
+                            n = r[0]
+                            e += r[1]
+                            wp += r[2]
+                        else:
+                            n = prm[EH] * self._a(prm, i) * eps
+                            if record:
+                                e += 0.5 * n * eps * prm[DY]
                         self.nay[c, i, j] = n
                         self.qay[c, i, j] = n * s
-                        if record:
-                            e += 0.5 * n * eps * prm[DY]
                 if j < self._ny(prm) - 1:
                     if i < self._nx(prm) - 1:
                         w00 = self.w[c, i, j]
@@ -132,6 +147,89 @@ class MembraneJoints:
         if record:
             self.diag[c, ELASTIC] += e
             self.diag[c, MEMBRANE] += e
+        if ti.static(self.axial_yield):
+            self.diag[c, PLASTIC_WORK] += wp
+
+    @ti.func
+    def _axial_link(self, c, prm: ti.template(), i, j, axis: ti.template(), eps, b):
+        """The resultant axial link (section="resultant") stored at (i, j) along axis (0: x, 1: y),
+        at strain eps, tributary width b [m]: Vector([N [N], stored energy [J], plastic work of
+        this step [J]]).
+
+        Elastic-perfectly plastic in N: N = E h b (eps - eps_p), |N| <= N_p = sigma_0 h b (the
+        return mapping puts the excess into eps_p; its work N_p |d eps_p| d). Fracture: an end of
+        the link is cut once the bending joint at that node has broken (the joint's rule counts
+        this link's surface strain, BendingJoints._breaks_now), or, at a node without a joint, once
+        |eps| reaches eps_d (theta_d h / 2d, the strain of the joint's rule); the link keeps a
+        weight of 1 - (cut ends) / 2 (as a layered link keeps the point at its intact end), and
+        an end cut now releases its share of what the link held plus the last step's work,
+        (dw / w) d N_n (eps - eps_p) / 2 (N_n the force it last applied, weight included)."""
+        d = prm[DX]
+        theta_d = prm[THDX]
+        if ti.static(axis == 1):
+            d = prm[DY]
+            theta_d = prm[THDY]
+        ehb = prm[EH] * b
+        ep = 0.0
+        if ti.static(self.axial_yield):
+            if ti.static(axis == 0):
+                ep = self.epx[c, i, j]
+            else:
+                ep = self.epy[c, i, j]
+        weight = 1.0
+        if ti.static(self.axial_cuts):
+            old = 0
+            if ti.static(axis == 0):
+                old = self.cut_x[c, i, j]
+            else:
+                old = self.cut_y[c, i, j]
+            new = old
+            for e in ti.static(range(2)):
+                joint = 0.0
+                live = 1
+                if ti.static(axis == 0):
+                    joint = self._cx(prm, i + e)
+                    live = self.intact_x[c, i + e, j]
+                else:
+                    joint = self._cy(prm, j + e)
+                    live = self.intact_y[c, i, j + e]
+                if joint > 0.0:
+                    if live == 0:
+                        new |= 1 << e
+                elif ti.abs(eps) * 2.0 * d / prm[THICK] >= theta_d:
+                    new |= 1 << e
+            w_old = 1.0 - 0.5 * ((old & 1) + ((old >> 1) & 1))
+            weight = 1.0 - 0.5 * ((new & 1) + ((new >> 1) & 1))
+            if new != old:
+                if ti.static(axis == 0):
+                    self.cut_x[c, i, j] = new
+                else:
+                    self.cut_y[c, i, j] = new
+                if self.step_n[c] > 0 and w_old > 0.0:
+                    n_old = 0.0
+                    if ti.static(axis == 0):
+                        n_old = self.nax[c, i, j]
+                    else:
+                        n_old = self.nay[c, i, j]
+                    self.diag[c, FRACTURE] += (w_old - weight) / w_old * 0.5 * d * n_old * (eps - ep)
+        out = ti.Vector([0.0, 0.0, 0.0])
+        if weight > 0.0:
+            n = ehb * (eps - ep)
+            if ti.static(self.axial_yield):
+                n_p = prm[SIG0] * prm[THICK] * b
+                if ti.abs(n) > n_p:
+                    sg = ti.select(n > 0.0, 1.0, -1.0)
+                    dd = (ti.abs(n) - n_p) / ehb
+                    ep += sg * dd
+                    if ti.static(axis == 0):
+                        self.epx[c, i, j] = ep
+                    else:
+                        self.epy[c, i, j] = ep
+                    n = sg * n_p
+                    out[2] = weight * n_p * dd * d
+            out[0] = weight * n
+            out[1] = weight * 0.5 * n * n / ehb * d
+        return out
 
     @ti.func
     def _membrane_forces(self, c, prm: ti.template(), i, j):

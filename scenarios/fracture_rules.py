@@ -26,6 +26,8 @@ paper's small deflections, and von Karman (membrane action) where affordable.
     python scenarios/fracture_rules.py --quick              # 7 and 9 points, tol 25 m/s (< 1 min)
     python scenarios/fracture_rules.py --kinematics von_karman --v50 41 81
                                                             # V50 of the paper's rule, 40 scattered runs each
+    python scenarios/fracture_rules.py --kinematics von_karman_resultant --grids 21 41 81 121 161
+                                                            # von Karman with resultant links (strain rule)
 
 Writes outputs/fracture_rules/fracture_rules.json (updated after every search; a rerun reuses the
 runs in runs.csv) and fracture_rules.png; --reference copies both to outputs/reference/.
@@ -44,10 +46,15 @@ from taichi_dem.model.structure import critical_angle, joint_law, joint_work
 from taichi_dem.studies.scenes.ball_impact import TABLE1, table1_case
 
 RULES = ("strain", "toughness", "hinge")
-RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness")}   # no softening hinge with sections
+# "von_karman_resultant": von Karman kinematics with section="resultant" (the paper's joints beside
+# axial links that yield in N: about the paper's model's cost, so finer grids are affordable)
+RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness"),   # no softening hinge with sections
+            "von_karman_resultant": ("strain",)}
+KINEMATICS_OF = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
+                 "von_karman_resultant": dict(kinematics="von_karman", section="resultant")}
 # dt = SAFETY x the critical step on every grid (the default; with membrane action and a ball the
 # critical step includes the stiffening of slopes up to 1, taichi_dem.run.ensemble)
-SAFETY = {"small": 0.9, "von_karman": 0.9}
+SAFETY = {"small": 0.9, "von_karman": 0.9, "von_karman_resultant": 0.9}
 
 
 def matched_toughness(grid: int = 21, kinematics: str = "small") -> float:
@@ -75,7 +82,7 @@ def make_case(speed: float, grid: int, rule: str, kinematics: str, toughness: fl
         extra["fracture_strain"] = TABLE1["fracture_strain"]
     elif rule == "strain" and fracture_strain is not None:
         extra["fracture_strain"] = fracture_strain
-    return table1_case(speed, shape=(grid, grid), dt=None, safety=safety, kinematics=kinematics,
+    return table1_case(speed, shape=(grid, grid), dt=None, safety=safety, **KINEMATICS_OF[kinematics],
                        offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress, **extra)
 
 
@@ -92,7 +99,7 @@ def run_v50(grids, kinematics: str, runs: int, out: Path, tol: float = 1.0, t_en
         run({kinematics: [grids[0]]}, tol, out, t_end, rules=("strain",))
     res = json.loads((out / "fracture_rules.json").read_text())
     res.setdefault("v50", [])
-    g_c = res["toughness_J_per_m2"].get(kinematics, matched_toughness(21, kinematics))
+    g_c = res["toughness_J_per_m2"].get(kinematics, 0.0)   # (the strain rule does not read it)
     def strain_search(n):
         return next((e for e in res["searches"] if (e["kinematics"], e["grid"], e["rule"]) == (kinematics, n, "strain")
                      and e["v_bl"] is not None), None)
@@ -135,7 +142,7 @@ def _at_limit(lim: dict, grid: int) -> dict:
 
 def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6, rules=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    g_cs = {kin: matched_toughness(21, kin) for kin in grids}
+    g_cs = {kin: matched_toughness(21, kin) for kin in grids if set(RULES_OF[kin]) & {"toughness", "hinge"}}
     res = {"toughness_J_per_m2": g_cs, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
     known = out / "fracture_rules.json"
     if known.exists():   # keep the searches of earlier invocations (other grids or kinematics)
@@ -151,7 +158,7 @@ def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6, rules=None) -
                 try:
                     lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
                                           out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
-                                          toughness=g_cs[kin], safety=SAFETY[kin])
+                                          toughness=g_cs.get(kin, 0.0), safety=SAFETY[kin])
                 except ValueError as exc:   # a run of the search failed (e.g. it went unstable): say so
                     lim = {"v_bl": None, "bracket": None, "note": f"search stopped: {exc}", "runs": []}
                 entry = {"kinematics": kin, "grid": n, "rule": rule, "tol": tol, "safety": SAFETY[kin],
@@ -225,7 +232,7 @@ def chart(res: dict, out: Path):
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    for kin, ls in (("small", "-"), ("von_karman", "--")):
+    for kin, ls in (("small", "-"), ("von_karman", "--"), ("von_karman_resultant", ":")):
         for rule, mk in (("strain", "o"), ("toughness", "s"), ("hinge", "^")):
             rows = sorted((s for s in res["searches"] if s["kinematics"] == kin and s["rule"] == rule
                            and s["v_bl"] is not None), key=lambda s: s["grid"])
@@ -237,7 +244,7 @@ def chart(res: dict, out: Path):
             lim = [s["at_limit"] for s in rows]
             axes[1].plot(n, [a.get("fracture_energy") or math.nan for a in lim], ls, marker=mk, label=label)
             axes[2].plot(n, [a.get("plastic_work") or math.nan for a in lim], ls, marker=mk, label=label)
-    for kin, c in (("small", "C0"), ("von_karman", "C3")):
+    for kin, c in (("small", "C0"), ("von_karman", "C3"), ("von_karman_resultant", "C2")):
         v = _v50_rows(res, kin)
         if v:
             n = [e["grid"] for e in v]
@@ -260,7 +267,8 @@ def chart(res: dict, out: Path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--grids", type=int, nargs="+", help="points a side (default: 21 31 41 61 81 small, 21 41 von Karman)")
-    ap.add_argument("--kinematics", choices=("small", "von_karman", "both"), default="both")
+    ap.add_argument("--kinematics", choices=("small", "von_karman", "von_karman_resultant", "both"), default="both",
+                    help="both: small and von_karman; von_karman_resultant: von Karman with section='resultant'")
     ap.add_argument("--v50", type=int, nargs="+", metavar="GRID",
                     help="instead of the searches: V50 of the paper's rule on these grids (with --kinematics)")
     ap.add_argument("--v50-runs", type=int, default=40, help="scattered runs per V50 (default 40)")
@@ -287,7 +295,7 @@ def main(argv=None):
         grids = {k: v for k, v in grids.items() if k == a.kinematics} or {a.kinematics: a.grids or [7, 9]}
     if a.v50:
         if a.kinematics == "both":
-            ap.error("--v50 needs --kinematics small or von_karman")
+            ap.error("--v50 needs --kinematics small, von_karman or von_karman_resultant")
         run_v50(a.v50, a.kinematics, a.v50_runs, Path(a.out), tol)
     else:
         run(grids, tol, Path(a.out), rules=a.rules)

@@ -13,7 +13,9 @@ thread), Taichi on one CPU thread:
 - ``vk_elastic``: membrane action, elastic, unbreakable (axial joints beside the bending joints);
 - ``vk_sections``: membrane action, elastic, breakable (the links' section points, closed form);
 - ``vk_full``: membrane action with plasticity and fracture (layered section points: the study's
-  model).
+  model);
+- ``vk_resultant``: the same physics with resultant links (``section="resultant"``: the paper's
+  moment-angle joints beside axial links that yield in N; no section points).
 
 The variants advance in turns through windows of 10 us of simulated time up to 80 us, so the
 machine's drift (these VMs wander by up to 2x within minutes) falls on all of them alike; the
@@ -36,10 +38,12 @@ SPEED = 250.0
 WINDOW = 10e-6       # each turn [s of simulated time]
 WINDOWS = 8
 VARIANTS = {"small": ("small", {}), "vk_elastic": ("von_karman", dict(plastic=False, breakable=False)),
-            "vk_sections": ("von_karman", dict(plastic=False)), "vk_full": ("von_karman", {})}
+            "vk_sections": ("von_karman", dict(plastic=False)), "vk_full": ("von_karman", {}),
+            "vk_resultant": ("von_karman", dict(section="resultant"))}
 LABELS = {"small": "small mode (the paper's joints)", "vk_elastic": "von Karman, elastic, unbreakable",
           "vk_sections": "von Karman, elastic, breakable (section points)",
-          "vk_full": "von Karman, plastic and breakable (layered sections)"}
+          "vk_full": "von Karman, plastic and breakable (layered sections)",
+          "vk_resultant": "von Karman, plastic and breakable (resultant links)"}
 
 
 def measure(n: int) -> dict:
@@ -75,10 +79,11 @@ DATA = {"cost": "membrane_cost.json"}
 def table(res, which="cost") -> list:
     """The speed page's table: mean ns per node and step of each variant per grid, and each
     variant's share of the full von Karman step."""
-    rows = ["| grid | " + " | ".join(LABELS[v] for v in VARIANTS) + " |", "|---|" + "---:|" * len(VARIANTS)]
+    have = [v for v in VARIANTS if all(v in r["mean"] for r in res["rows"])]   # (older files: four variants)
+    rows = ["| grid | " + " | ".join(LABELS[v] for v in have) + " |", "|---|" + "---:|" * len(have)]
     for r in res["rows"]:
         full = r["mean"]["vk_full"]
-        cells = [f"{r['mean'][v]:.0f} ({r['mean'][v] / full:.0%})" for v in VARIANTS]
+        cells = [f"{r['mean'][v]:.0f} ({r['mean'][v] / full:.0%})" for v in have]
         rows.append(f"| {r['grid']} x {r['grid']} | " + " | ".join(cells) + " |")
     rows += ["", f"*ns per node and step, the mean over {WINDOWS} windows of {WINDOW * 1e6:.0f} us (in brackets: of the "
                  f"full von Karman step); one thread, {res['machine']['cpus']}-core machine.*"]

@@ -5,8 +5,10 @@
     python scenarios/membrane_rate.py --reference # write the docs' numbers (outputs/reference/)
 
 The scene is the paper's Table 1 impact (plasticity, fracture, Hertz contact) at 250 m/s, the ball
-going through, in small mode and with membrane action (``kinematics="von_karman"``: layered
-sections, in-plane motion), each at its own default time step. The rate counts node-updates per
+going through, in small mode and with membrane action (``kinematics="von_karman"``, in-plane
+motion) in both its section models: the layered sections (the default) and the resultant links
+(``section="resultant"``: the paper's joints beside axial links that yield in N), each at its own
+default time step. The rate counts node-updates per
 second (the n x n nodes times the steps, times the cases of an ensemble) over the first 60 us
 after the first steps (which compile or load the kernels), so each grid times the same physics:
 contact, the plastic zone spreading, the first cracks; where 60 us is fewer than 10 million
@@ -34,13 +36,17 @@ SPEED = 250.0      # the ball's speed [m/s]
 MIN_UPDATES = 10_000_000   # at least these many node-updates per timing (a short run times its launch)
 
 
-def rate(n: int, cases: int, kinematics: str, repeats: int) -> dict:
+VARIANTS = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
+            "resultant": dict(kinematics="von_karman", section="resultant")}
+
+
+def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
     import taichi_dem as td
     from taichi_dem.studies.scenes.ball_impact import table1_case
 
     best, first = None, None
     for _ in range(repeats):
-        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, kinematics=kinematics)
+        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, **VARIANTS[variant])
                            for k in range(cases)])
         dt = float(ens.dt[0])
         t0 = time.perf_counter()
@@ -67,14 +73,17 @@ def table(res, which="rate") -> list:
     and of the run before (``res`` = the two, as DATA names them)."""
     after, before = res
     old = {(r["grid"], r["cases"]): r for r in before["rows"]}
-    rows = ["| grid | small | von Karman | ratio | before: small | before: von Karman | before: ratio |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
+    rows = ["| grid | small | von Karman, layered | ratio | von Karman, resultant | ratio | before: small | "
+            "before: von Karman | before: ratio |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in after["rows"]:
         what = f"{r['grid']} x {r['grid']}" + ("" if r["cases"] == 1 and r["grid"] > 21 else
                                               ", one case" if r["cases"] == 1 else
                                               f", {r['cases']} cases in one ensemble")
         b = old.get((r["grid"], r["cases"]))
         cells = [f"{r['small']['rate_Mnups']:#.3g}", f"{r['von_karman']['rate_Mnups']:#.3g}", f"{r['ratio']:.2f}"]
+        cells += ([f"{r['resultant']['rate_Mnups']:#.3g}", f"{r['ratio_resultant']:.2f}"] if "resultant" in r
+                  else ["-", "-"])
         cells += ([f"{b['small']['rate_Mnups']:#.3g}", f"{b['von_karman']['rate_Mnups']:#.3g}", f"{b['ratio']:.2f}"]
                   if b else ["-", "-", "-"])
         rows.append(f"| {what} | " + " | ".join(cells) + " |")
@@ -99,12 +108,15 @@ def main(argv=None):
     for n, cases in runs:
         reps = a.repeats if n * n * cases <= 81 * 81 else 1
         row = {"grid": n, "cases": cases}
-        for kin in ("small", "von_karman"):
-            row[kin] = rate(n, cases, kin, reps)
+        for variant in VARIANTS:
+            row[variant] = rate(n, cases, variant, reps)
         row["ratio"] = row["von_karman"]["rate_Mnups"] / row["small"]["rate_Mnups"]
+        row["ratio_resultant"] = row["resultant"]["rate_Mnups"] / row["small"]["rate_Mnups"]
         rows.append(row)
-        print(f"{n:4d} x {n:<4d} {cases:3d} case(s): small {row['small']['rate_Mnups']:6.2f}, von Karman "
-              f"{row['von_karman']['rate_Mnups']:6.2f} M node-updates/s, ratio {row['ratio']:.3f}", flush=True)
+        print(f"{n:4d} x {n:<4d} {cases:3d} case(s): small {row['small']['rate_Mnups']:6.2f}, von Karman layered "
+              f"{row['von_karman']['rate_Mnups']:6.2f} (ratio {row['ratio']:.3f}), resultant "
+              f"{row['resultant']['rate_Mnups']:6.2f} M node-updates/s (ratio {row['ratio_resultant']:.3f})",
+              flush=True)
     os.makedirs(a.out, exist_ok=True)
     path = Path(a.out) / "membrane_rate.json"
     tmp = path.with_suffix(".json.tmp")

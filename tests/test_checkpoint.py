@@ -219,8 +219,9 @@ def test_von_karman_sections_split_save_and_load_bit_for_bit(tmp_path, section):
     ref = table1_simulation(400.0, kinematics="von_karman", section=section)
     ref.run(t_end)
     assert ref.energies()["plastic_work"] > 0
+    assert ref.case.section == section
     if section == "resultant":
-        assert ref.energies()["fracture_energy"] > 0
+        assert ref.energies()["fracture_energy"] > 0 and (ref.snapshot()["link_weight_x"] < 1).any()
     sim = table1_simulation(400.0, kinematics="von_karman", section=section)
     sim.run(0.45 * t_end, samples=4)
     sim.snapshot()

@@ -179,7 +179,19 @@ vm = {"vm_t": res.t, "vm_vz": res.ball_velocity[:, 2], "vm_w": snap["w"], "vm_u"
       "vm_ps": snap["plastic_strain"], "vm_plastic": res.series["plastic_work"], "vm_broken": res.series["broken_joints"],
       "vm_fracture": res.series["fracture_energy"], "vm_error": res.series["energy_error"]}
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr, **sp, **vm)
+
+# (j) von Karman with resultant links (section="resultant": the paper's joints beside axial
+# links that yield in N and are cut at broken joints), Table 1 at 400 m/s
+sim = B.table1_simulation(400.0, kinematics="von_karman", section="resultant")
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+vr = {"vr_t": res.t, "vr_vz": res.ball_velocity[:, 2], "vr_w": snap["w"], "vr_u": snap["u"],
+      "vr_eps_p_x": snap["eps_p_x"], "vr_weight_x": snap["link_weight_x"], "vr_plastic": res.series["plastic_work"],
+      "vr_broken": res.series["broken_joints"], "vr_fracture": res.series["fracture_energy"],
+      "vr_error": res.series["energy_error"]}
+info["vr_stepping"] = sim.stepping
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr, **sp, **vm, **vr)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -338,6 +350,22 @@ def test_von_karman_impact_matches_the_cpu(runs, arch):
     for key in ("vk_vz", "vk_w", "vk_u", "vk_theta_p_x", "vk_plastic", "vk_membrane", "vk_fracture"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["vk_error"] - gpu["vk_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_von_karman_resultant_links_match_the_cpu(runs, arch):
+    """Von Karman with resultant links (the paper's joints beside axial links that yield in N and
+    are cut at broken joints), Table 1 at 400 m/s: the CPU's history on the GPU path."""
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
+    cpu_info, cpu = _backend(runs, "cpu")
+    assert info["vr_stepping"] == "per_step" and cpu_info["vr_stepping"] == "fused"
+    assert np.array_equal(cpu["vr_t"], gpu["vr_t"])
+    assert cpu["vr_broken"][-1] > 0 and cpu["vr_plastic"][-1] > 0 and np.abs(cpu["vr_eps_p_x"]).max() > 0
+    assert (cpu["vr_weight_x"] < 1).any()
+    assert np.abs(cpu["vr_broken"] - gpu["vr_broken"]).max() <= 1
+    for key in ("vr_vz", "vr_w", "vr_u", "vr_eps_p_x", "vr_plastic", "vr_fracture"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["vr_error"] - gpu["vr_error"]).max() <= BALL_RTOL
 
 
 @pytest.mark.parametrize("arch", ["vulkan", "cuda"])

@@ -84,11 +84,7 @@ def table1_simulation(speed: float = TABLE1["speed"], *, fracture_mode: str = "j
 
     case = table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, dt=dt, shape=shape,
                        plastic=plastic, breakable=breakable, contact_modulus=contact_modulus, gap=gap, **case_kwargs)
-    return td.Simulation(case.plate, case.loads, case.ball, case.dt, safety=case.safety,
-                         allow_unstable=case.allow_unstable, fracture_mode=case.fracture_mode,
-                         initial_deflection=case.initial_deflection, initial_velocity=case.initial_velocity,
-                         element_mass=case.element_mass, failed_elements=case.failed_elements,
-                         twisting=case.twisting, kinematics=case.kinematics, stepping=stepping)
+    return td.Simulation.from_case(case, stepping=stepping)
 
 
 def outcome(res, sim) -> dict:

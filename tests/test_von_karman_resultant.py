@@ -2,7 +2,8 @@
 that are elastic-perfectly plastic in the membrane force and are cut an end at a time by broken
 joints (sim.forces.membrane._axial_link, BendingJoints._breaks_now).
 
-- While nothing yields or breaks it is exactly the elastic von Karman plate (to round-off).
+- While nothing yields or breaks it is exactly the elastic von Karman plate (to round-off:
+  tests/test_von_karman_sections.py, beside the layered sections).
 - Tension alone: every link returns to N_p = sigma_0 h b at once, its plastic strain is the
   excess strain, and the axial force never exceeds N_p while the bar rings; the ledger closes.
 - Fracture: a joint breaks where |theta| + (2 dx / h) |eps| of the links at its node reaches
@@ -24,34 +25,6 @@ SS = "simply_supported"
 def _plate(mat, shape=(11, 9)):
     edges = {"x0": "clamped", "x1": "free", "y0": SS, "y1": SS}
     return td.Plate(size=(0.1, 0.08), shape=shape, thickness=0.004, material=mat, edges=edges, inplane={"y1": "free"})
-
-
-def _bump(x, y):
-    return 0.006 * np.sin(np.pi * y / 0.08) * (x / 0.1) ** 2
-
-
-def test_resultant_links_that_stay_elastic_are_the_elastic_plate(sim_factory):
-    """A yield stress and a fracture strain never reached: the motion of the elastic von Karman
-    plate (w/h up to 1.5; clamped, simply supported and free edges; twist) to round-off."""
-    load = [td.PointLoad(at=(0.06, 0.03), force=500.0)]
-    elastic = sim_factory(_plate(td.Material(young=E, density=RHO)), initial_deflection=_bump,
-                          kinematics="von_karman", loads=load)
-    res = sim_factory(_plate(td.Material(young=E, density=RHO, yield_stress=1e14, fracture_strain=50.0)),
-                      initial_deflection=_bump, kinematics="von_karman", section="resultant", dt=elastic.dt,
-                      loads=load)
-    n = 600
-    re = elastic.run(n * elastic.dt, samples=50)
-    rr = res.run(n * elastic.dt, samples=50)
-    a, b = elastic.snapshot(), res.snapshot()
-    scale = np.max(np.abs(a["w"]))
-    assert scale > 0.003
-    for key in ("w", "u", "v_inplane"):
-        assert np.max(np.abs(a[key] - b[key])) < 1e-9 * scale, key
-    assert np.allclose(re.series["elastic_energy"], rr.series["elastic_energy"], rtol=1e-8)
-    assert np.allclose(re.series["membrane_energy"], rr.series["membrane_energy"], rtol=1e-8, atol=1e-12)
-    assert rr.series["plastic_work"][-1] == 0.0 and not b["yielded"].any()
-    assert np.all(b["eps_p_x"] == 0.0) and np.all(b["eps_p_y"] == 0.0)
-    assert np.all(b["link_weight_x"] == 1.0) and np.all(b["link_weight_y"] == 1.0)
 
 
 def _bar(mat, n=21):

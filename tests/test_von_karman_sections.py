@@ -29,14 +29,16 @@ def _bump(x, y):
     return 0.006 * np.sin(np.pi * y / 0.08) * (x / 0.1) ** 2
 
 
-def test_sections_that_stay_elastic_are_the_elastic_joints(sim_factory):
+@pytest.mark.parametrize("section", ["layered", "resultant"])
+def test_sections_that_stay_elastic_are_the_elastic_joints(sim_factory, section):
     """A yield stress and a fracture strain never reached: the same motion as the elastic von Karman
-    plate (w/h up to 1.5, clamped, simply supported and free edges, twist) to round-off."""
+    plate (w/h up to 1.5, clamped, simply supported and free edges, twist) to round-off, with the
+    layered section points and with the resultant links (section="resultant")."""
     elastic = sim_factory(_plate(td.Material(young=E, density=RHO)), initial_deflection=_bump,
                           kinematics="von_karman", loads=[td.PointLoad(at=(0.06, 0.03), force=500.0)])
     sections = sim_factory(_plate(td.Material(young=E, density=RHO, yield_stress=1e14, fracture_strain=50.0)),
                            initial_deflection=_bump, kinematics="von_karman", dt=elastic.dt,
-                           loads=[td.PointLoad(at=(0.06, 0.03), force=500.0)])
+                           loads=[td.PointLoad(at=(0.06, 0.03), force=500.0)], section=section)
     n = 600
     re = elastic.run(n * elastic.dt, samples=50)
     rs = sections.run(n * elastic.dt, samples=50)
@@ -49,6 +51,9 @@ def test_sections_that_stay_elastic_are_the_elastic_joints(sim_factory):
     assert np.allclose(re.series["membrane_energy"], rs.series["membrane_energy"], rtol=1e-8, atol=1e-12)
     assert rs.series["plastic_work"][-1] == 0.0 and not b["yielded"].any()
     assert b["intact_x"].all() and b["intact_y"].all()
+    if section == "resultant":
+        assert np.all(b["eps_p_x"] == 0.0) and np.all(b["eps_p_y"] == 0.0)
+        assert np.all(b["link_weight_x"] == 1.0) and np.all(b["link_weight_y"] == 1.0)
 
 
 def _beam(mat, n=21, inplane=None):

@@ -192,8 +192,7 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
                      pressure=case.pressure is not None, plastic_twist=case.plastic_twisting,
                      softening=bool(mat.softening), hardening=mat.hardening_kind, rate=mat.rate is not None,
                      plastic_fracture=mat.fracture_plastic_strain is not None,
-                     von_mises=not beam and mat.von_mises,
-                     section=case.section if (vk and (mat.plastic or mat.breakable)) else "layered")
+                     von_mises=not beam and mat.von_mises, section=case.section)
 
 
 def contact_constant(case) -> float:

@@ -295,7 +295,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self._tree = fb.finalize()
         self._itree = fbi.finalize()
         # template arguments of the joint law; a scene without the physics passes w, never read
-        for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y"):
+        for name in ("thp_x", "thb_x", "intact_x", "thp_y", "thb_y", "intact_y", "epx", "epy", "cut_x", "cut_y"):
             setattr(self, "_" + name, getattr(self, name, self.w))
 
     def destroy(self):

@@ -421,7 +421,7 @@ def _window(ens, t_next, samples, stop, lost) -> list:
     try:
         return list(ens.run(t_next, samples=samples, stop=stop))
     except InstabilityError as exc:
-        if exc.results is None or getattr(exc, "errors", None) is None:
+        if exc.results is None or exc.errors is None:
             raise   # not an ensemble's run of its cases: the caller splits the batch up
         for k, err in enumerate(exc.errors):
             if err is not None:

@@ -67,7 +67,8 @@ class MembraneJoints:
                     eps = (self.ux[c, i + 1, j] - self.ux[c, i, j]) * inv_dx + 0.5 * s * s
                     n = 0.0
                     if ti.static(self.resultant):
-                        r = self._axial_link(c, prm, i, j, 0, eps, self._b(prm, j))
+                        r = self._axial_link(c, prm, i, j, 0, eps, self._b(prm, j), self._epx, self._cut_x,
+                                             self._intact_x, self.nax)
                         n = r[0]
                         e += r[1]
                         wp += r[2]
@@ -84,7 +85,8 @@ class MembraneJoints:
                         eps = (self.uy[c, i, j + 1] - self.uy[c, i, j]) * inv_dy + 0.5 * s * s
                         n = 0.0
                         if ti.static(self.resultant):
-                            r = self._axial_link(c, prm, i, j, 1, eps, self._a(prm, i))
+                            r = self._axial_link(c, prm, i, j, 1, eps, self._a(prm, i), self._epy, self._cut_y,
+                                                 self._intact_y, self.nay)
                             n = r[0]
                             e += r[1]
                             wp += r[2]
@@ -151,10 +153,13 @@ class MembraneJoints:
             self.diag[c, PLASTIC_WORK] += wp
 
     @ti.func
-    def _axial_link(self, c, prm: ti.template(), i, j, axis: ti.template(), eps, b):
+    def _axial_link(self, c, prm: ti.template(), i, j, axis: ti.template(), eps, b, ep_f: ti.template(),
+                    cut_f: ti.template(), intact_f: ti.template(), n_f: ti.template()):
         """The resultant axial link (section="resultant") stored at (i, j) along axis (0: x, 1: y),
-        at strain eps, tributary width b [m]: Vector([N [N], stored energy [J], plastic work of
-        this step [J]]).
+        at strain eps, tributary width b [m], with its direction's fields: plastic strains ep_f,
+        cut ends cut_f, the bending joints' intact flags intact_f and the axial forces n_f (the
+        last step's, read for the release). Returns Vector([N [N], stored energy [J], plastic
+        work of this step [J]]).
 
         Elastic-perfectly plastic in N: N = E h b (eps - eps_p), |N| <= N_p = sigma_0 h b (the
         return mapping puts the excess into eps_p; its work N_p |d eps_p| d). Fracture: an end of
@@ -172,46 +177,29 @@ class MembraneJoints:
         ehb = prm[EH] * b
         ep = 0.0
         if ti.static(self.axial_yield):
-            if ti.static(axis == 0):
-                ep = self.epx[c, i, j]
-            else:
-                ep = self.epy[c, i, j]
+            ep = ep_f[c, i, j]
         weight = 1.0
         if ti.static(self.axial_cuts):
-            old = 0
-            if ti.static(axis == 0):
-                old = self.cut_x[c, i, j]
-            else:
-                old = self.cut_y[c, i, j]
+            old = cut_f[c, i, j]
             new = old
             for e in ti.static(range(2)):
+                ii, jj = i + e * (1 - axis), j + e * axis   # the link's end e
                 joint = 0.0
-                live = 1
                 if ti.static(axis == 0):
-                    joint = self._cx(prm, i + e)
-                    live = self.intact_x[c, i + e, j]
+                    joint = self._cx(prm, ii)
                 else:
-                    joint = self._cy(prm, j + e)
-                    live = self.intact_y[c, i, j + e]
+                    joint = self._cy(prm, jj)
                 if joint > 0.0:
-                    if live == 0:
+                    if intact_f[c, ii, jj] == 0:
                         new |= 1 << e
                 elif ti.abs(eps) * 2.0 * d / prm[THICK] >= theta_d:
                     new |= 1 << e
             w_old = 1.0 - 0.5 * ((old & 1) + ((old >> 1) & 1))
             weight = 1.0 - 0.5 * ((new & 1) + ((new >> 1) & 1))
             if new != old:
-                if ti.static(axis == 0):
-                    self.cut_x[c, i, j] = new
-                else:
-                    self.cut_y[c, i, j] = new
+                cut_f[c, i, j] = new
                 if self.step_n[c] > 0 and w_old > 0.0:
-                    n_old = 0.0
-                    if ti.static(axis == 0):
-                        n_old = self.nax[c, i, j]
-                    else:
-                        n_old = self.nay[c, i, j]
-                    self.diag[c, FRACTURE] += (w_old - weight) / w_old * 0.5 * d * n_old * (eps - ep)
+                    self.diag[c, FRACTURE] += (w_old - weight) / w_old * 0.5 * d * n_f[c, i, j] * (eps - ep)
         out = ti.Vector([0.0, 0.0, 0.0])
         if weight > 0.0:
             n = ehb * (eps - ep)
@@ -221,10 +209,7 @@ class MembraneJoints:
                     sg = ti.select(n > 0.0, 1.0, -1.0)
                     dd = (ti.abs(n) - n_p) / ehb
                     ep += sg * dd
-                    if ti.static(axis == 0):
-                        self.epx[c, i, j] = ep
-                    else:
-                        self.epy[c, i, j] = ep
+                    ep_f[c, i, j] = ep
                     n = sg * n_p
                     out[2] = weight * n_p * dd * d
             out[0] = weight * n

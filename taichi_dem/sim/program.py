@@ -83,6 +83,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
+        # von Karman links and cells that sum their forces on the nodes in their own row's pass
+        # (the elastic joints and the resultant links; not the section points, not Poisson's cells)
+        self.gathered = S.von_karman and not S.sections and not S.poisson
         # the fibres' law (forces.section): hardening code 0 none, 1 linear, 2 power; a rate law;
         # values per fibre (its plastic strain, and its accumulated plastic strain if it hardens)
         self.hard = HARDENING[S.hardening]
@@ -209,7 +212,16 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             self.vux = node_field()   # its velocity [m/s] at t_{n-1/2}
             self.fux = node_field()   # in-plane force [N] (diagnostics)
             self.nax = node_field()   # axial force of the x joint (i, j)-(i+1, j) [N]
-            self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
+            if not self.gathered:
+                self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
+            else:
+                # the membrane forces on node (i, j) from the links and cells of row i (fm*) and on
+                # node (i + 1, j) (fd*), [N] (sim.forces.membrane._membrane_joints_at)
+                self.fmu, self.fmw, self.fdu, self.fdw = node_field(), node_field(), node_field(), node_field()
+                if not self.beam:
+                    self.fmv, self.fdv = node_field(), node_field()
+            if self.resultant:
+                self.lex = node_field()   # strain of the x link (i, j)-(i+1, j) at t_n (section="resultant")
             if self.axial_yield:
                 self.epx = node_field()   # plastic strain of the x link (i, j)-(i+1, j) (section="resultant")
             if self.axial_cuts:
@@ -219,9 +231,13 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 self.vuy = node_field()
                 self.fuy = node_field()
                 self.nay = node_field()   # axial force of the y joint (i, j)-(i, j+1) [N]
-                self.qay = node_field()
-                # shear cell: T = G h dx dy gamma [N m], T w_x, T w_y
-                self.tsh, self.pwx, self.pwy = node_field(), node_field(), node_field()
+                # shear cell: T = G h dx dy gamma [N m] (and T w_x, T w_y)
+                self.tsh = node_field()
+                if not self.gathered:
+                    self.qay = node_field()
+                    self.pwx, self.pwy = node_field(), node_field()
+                if self.resultant:
+                    self.ley = node_field()   # strain of the y link (i, j)-(i, j+1) at t_n
                 if self.axial_yield:
                     self.epy = node_field()   # plastic strain of the y link (i, j)-(i, j+1)
                 if self.axial_cuts:
@@ -670,6 +686,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             for i in range(nx):
                 self._mark_failed_row(c, prm, i)
         for i in range(nx):
+            if ti.static(self.resultant and not linear):
+                # the links' strains one row ahead of the joints that read them (rows i - 1, i)
+                self._link_strains_row(c, prm, i)
             self._bending_row(c, prm, i, record, linear, inner)
         if ti.static(self.breakable):
             if record:
@@ -710,6 +729,58 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         # default run records every step up to 1000 samples: the general loop alone made its
         # diagnostics 8x slower than a step at 321 x 321)
         inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
+        bad = 0
+        if ti.static(mode == STEP and not self.sections):
+            bad = self._case_rows(c, prm, rec, adv, inner)
+        else:
+            bad = self._case_passes(c, prm, mode, rec, adv, inner)
+        return bad
+
+    @ti.func
+    def _case_rows(self, c, prm: ti.template(), rec, adv, inner: ti.template()):
+        """The time step of case c (the joints' physics: not the layered sections) row by row: each
+        row's joints, cells, links and node update as soon as what they read is known, so that a
+        row's data is used while it is still in the cache (a pass per stage streamed the whole
+        case through memory once per stage: 30 fields of the resultant links at 121 x 121 are
+        3.5 MB, 3x a core's L2). The order: element failures (element mode) and the ball's
+        contact (both read the state at t_n only), then for i = 0 .. nx: the links' strains
+        (section="resultant") and the bending joints of row i, then of row r = i - 1: its twist
+        cells (their corners' joints are rows r, r + 1), its membrane links and cells (their ends'
+        joints, rows r, r + 1, and its twist cells) and its nodes' update (the moments of rows
+        r - 1 .. r + 1, the cells and links of rows r - 1, r). The update changes w, u, v of row r
+        after everything that reads them in this step has read them (rows r - 1 .. r + 1 at
+        most). The same arithmetic per joint and node as the stage by stage order
+        (_case_passes), which the operator and the layered sections keep."""
+        nx = self._nx(prm)
+        if ti.static(self.breakable):
+            for i in range(nx):
+                self._mark_failed_row(c, prm, i)
+        if ti.static(self.with_ball):
+            self._ball_contact(c, prm, rec, adv)
+        k = self._load_row(c)
+        bad = 0
+        for i in range(nx + 1):
+            if i < nx:
+                if ti.static(self.resultant):
+                    self._link_strains_row(c, prm, i)
+                self._bending_row(c, prm, i, rec, False, inner)
+            if i > 0:
+                r = i - 1
+                if ti.static(self.breakable):
+                    if rec:
+                        self._count_broken_row(c, prm, r)
+                if ti.static(not self.beam):
+                    if r < nx - 1:
+                        self._twisting_row(c, prm, r, rec, False)
+                if ti.static(self.von_karman):
+                    self._membrane_row(c, prm, r, rec)
+                bad |= self._shear_row(c, prm, r, STEP, k, rec, adv)
+        return bad
+
+    @ti.func
+    def _case_passes(self, c, prm: ti.template(), mode: ti.template(), rec, adv, inner: ti.template()):
+        """All stages of case c one pass each (the operator, the layered sections)."""
+        lin = ti.static(mode == OPERATOR)
         if ti.static(self.sections and not lin):
             self._case_sections(c, prm, rec)
         else:
@@ -766,6 +837,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                     prm = self._params(c)
                     self._section_joints_row(c, prm, i, rec)
         else:
+            if ti.static(self.resultant and not lin):
+                for q, i in ti.ndrange(self.capacity, self.NXB):
+                    c = self._row_case(q, i, 0, True)
+                    if c >= 0:
+                        prm = self._params(c)
+                        self._link_strains_row(c, prm, i)
             for q, i in ti.ndrange(self.capacity, self.NXB):
                 c = self._row_case(q, i, 0, True)
                 if c >= 0:

@@ -84,30 +84,36 @@ class BendingJoints:
                 if ti.static(self.resultant):
                     # von Karman, section="resultant": the surface strain |eps| + h/2 |kappa| of
                     # the links at the node (eps_d = theta_d h / 2d), as a layered point's rule
-                    t += self._link_strain_at(c, prm, i, j, axis) * 2.0 * ti.select(axis == 0, prm[DX], prm[DY]) \
-                        / prm[THICK]
+                    t += self._link_strain_at(c, prm, i, j, axis) * self._strain_angle(prm, axis)
                 if t >= theta_d:
                     b = 1
         return b
 
     @ti.func
+    def _strain_angle(self, prm: ti.template(), axis: ti.template()):
+        """2 d / h: the joint angle [rad] per unit surface strain of a link of length d along axis
+        (eq. 14, theta_d = 2 eps_d d / h). (Its division does not depend on the node: the compiler
+        takes it out of the loops, a division per joint would cost as much as the joint's test.)"""
+        d = prm[DX]
+        if ti.static(axis == 1):
+            d = prm[DY]
+        return 2.0 * d / prm[THICK]
+
+    @ti.func
     def _link_strain_at(self, c, prm: ti.template(), i, j, axis: ti.template()):
-        """The larger |eps| of the links along axis (0: x, 1: y) that meet at node (i, j)."""
+        """The larger |eps| of the links along axis (0: x, 1: y) that meet at node (i, j) (their
+        strains at t_n, MembraneJoints._link_strains_row)."""
         e = 0.0
         if ti.static(axis == 0):
             if i > 0:
-                a, s = self._link_x(c, prm, i - 1, j)
-                e = ti.abs(a)
+                e = ti.abs(self.lex[c, i - 1, j])
             if i < self._nx(prm) - 1:
-                a, s = self._link_x(c, prm, i, j)
-                e = ti.max(e, ti.abs(a))
+                e = ti.max(e, ti.abs(self.lex[c, i, j]))
         else:
             if j > 0:
-                a, s = self._link_y(c, prm, i, j - 1)
-                e = ti.abs(a)
+                e = ti.abs(self.ley[c, i, j - 1])
             if j < self._ny(prm) - 1:
-                a, s = self._link_y(c, prm, i, j)
-                e = ti.max(e, ti.abs(a))
+                e = ti.max(e, ti.abs(self.ley[c, i, j]))
         return e
 
     @ti.func

@@ -55,111 +55,225 @@ class MembraneJoints:
     @ti.func
     def _membrane_row(self, c, prm: ti.template(), i, record):
         """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints
-        (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record."""
+        (i, j)-(i, j+1), shear cells (i..i+1, j..j+1). Energy into the ledger when record.
+        The inner nodes of an inner row (every link's ends have joints, every joint has both
+        links) take a loop without edge tests; a step that records takes a copy with the flag
+        at run time, the others one without it."""
+        acc = ti.Vector([0.0, 0.0, 0.0])   # stored energy, plastic work, released energy of the row
+        ny = self._ny(prm)
+        later = ti.select(self.step_n[c] > 0, 1.0, 0.0)
+        carry = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])   # the y link and cell at j - 1 (_membrane_joints_at)
+        if ti.static(not self.beam):
+            if 1 <= i and i <= self._nx(prm) - 3 and ny >= 4:
+                r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, carry, False)
+                acc += r
+                if record == 0:
+                    r, carry = self._membrane_inner(c, prm, i, ny, 0, later, carry)
+                    acc += r
+                else:
+                    r, carry = self._membrane_inner(c, prm, i, ny, 1, later, carry)
+                    acc += r
+                for j in range(ny - 2, ny):
+                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, carry, False)
+                    acc += r
+            else:
+                for j in range(ny):
+                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, carry, False)
+                    acc += r
+        else:
+            r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, carry, False)
+            acc += r
+        if record:
+            self.diag[c, ELASTIC] += acc[0]
+            self.diag[c, MEMBRANE] += acc[0]
+        if ti.static(self.axial_yield):
+            self.diag[c, PLASTIC_WORK] += acc[1]
+        if ti.static(self.breakable):
+            self.diag[c, FRACTURE] += acc[2]
+
+    @ti.func
+    def _membrane_inner(self, c, prm: ti.template(), i, ny, record, later, carry):
+        """Nodes 1 .. ny - 3 of an inner row i (no edge tests); their energies and the carry."""
+        acc = ti.Vector([0.0, 0.0, 0.0])
+        for j in range(1, ny - 2):
+            r, carry_j = self._membrane_joints_at(c, prm, i, j, record, later, carry, True)
+            acc += r
+            carry = carry_j
+        return acc, carry
+
+    @ti.func
+    def _membrane_joints_at(self, c, prm: ti.template(), i, j, record, later, carry, interior: ti.template()):
+        """The x link, y link and shear cell stored at node (i, j) (those that exist). interior
+        (compile time): 1 <= i <= nx - 3 and 1 <= j <= ny - 3, all three exist and every end of
+        the links has a joint. later: 1.0 after the first step (_axial_link). Returns
+        (Vector([stored energy if record, plastic work, released energy]) [J], carry).
+
+        Structure.gathered (the links and cells of the elastic plate and the resultant links): the
+        forces on the nodes are summed here, node (i, j)'s share into fmu, fmv, fmw and node
+        (i + 1, j)'s into fdu, fdv, fdw, so that the node update reads two values per
+        displacement instead of the links' and four cells' forces. carry: Vector([T, T w_x, T w_y]
+        of the cell (i, j - 1), [N, N s] of the y link (i, j - 1)]) in, the same at j out
+        (zeros at j = 0). Otherwise the links' and cells' forces are stored (nax, qax, nay, qay,
+        tsh, pwx, pwy) and the node update gathers them (_membrane_forces)."""
         e = 0.0
         wp = 0.0   # plastic work of the resultant links (section="resultant")
+        rel = 0.0  # energy released by links cut and shear cells broken at this step
         inv_dx = prm[INV_DX]
         inv_dy = prm[INV_DY]
-        for j in range(self._ny(prm)):
-            if ti.static(not self.sections):   # (sections: the links are in _section_row)
-                if i < self._nx(prm) - 1:
-                    s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx
+        nx_, qx_, ny_, qy_, tc, pxc, pyc = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0   # (Structure.gathered)
+        if ti.static(not self.sections):   # (sections: the links are in _section_row)
+            if ti.static(interior) or i < self._nx(prm) - 1:
+                s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx
+                n = 0.0
+                if ti.static(self.resultant):
+                    b = prm[DY]
+                    if ti.static(not interior):
+                        b = self._b(prm, j)
+                    r = self._axial_link(c, prm, i, j, 0, self.lex[c, i, j], b, self._epx, self._cut_x,
+                                         self._intact_x, self.nax, record, later, interior)
+                    n = r[0]
+                    e += r[1]
+                    wp += r[2]
+                    rel += r[3]
+                else:
                     eps = (self.ux[c, i + 1, j] - self.ux[c, i, j]) * inv_dx + 0.5 * s * s
+                    n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
+                    if record:
+                        e += 0.5 * n * eps * prm[DX]
+                self.nax[c, i, j] = n
+                if ti.static(self.gathered):
+                    nx_ = n
+                    qx_ = n * s
+                else:
+                    self.qax[c, i, j] = n * s
+        if ti.static(not self.beam):
+            if ti.static(not self.sections):
+                if ti.static(interior) or j < self._ny(prm) - 1:
+                    s = (self.w[c, i, j + 1] - self.w[c, i, j]) * inv_dy
                     n = 0.0
                     if ti.static(self.resultant):
-                        r = self._axial_link(c, prm, i, j, 0, eps, self._b(prm, j), self._epx, self._cut_x,
-                                             self._intact_x, self.nax)
+                        a = prm[DX]
+                        if ti.static(not interior):
+                            a = self._a(prm, i)
+                        r = self._axial_link(c, prm, i, j, 1, self.ley[c, i, j], a, self._epy, self._cut_y,
+                                             self._intact_y, self.nay, record, later, interior)
                         n = r[0]
                         e += r[1]
                         wp += r[2]
+                        rel += r[3]
                     else:
-                        n = prm[EH] * self._b(prm, j) * eps          # N = E h b_j eps [N]
-                        if record:
-                            e += 0.5 * n * eps * prm[DX]
-                    self.nax[c, i, j] = n
-                    self.qax[c, i, j] = n * s
-            if ti.static(not self.beam):
-                if ti.static(not self.sections):
-                    if j < self._ny(prm) - 1:
-                        s = (self.w[c, i, j + 1] - self.w[c, i, j]) * inv_dy
                         eps = (self.uy[c, i, j + 1] - self.uy[c, i, j]) * inv_dy + 0.5 * s * s
-                        n = 0.0
-                        if ti.static(self.resultant):
-                            r = self._axial_link(c, prm, i, j, 1, eps, self._a(prm, i), self._epy, self._cut_y,
-                                                 self._intact_y, self.nay)
-                            n = r[0]
-                            e += r[1]
-                            wp += r[2]
-                        else:
-                            n = prm[EH] * self._a(prm, i) * eps
-                            if record:
-                                e += 0.5 * n * eps * prm[DY]
-                        self.nay[c, i, j] = n
-                        self.qay[c, i, j] = n * s
-                if j < self._ny(prm) - 1:
-                    if i < self._nx(prm) - 1:
-                        w00 = self.w[c, i, j]
-                        w10 = self.w[c, i + 1, j]
-                        w01 = self.w[c, i, j + 1]
-                        w11 = self.w[c, i + 1, j + 1]
-                        wx = 0.5 * (w10 + w11 - w00 - w01) * inv_dx
-                        wy = 0.5 * (w01 + w11 - w00 - w10) * inv_dy
-                        uy_ = 0.5 * (self.ux[c, i, j + 1] + self.ux[c, i + 1, j + 1]
-                                     - self.ux[c, i, j] - self.ux[c, i + 1, j]) * inv_dy
-                        vx_ = 0.5 * (self.uy[c, i + 1, j] + self.uy[c, i + 1, j + 1]
-                                     - self.uy[c, i, j] - self.uy[c, i, j + 1]) * inv_dx
-                        g = uy_ + vx_ + wx * wy
-                        t = prm[GH] * prm[DX] * prm[DY] * g       # T = dU/dgamma [N m]
-                        if ti.static(self.breakable):
-                            # the shear cell breaks with its twist cell (_cell_cracked), releasing
-                            # what it held plus the last step's work, 1/2 T_n gamma (as a twist cell)
-                            if self.intact_t[c, i, j] == 0:
-                                if self.tsh[c, i, j] != 0.0:
-                                    self.diag[c, FRACTURE] += 0.5 * self.tsh[c, i, j] * g
-                                t = 0.0
-                                g = 0.0
-                        self.tsh[c, i, j] = t
-                        self.pwx[c, i, j] = t * wx
-                        self.pwy[c, i, j] = t * wy
+                        n = prm[EH] * self._a(prm, i) * eps
                         if record:
-                            e += 0.5 * t * g
-                        if ti.static(self.poisson):
-                            # plane stress with nu: the cell couples the means of its two x links'
-                            # and two y links' strains, U_c = nu E h / (1 - nu^2) dx dy eps_x eps_y
-                            sb = (w10 - w00) * inv_dx
-                            st = (w11 - w01) * inv_dx
-                            sl = (w01 - w00) * inv_dy
-                            sr = (w11 - w10) * inv_dy
-                            exc = 0.5 * ((self.ux[c, i + 1, j] - self.ux[c, i, j] + self.ux[c, i + 1, j + 1]
-                                          - self.ux[c, i, j + 1]) * inv_dx + 0.5 * (sb * sb + st * st))
-                            eyc = 0.5 * ((self.uy[c, i, j + 1] - self.uy[c, i, j] + self.uy[c, i + 1, j + 1]
-                                          - self.uy[c, i + 1, j]) * inv_dy + 0.5 * (sl * sl + sr * sr))
-                            nxc = 0.5 * prm[NUEH] * prm[DY] * eyc
-                            nyc = 0.5 * prm[NUEH] * prm[DX] * exc
-                            self.ncx[c, i, j] = nxc
-                            self.ncy[c, i, j] = nyc
-                            # times the slopes of the bottom and top x links, left and right y links
-                            # (stored: the node update must not read w, which it is updating)
-                            self.qcb[c, i, j] = nxc * sb
-                            self.qct[c, i, j] = nxc * st
-                            self.qcl[c, i, j] = nyc * sl
-                            self.qcr[c, i, j] = nyc * sr
-                            if record:
-                                e += prm[NUEH] * prm[DX] * prm[DY] * exc * eyc
-        if record:
-            self.diag[c, ELASTIC] += e
-            self.diag[c, MEMBRANE] += e
-        if ti.static(self.axial_yield):
-            self.diag[c, PLASTIC_WORK] += wp
+                            e += 0.5 * n * eps * prm[DY]
+                    self.nay[c, i, j] = n
+                    if ti.static(self.gathered):
+                        ny_ = n
+                        qy_ = n * s
+                    else:
+                        self.qay[c, i, j] = n * s
+            if ti.static(interior) or (j < self._ny(prm) - 1 and i < self._nx(prm) - 1):
+                w00 = self.w[c, i, j]
+                w10 = self.w[c, i + 1, j]
+                w01 = self.w[c, i, j + 1]
+                w11 = self.w[c, i + 1, j + 1]
+                wx = 0.5 * (w10 + w11 - w00 - w01) * inv_dx
+                wy = 0.5 * (w01 + w11 - w00 - w10) * inv_dy
+                uy_ = 0.5 * (self.ux[c, i, j + 1] + self.ux[c, i + 1, j + 1]
+                             - self.ux[c, i, j] - self.ux[c, i + 1, j]) * inv_dy
+                vx_ = 0.5 * (self.uy[c, i + 1, j] + self.uy[c, i + 1, j + 1]
+                             - self.uy[c, i, j] - self.uy[c, i, j + 1]) * inv_dx
+                g = uy_ + vx_ + wx * wy
+                t = prm[GH] * prm[DX] * prm[DY] * g       # T = dU/dgamma [N m]
+                if ti.static(self.breakable):
+                    # the shear cell breaks with its twist cell (_cell_cracked), releasing
+                    # what it held plus the last step's work, 1/2 T_n gamma (as a twist cell;
+                    # T_n = 0 once broken)
+                    if self.intact_t[c, i, j] == 0:
+                        rel += 0.5 * self.tsh[c, i, j] * g
+                        t = 0.0
+                        g = 0.0
+                self.tsh[c, i, j] = t
+                if ti.static(self.gathered):
+                    tc = t
+                    pxc = t * wx
+                    pyc = t * wy
+                else:
+                    self.pwx[c, i, j] = t * wx
+                    self.pwy[c, i, j] = t * wy
+                if record:
+                    e += 0.5 * t * g
+                if ti.static(self.poisson):
+                    # plane stress with nu: the cell couples the means of its two x links'
+                    # and two y links' strains, U_c = nu E h / (1 - nu^2) dx dy eps_x eps_y
+                    sb = (w10 - w00) * inv_dx
+                    st = (w11 - w01) * inv_dx
+                    sl = (w01 - w00) * inv_dy
+                    sr = (w11 - w10) * inv_dy
+                    exc = 0.5 * ((self.ux[c, i + 1, j] - self.ux[c, i, j] + self.ux[c, i + 1, j + 1]
+                                  - self.ux[c, i, j + 1]) * inv_dx + 0.5 * (sb * sb + st * st))
+                    eyc = 0.5 * ((self.uy[c, i, j + 1] - self.uy[c, i, j] + self.uy[c, i + 1, j + 1]
+                                  - self.uy[c, i + 1, j]) * inv_dy + 0.5 * (sl * sl + sr * sr))
+                    nxc = 0.5 * prm[NUEH] * prm[DY] * eyc
+                    nyc = 0.5 * prm[NUEH] * prm[DX] * exc
+                    self.ncx[c, i, j] = nxc
+                    self.ncy[c, i, j] = nyc
+                    # times the slopes of the bottom and top x links, left and right y links
+                    # (stored: the node update must not read w, which it is updating)
+                    self.qcb[c, i, j] = nxc * sb
+                    self.qct[c, i, j] = nxc * st
+                    self.qcl[c, i, j] = nyc * sl
+                    self.qcr[c, i, j] = nyc * sr
+                    if record:
+                        e += prm[NUEH] * prm[DX] * prm[DY] * exc * eyc
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+        if ti.static(self.gathered):
+            # -dU/d(u, v, w) of node (i, j) and of node (i + 1, j) from the x link (i, j), the y
+            # links (i, j - 1), (i, j) and the cells (i, j - 1), (i, j) (the cell (ci, cj) pulls its
+            # corner (sx, sy) = +-1 with -(sy T / 2dy, sx T / 2dx, sx T w_y / 2dx + sy T w_x / 2dy))
+            hx = 0.5 * inv_dx
+            hy = 0.5 * inv_dy
+            if ti.static(self.beam):
+                self.fmu[c, i, j] = nx_
+                self.fmw[c, i, j] = qx_
+                self.fdu[c, i, j] = -nx_
+                self.fdw[c, i, j] = -qx_
+            else:
+                t_p, px_p, py_p, ny_p, qy_p = carry[0], carry[1], carry[2], carry[3], carry[4]
+                self.fmu[c, i, j] = nx_ + hy * (tc - t_p)
+                self.fmv[c, i, j] = ny_ - ny_p + hx * (tc + t_p)
+                self.fmw[c, i, j] = qx_ + qy_ - qy_p + hx * (pyc + py_p) + hy * (pxc - px_p)
+                self.fdu[c, i, j] = -nx_ + hy * (tc - t_p)
+                self.fdv[c, i, j] = -hx * (tc + t_p)
+                self.fdw[c, i, j] = -qx_ - hx * (pyc + py_p) + hy * (pxc - px_p)
+                out = ti.Vector([tc, pxc, pyc, ny_, qy_])
+        return ti.Vector([e, wp, rel]), out
+
+    @ti.func
+    def _link_strains_row(self, c, prm: ti.template(), i):
+        """The strains at t_n of the links of row i, x (i, j)-(i+1, j) into lex and y (i, j)-(i, j+1)
+        into ley (section="resultant": the joints' fracture rule and the links' own law read them;
+        computed once per step). Needs w, u, v of rows i and i+1 only."""
+        for j in range(self._ny(prm)):
+            if i < self._nx(prm) - 1:
+                e, s = self._link_x(c, prm, i, j)
+                self.lex[c, i, j] = e
+            if ti.static(not self.beam):
+                if j < self._ny(prm) - 1:
+                    e, s = self._link_y(c, prm, i, j)
+                    self.ley[c, i, j] = e
 
     @ti.func
     def _axial_link(self, c, prm: ti.template(), i, j, axis: ti.template(), eps, b, ep_f: ti.template(),
-                    cut_f: ti.template(), intact_f: ti.template(), n_f: ti.template()):
+                    cut_f: ti.template(), intact_f: ti.template(), n_f: ti.template(), record, later,
+                    interior: ti.template()):
         """The resultant axial link (section="resultant") stored at (i, j) along axis (0: x, 1: y),
         at strain eps, tributary width b [m], with its direction's fields: plastic strains ep_f,
         cut ends cut_f, the bending joints' intact flags intact_f and the axial forces n_f (the
-        last step's, read for the release). Returns Vector([N [N], stored energy [J], plastic
-        work of this step [J]]).
+        last step's, read for the release). later: 1.0 after the first step (0: there is no last
+        step, nothing to release). interior (compile time): both ends have a joint.
+        Returns Vector([N [N], stored energy [J] (when record), plastic work of this step [J],
+        energy released by an end cut now [J]]).
 
         Elastic-perfectly plastic in N: N = E h b (eps - eps_p), |N| <= N_p = sigma_0 h b (the
         return mapping puts the excess into eps_p; its work N_p |d eps_p| d). Fracture: an end of
@@ -179,86 +293,120 @@ class MembraneJoints:
         if ti.static(self.axial_yield):
             ep = ep_f[c, i, j]
         weight = 1.0
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+        # (branches, not selects: a cut or a link that yields is rare, and a loop without branches
+        # did more work than the branches cost, with no vectorising for it)
         if ti.static(self.axial_cuts):
             old = cut_f[c, i, j]
-            new = old
-            for e in ti.static(range(2)):
-                ii, jj = i + e * (1 - axis), j + e * axis   # the link's end e
-                joint = 0.0
-                if ti.static(axis == 0):
-                    joint = self._cx(prm, ii)
-                else:
-                    joint = self._cy(prm, jj)
-                if joint > 0.0:
-                    if intact_f[c, ii, jj] == 0:
+            # an end is cut where its joint has broken (a node without a joint keeps intact = 1)
+            new = old | (1 - intact_f[c, i, j]) | ((1 - intact_f[c, i + 1 - axis, j + axis]) << 1)
+            if ti.static(not interior):
+                for e in ti.static(range(2)):
+                    joint = 0.0
+                    if ti.static(axis == 0):
+                        joint = self._cx(prm, i + e)
+                    else:
+                        joint = self._cy(prm, j + e)
+                    if joint <= 0.0 and ti.abs(eps) * self._strain_angle(prm, axis) >= theta_d:
                         new |= 1 << e
-                elif ti.abs(eps) * 2.0 * d / prm[THICK] >= theta_d:
-                    new |= 1 << e
-            w_old = 1.0 - 0.5 * ((old & 1) + ((old >> 1) & 1))
-            weight = 1.0 - 0.5 * ((new & 1) + ((new >> 1) & 1))
+            cuts = (new & 1) + (new >> 1)
+            weight = 1.0 - 0.5 * cuts
             if new != old:
                 cut_f[c, i, j] = new
-                if self.step_n[c] > 0 and w_old > 0.0:
-                    self.diag[c, FRACTURE] += (w_old - weight) / w_old * 0.5 * d * n_f[c, i, j] * (eps - ep)
-        out = ti.Vector([0.0, 0.0, 0.0])
+                was = (old & 1) + (old >> 1)
+                if was < 2:
+                    # (w_old - w) / w_old of what it held: (cuts - was) / (2 - was)
+                    out[3] = later * (cuts - was) / (2.0 - was) * 0.5 * d * n_f[c, i, j] * (eps - ep)
         if weight > 0.0:
             n = ehb * (eps - ep)
             if ti.static(self.axial_yield):
-                n_p = prm[SIG0] * prm[THICK] * b
-                if ti.abs(n) > n_p:
-                    sg = ti.select(n > 0.0, 1.0, -1.0)
-                    dd = (ti.abs(n) - n_p) / ehb
-                    ep += sg * dd
+                # the return map in strain: |eps - eps_p| <= sigma_0 h / (E h)
+                over = ti.abs(eps - ep) - prm[SIG0] * prm[THICK] / prm[EH]
+                if over > 0.0:
+                    n_p = prm[SIG0] * prm[THICK] * b
+                    sg = ti.select(eps - ep > 0.0, 1.0, -1.0)
+                    ep += sg * over
                     ep_f[c, i, j] = ep
                     n = sg * n_p
-                    out[2] = weight * n_p * dd * d
+                    out[2] = weight * n_p * over * d
             out[0] = weight * n
-            out[1] = weight * 0.5 * n * n / ehb * d
+            if record:
+                out[1] = weight * 0.5 * n * (eps - ep) * d   # N^2 / (2 E h b) d, N = E h b (eps - eps_p)
         return out
 
     @ti.func
-    def _membrane_forces(self, c, prm: ti.template(), i, j):
-        """-dU_membrane/d(w, u, v) at node (i, j) from the joint forces of this step [N]."""
+    def _membrane_forces(self, c, prm: ti.template(), i, j, interior: ti.template()):
+        """-dU_membrane/d(w, u, v) at node (i, j) from the joint forces of this step [N].
+        interior (compile time): every neighbour exists (no bounds tests: the node update's
+        inner loop stays free of branches)."""
         fw = 0.0
         fu = 0.0
         fv = 0.0
-        if i > 0:
-            fu -= self.nax[c, i - 1, j]
-            fw -= self.qax[c, i - 1, j]
-        if i < self._nx(prm) - 1:
-            fu += self.nax[c, i, j]
-            fw += self.qax[c, i, j]
-        if ti.static(not self.beam):
-            if j > 0:
-                fv -= self.nay[c, i, j - 1]
-                fw -= self.qay[c, i, j - 1]
-            if j < self._ny(prm) - 1:
-                fv += self.nay[c, i, j]
+        if ti.static(self.gathered):   # summed by the links' rows (_membrane_joints_at)
+            fu = self.fmu[c, i, j]
+            fw = self.fmw[c, i, j]
+            if ti.static(not self.beam):
+                fv = self.fmv[c, i, j]
+            if ti.static(interior) or i > 0:
+                fu += self.fdu[c, i - 1, j]
+                fw += self.fdw[c, i - 1, j]
+                if ti.static(not self.beam):
+                    fv += self.fdv[c, i - 1, j]
+        elif ti.static(interior):
+            fu = self.nax[c, i, j] - self.nax[c, i - 1, j]
+            fw = self.qax[c, i, j] - self.qax[c, i - 1, j]
+            if ti.static(not self.beam):
+                fv = self.nay[c, i, j] - self.nay[c, i, j - 1]
+                fw -= self.qay[c, i, j - 1]   # (the general path's order of the sums)
                 fw += self.qay[c, i, j]
-            hx = 0.5 * prm[INV_DX]
-            hy = 0.5 * prm[INV_DY]
-            # the node is a corner of up to four cells; (sx, sy) = +-1: which corner it is
-            for di, dj in ti.static(ti.ndrange(2, 2)):
-                ci = i - 1 + di
-                cj = j - 1 + dj
-                if 0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj and cj < self._ny(prm) - 1:
-                    sx = 1.0 - 2.0 * di     # +1: the node is the cell's i+1 corner
-                    sy = 1.0 - 2.0 * dj
-                    t = self.tsh[c, ci, cj]
-                    fu -= sy * hy * t
-                    fv -= sx * hx * t
-                    fw -= sx * hx * self.pwy[c, ci, cj] + sy * hy * self.pwx[c, ci, cj]
-                    if ti.static(self.poisson):
-                        # the cell's coupling forces on its x link and y link through this node (the
-                        # node is their second node where sx, sy = +1)
-                        # (the node's x link in the cell is its top one where dj = 0, its y link the
-                        # right one where di = 0; di, dj are static)
-                        qx = self.qct[c, ci, cj] if ti.static(dj == 0) else self.qcb[c, ci, cj]
-                        qy = self.qcr[c, ci, cj] if ti.static(di == 0) else self.qcl[c, ci, cj]
-                        fu -= sx * self.ncx[c, ci, cj]
-                        fv -= sy * self.ncy[c, ci, cj]
-                        fw -= sx * qx + sy * qy
+                hx = 0.5 * prm[INV_DX]
+                hy = 0.5 * prm[INV_DY]
+                for di, dj in ti.static(ti.ndrange(2, 2)):
+                    fu, fv, fw = self._cell_on_node(c, prm, i - 1 + di, j - 1 + dj, di, dj, hx, hy, fu, fv, fw)
+        else:
+            if i > 0:
+                fu -= self.nax[c, i - 1, j]
+                fw -= self.qax[c, i - 1, j]
+            if i < self._nx(prm) - 1:
+                fu += self.nax[c, i, j]
+                fw += self.qax[c, i, j]
+            if ti.static(not self.beam):
+                if j > 0:
+                    fv -= self.nay[c, i, j - 1]
+                    fw -= self.qay[c, i, j - 1]
+                if j < self._ny(prm) - 1:
+                    fv += self.nay[c, i, j]
+                    fw += self.qay[c, i, j]
+                hx = 0.5 * prm[INV_DX]
+                hy = 0.5 * prm[INV_DY]
+                # the node is a corner of up to four cells
+                for di, dj in ti.static(ti.ndrange(2, 2)):
+                    ci = i - 1 + di
+                    cj = j - 1 + dj
+                    if 0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj and cj < self._ny(prm) - 1:
+                        fu, fv, fw = self._cell_on_node(c, prm, ci, cj, di, dj, hx, hy, fu, fv, fw)
         return fw, fu, fv
+
+    @ti.func
+    def _cell_on_node(self, c, prm: ti.template(), ci, cj, di: ti.template(), dj: ti.template(), hx, hy, fu, fv, fw):
+        """The forces of shear cell (ci, cj) on its corner node (ci + 1 - di, cj + 1 - dj), added to
+        (fu, fv, fw); (sx, sy) = +-1: which corner the node is (+1: the cell's i+1, j+1 corner)."""
+        sx = ti.static(1.0 - 2.0 * di)
+        sy = ti.static(1.0 - 2.0 * dj)
+        t = self.tsh[c, ci, cj]
+        fu -= sy * hy * t
+        fv -= sx * hx * t
+        fw -= sx * hx * self.pwy[c, ci, cj] + sy * hy * self.pwx[c, ci, cj]
+        if ti.static(self.poisson):
+            # the cell's coupling forces on its x link and y link through this node (the node is
+            # their second node where sx, sy = +1; its x link in the cell is the top one where
+            # dj = 0, its y link the right one where di = 0)
+            qx = self.qct[c, ci, cj] if ti.static(dj == 0) else self.qcb[c, ci, cj]
+            qy = self.qcr[c, ci, cj] if ti.static(di == 0) else self.qcl[c, ci, cj]
+            fu -= sx * self.ncx[c, ci, cj]
+            fv -= sy * self.ncy[c, ci, cj]
+            fw -= sx * qx + sy * qy
+        return fu, fv, fw
 
     @ti.func
     def _held(self, prm: ti.template(), i, j):

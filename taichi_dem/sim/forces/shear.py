@@ -84,7 +84,7 @@ class EquivalentShear:
         fu = 0.0
         fv = 0.0
         if ti.static(self.von_karman and mode != OPERATOR):
-            fw, fu, fv = self._membrane_forces(c, prm, i, j)
+            fw, fu, fv = self._membrane_forces(c, prm, i, j, interior)
             f += fw
             if ti.static(self.with_ball):   # the contact force's in-plane components (3D contact)
                 fu += self.fcu[c, i, j]

@@ -36,13 +36,14 @@ def _elastic_plate(stepping):
     return td.Simulation(plate, loads=[td.PointLoad(at=(0.06, 0.06), force=1000.0)], stepping=stepping)
 
 
-def _impact(stepping):
+def _impact(stepping, kinematics="small", section="layered", speed=200.0):
     """Table 1 of the paper on a 21 x 21 grid: yield, fracture and Hertz contact."""
     mat = td.Material(young=71.6e9, density=2700.0, poisson=0.0, yield_stress=505e6, fracture_strain=0.09)
     plate = td.Plate(size=(0.12, 0.12), shape=(21, 21), thickness=0.006, material=mat,
                      edges={e: "simply_supported" for e in ("x0", "x1", "y0", "y1")})
-    ball = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.0131), velocity=(0.0, 0.0, -200.0))
-    return td.Simulation(plate, ball=ball, dt=1e-7, stepping=stepping)
+    ball = td.RigidBall(radius=0.01, mass=0.0224, center=(0.06, 0.06, 0.0131), velocity=(0.0, 0.0, -speed))
+    return td.Simulation(plate, ball=ball, dt=1e-7 if kinematics == "small" else 5e-8, stepping=stepping,
+                         kinematics=kinematics, section=section)
 
 
 def test_elastic_plate_same_deflection_on_both_paths():
@@ -55,9 +56,14 @@ def test_elastic_plate_same_deflection_on_both_paths():
         assert _close(fused.series[key], step.series[key]) <= RTOL, key
 
 
-def test_impact_with_plasticity_and_fracture_same_on_both_paths():
-    fused, snap_f = _run(_impact, "fused", 400)
-    step, snap_s = _run(_impact, "per_step", 400)
+@pytest.mark.parametrize("kinematics, section, steps", [("small", "layered", 400), ("von_karman", "resultant", 800)],
+                         ids=["small", "von_karman-resultant"])
+def test_impact_with_plasticity_and_fracture_same_on_both_paths(kinematics, section, steps):
+    """The fused stepping takes each row's stages as soon as what they read is known (the ball's
+    contact first); the per-step stepping runs one stage after the other over the whole plate."""
+    speed = 200.0 if kinematics == "small" else 400.0
+    fused, snap_f = _run(lambda st: _impact(st, kinematics, section, speed), "fused", steps)
+    step, snap_s = _run(lambda st: _impact(st, kinematics, section, speed), "per_step", steps)
     # the run does exercise the nonlinear physics: joints have yielded and broken
     assert fused.series["yielded_joints"][-1] > 0
     assert fused.series["broken_joints"][-1] > 0
@@ -66,7 +72,14 @@ def test_impact_with_plasticity_and_fracture_same_on_both_paths():
     assert np.array_equal(snap_f["intact_x"], snap_s["intact_x"])
     assert np.array_equal(snap_f["intact_y"], snap_s["intact_y"])
     assert _close(fused.ball_position[:, 2], step.ball_position[:, 2]) <= 1e-12
-    for key in ("plastic_work", "fracture_energy", "broken_joints"):
+    keys = ["plastic_work", "fracture_energy", "broken_joints"]
+    if kinematics == "von_karman":
+        for key in ("u", "v_inplane", "eps_p_x", "eps_p_y"):
+            assert _close(snap_f[key], snap_s[key]) <= 1e-10, key
+        assert np.array_equal(snap_f["link_weight_x"], snap_s["link_weight_x"])
+        assert np.max(snap_f["eps_p_x"]) > 0 and np.min(snap_f["link_weight_x"]) < 1   # links yielded and cut
+        keys.append("membrane_energy")
+    for key in keys:
         assert _close(fused.series[key], step.series[key]) <= 1e-10, key
 
 

@@ -271,6 +271,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             self.fcu = node_field()
             if not self.beam:
                 self.fcv = node_field()
+        if self.axial_cuts:
+            self.row_cut = case_field(ti.i32, nx)   # 1 where a bending joint of row i has broken
         if self.n_cols:
             self.load_values = case_field(real, MAX_CHUNK + 1, self.n_cols)   # F_l (and p) at steps t0 + k
             self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant
@@ -416,6 +418,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 self.intact_x[c, i, j] = 1
                 if ti.static(not self.beam):
                     self.intact_y[c, i, j] = 1
+            if ti.static(self.axial_cuts):
+                if j == 0:
+                    self.row_cut[c, i] = 0   # no joint of the row broken yet
                 self.failed[c, i, j] = 0
             if ti.static(self.with_ball):
                 self.fc[c, i, j] = 0.0
@@ -533,6 +538,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         chans = ti.static(self._all_state)
         for q, i, j in ti.ndrange(slots.shape[0], nodes.shape[2], nodes.shape[3]):
             c = slots[q]
+            if ti.static(self.axial_cuts):
+                if save == 0 and j == 0:
+                    self.row_cut[c, i] = 1   # (not saved: every row's links test their ends again)
             for m in ti.static(range(len(chans))):
                 f = ti.static(chans[m][1])
                 o = ti.static(chans[m][2])

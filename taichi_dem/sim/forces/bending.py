@@ -34,6 +34,10 @@ class BendingJoints:
             if ti.static(self.breakable and not linear):
                 if breaks == 1:
                     intact[c, i, j] = 0
+                    if ti.static(self.axial_cuts):
+                        # a joint of row i has broken: the links of rows i - 1, i test their ends'
+                        # joints from now on (_axial_link; set again by a restored state, never cleared)
+                        self.row_cut[c, i] = 1
                     if ti.static(not self.poisson):
                         tpv = 0.0
                         if ti.static(self.plastic):

@@ -11,9 +11,13 @@ Strains (u, v the in-plane displacements, w the deflection):
 Stored energy: 1/2 E h b_j dx eps_x^2 per x joint (b_j the tributary width of row j, a beam's
 ly), 1/2 E h a_i dy eps_y^2 per y joint, 1/2 G h dx dy gamma^2 per cell; with nu = 0 (the only
 case allowed on a plate) this is the plane-stress membrane energy, G = E/2. The forces on w, u, v
-are the exact gradient of this energy: each joint stores its axial force N = E h b eps and N times
-its slope, each cell T = G h dx dy gamma and T w_x, T w_y; the node gathers them in
-:meth:`_membrane_forces` (called from the node update, after all joints of the step are known).
+are the exact gradient of this energy: each joint has its axial force N = E h b eps and N times
+its slope, each cell T = G h dx dy gamma and T w_x, T w_y. Where the links are these joints (the
+elastic plate, and the resultant links below: Structure.gathered) the pass of row i sums, node by
+node, what its links and cells do to node (i, j) and to node (i + 1, j) (fields fm*, fd*), so the
+node update reads two values per displacement; otherwise (section points, Poisson's cells) each
+joint stores its forces and the node update gathers them from the joints around it. Both in
+:meth:`_membrane_forces` (called from the node update, after all joints of its rows are known).
 
 With plasticity or fracture (Structure.sections) the links carry layered sections instead of the
 elastic axial joints and the bending joints of small mode. Each link (i, j)-(i+1, j) is a
@@ -62,26 +66,33 @@ class MembraneJoints:
         acc = ti.Vector([0.0, 0.0, 0.0])   # stored energy, plastic work, released energy of the row
         ny = self._ny(prm)
         later = ti.select(self.step_n[c] > 0, 1.0, 0.0)
+        # the links of the row have an end at a broken joint only where a joint of row i or i + 1
+        # has broken (section="resultant"; BendingJoints._bending_row), and so have the twist cells
+        cut = 1
+        if ti.static(self.axial_cuts):
+            cut = self.row_cut[c, i]
+            if i < self._nx(prm) - 1:
+                cut |= self.row_cut[c, i + 1]
         carry = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])   # the y link and cell at j - 1 (_membrane_joints_at)
         if ti.static(not self.beam):
             if 1 <= i and i <= self._nx(prm) - 3 and ny >= 4:
-                r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, carry, False)
+                r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, cut, carry, False)
                 acc += r
                 if record == 0:
-                    r, carry = self._membrane_inner(c, prm, i, ny, 0, later, carry)
+                    r, carry = self._membrane_inner(c, prm, i, ny, 0, later, cut, carry)
                     acc += r
                 else:
-                    r, carry = self._membrane_inner(c, prm, i, ny, 1, later, carry)
+                    r, carry = self._membrane_inner(c, prm, i, ny, 1, later, cut, carry)
                     acc += r
                 for j in range(ny - 2, ny):
-                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, carry, False)
+                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, cut, carry, False)
                     acc += r
             else:
                 for j in range(ny):
-                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, carry, False)
+                    r, carry = self._membrane_joints_at(c, prm, i, j, record, later, cut, carry, False)
                     acc += r
         else:
-            r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, carry, False)
+            r, carry = self._membrane_joints_at(c, prm, i, 0, record, later, cut, carry, False)
             acc += r
         if record:
             self.diag[c, ELASTIC] += acc[0]
@@ -92,20 +103,21 @@ class MembraneJoints:
             self.diag[c, FRACTURE] += acc[2]
 
     @ti.func
-    def _membrane_inner(self, c, prm: ti.template(), i, ny, record, later, carry):
+    def _membrane_inner(self, c, prm: ti.template(), i, ny, record, later, cut, carry):
         """Nodes 1 .. ny - 3 of an inner row i (no edge tests); their energies and the carry."""
         acc = ti.Vector([0.0, 0.0, 0.0])
         for j in range(1, ny - 2):
-            r, carry_j = self._membrane_joints_at(c, prm, i, j, record, later, carry, True)
+            r, carry_j = self._membrane_joints_at(c, prm, i, j, record, later, cut, carry, True)
             acc += r
             carry = carry_j
         return acc, carry
 
     @ti.func
-    def _membrane_joints_at(self, c, prm: ti.template(), i, j, record, later, carry, interior: ti.template()):
+    def _membrane_joints_at(self, c, prm: ti.template(), i, j, record, later, cut, carry, interior: ti.template()):
         """The x link, y link and shear cell stored at node (i, j) (those that exist). interior
         (compile time): 1 <= i <= nx - 3 and 1 <= j <= ny - 3, all three exist and every end of
-        the links has a joint. later: 1.0 after the first step (_axial_link). Returns
+        the links has a joint. later: 1.0 after the first step, cut: 0 where no joint of rows i,
+        i + 1 has broken (_axial_link). Returns
         (Vector([stored energy if record, plastic work, released energy]) [J], carry).
 
         Structure.gathered (the links and cells of the elastic plate and the resultant links): the
@@ -130,7 +142,7 @@ class MembraneJoints:
                     if ti.static(not interior):
                         b = self._b(prm, j)
                     r = self._axial_link(c, prm, i, j, 0, self.lex[c, i, j], b, self._epx, self._cut_x,
-                                         self._intact_x, self.nax, record, later, interior)
+                                         self._intact_x, self.nax, record, later, cut, interior)
                     n = r[0]
                     e += r[1]
                     wp += r[2]
@@ -156,7 +168,7 @@ class MembraneJoints:
                         if ti.static(not interior):
                             a = self._a(prm, i)
                         r = self._axial_link(c, prm, i, j, 1, self.ley[c, i, j], a, self._epy, self._cut_y,
-                                             self._intact_y, self.nay, record, later, interior)
+                                             self._intact_y, self.nay, record, later, cut, interior)
                         n = r[0]
                         e += r[1]
                         wp += r[2]
@@ -188,11 +200,12 @@ class MembraneJoints:
                 if ti.static(self.breakable):
                     # the shear cell breaks with its twist cell (_cell_cracked), releasing
                     # what it held plus the last step's work, 1/2 T_n gamma (as a twist cell;
-                    # T_n = 0 once broken)
-                    if self.intact_t[c, i, j] == 0:
-                        rel += 0.5 * self.tsh[c, i, j] * g
-                        t = 0.0
-                        g = 0.0
+                    # T_n = 0 once broken; none broken where no joint of rows i, i + 1 has)
+                    if cut == 1:
+                        if self.intact_t[c, i, j] == 0:
+                            rel += 0.5 * self.tsh[c, i, j] * g
+                            t = 0.0
+                            g = 0.0
                 self.tsh[c, i, j] = t
                 if ti.static(self.gathered):
                     tc = t
@@ -265,13 +278,15 @@ class MembraneJoints:
 
     @ti.func
     def _axial_link(self, c, prm: ti.template(), i, j, axis: ti.template(), eps, b, ep_f: ti.template(),
-                    cut_f: ti.template(), intact_f: ti.template(), n_f: ti.template(), record, later,
+                    cut_f: ti.template(), intact_f: ti.template(), n_f: ti.template(), record, later, cut,
                     interior: ti.template()):
         """The resultant axial link (section="resultant") stored at (i, j) along axis (0: x, 1: y),
         at strain eps, tributary width b [m], with its direction's fields: plastic strains ep_f,
         cut ends cut_f, the bending joints' intact flags intact_f and the axial forces n_f (the
         last step's, read for the release). later: 1.0 after the first step (0: there is no last
-        step, nothing to release). interior (compile time): both ends have a joint.
+        step, nothing to release). cut: 0 where no joint of the link's rows has broken (an inner
+        link then has no end cut and its fields are not read). interior (compile time): both ends
+        have a joint.
         Returns Vector([N [N], stored energy [J] (when record), plastic work of this step [J],
         energy released by an end cut now [J]]).
 
@@ -297,26 +312,27 @@ class MembraneJoints:
         # (branches, not selects: a cut or a link that yields is rare, and a loop without branches
         # did more work than the branches cost, with no vectorising for it)
         if ti.static(self.axial_cuts):
-            old = cut_f[c, i, j]
-            # an end is cut where its joint has broken (a node without a joint keeps intact = 1)
-            new = old | (1 - intact_f[c, i, j]) | ((1 - intact_f[c, i + 1 - axis, j + axis]) << 1)
-            if ti.static(not interior):
-                for e in ti.static(range(2)):
-                    joint = 0.0
-                    if ti.static(axis == 0):
-                        joint = self._cx(prm, i + e)
-                    else:
-                        joint = self._cy(prm, j + e)
-                    if joint <= 0.0 and ti.abs(eps) * self._strain_angle(prm, axis) >= theta_d:
-                        new |= 1 << e
-            cuts = (new & 1) + (new >> 1)
-            weight = 1.0 - 0.5 * cuts
-            if new != old:
-                cut_f[c, i, j] = new
-                was = (old & 1) + (old >> 1)
-                if was < 2:
-                    # (w_old - w) / w_old of what it held: (cuts - was) / (2 - was)
-                    out[3] = later * (cuts - was) / (2.0 - was) * 0.5 * d * n_f[c, i, j] * (eps - ep)
+            if ti.static(not interior) or cut == 1:
+                old = cut_f[c, i, j]
+                # an end is cut where its joint has broken (a node without a joint keeps intact = 1)
+                new = old | (1 - intact_f[c, i, j]) | ((1 - intact_f[c, i + 1 - axis, j + axis]) << 1)
+                if ti.static(not interior):
+                    for e in ti.static(range(2)):
+                        joint = 0.0
+                        if ti.static(axis == 0):
+                            joint = self._cx(prm, i + e)
+                        else:
+                            joint = self._cy(prm, j + e)
+                        if joint <= 0.0 and ti.abs(eps) * self._strain_angle(prm, axis) >= theta_d:
+                            new |= 1 << e
+                cuts = (new & 1) + (new >> 1)
+                weight = 1.0 - 0.5 * cuts
+                if new != old:
+                    cut_f[c, i, j] = new
+                    was = (old & 1) + (old >> 1)
+                    if was < 2:
+                        # (w_old - w) / w_old of what it held: (cuts - was) / (2 - was)
+                        out[3] = later * (cuts - was) / (2.0 - was) * 0.5 * d * n_f[c, i, j] * (eps - ep)
         if weight > 0.0:
             n = ehb * (eps - ep)
             if ti.static(self.axial_yield):

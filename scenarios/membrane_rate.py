@@ -19,6 +19,12 @@ programs; their first launch (compile or cache load) is reported apart.
 
 Writes ``membrane_rate.json`` to ``--out`` (default ``outputs/membrane_rate/``): per grid and
 ensemble size the rates of both kinematics and their ratio, the steps timed, the step sizes.
+
+    python scenarios/membrane_rate.py --before ../old-checkout --rounds 3
+
+times another checkout's taichi_dem (with this script) beside this one's: for each grid, a fresh process of each in turn, ``--rounds`` times, each rate the best
+of its rounds, so that the VM's drift falls on both alike; writes ``membrane_rate.json`` (this
+code) and ``membrane_rate_before.json`` (the other).
 """
 import argparse
 import json
@@ -29,7 +35,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+# (--before: the other checkout's code is timed by this script, in a process of its own)
+sys.path.insert(0, os.environ.get("MEMBRANE_RATE_CODE", str(ROOT)))
 
 WINDOW = 60e-6     # the physical time timed [s]
 SPEED = 250.0      # the ball's speed [m/s]
@@ -97,30 +104,90 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "outputs" / "membrane_rate"))
     ap.add_argument("--reference", action="store_true", help="write into outputs/reference/ (the docs' numbers)")
     ap.add_argument("--label", default="", help="a name for this run, kept in the JSON (e.g. the commit)")
+    ap.add_argument("--before", default=None, help="another checkout to time beside this one, in turns")
+    ap.add_argument("--rounds", type=int, default=3, help="with --before: turns of each checkout per grid")
+    ap.add_argument("--label-before", default="before", help="with --before: the other checkout's label")
+    ap.add_argument("--one", nargs=2, type=int, default=None, metavar=("N", "CASES"), help=argparse.SUPPRESS)
+    ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.reference:
         a.out = str(ROOT / "outputs" / "reference")
-    import taichi_dem as td
-
-    td.init("cpu")
     runs = [(21, 1), (21, 64)] + ([] if a.quick else [(81, 1), (161, 1)])
-    rows = []
-    for n, cases in runs:
-        reps = a.repeats if n * n * cases <= 81 * 81 else 1
-        row = {"grid": n, "cases": cases}
-        for variant in VARIANTS:
-            row[variant] = rate(n, cases, variant, reps)
-        row["ratio"] = row["von_karman"]["rate_Mnups"] / row["small"]["rate_Mnups"]
-        row["ratio_resultant"] = row["resultant"]["rate_Mnups"] / row["small"]["rate_Mnups"]
-        rows.append(row)
-        print(f"{n:4d} x {n:<4d} {cases:3d} case(s): small {row['small']['rate_Mnups']:6.2f}, von Karman layered "
-              f"{row['von_karman']['rate_Mnups']:6.2f} (ratio {row['ratio']:.3f}), resultant "
-              f"{row['resultant']['rate_Mnups']:6.2f} M node-updates/s (ratio {row['ratio_resultant']:.3f})",
-              flush=True)
-    os.makedirs(a.out, exist_ok=True)
-    path = Path(a.out) / "membrane_rate.json"
+    if a.one:   # one grid, one process (the --before turns)
+        import taichi_dem as td
+
+        td.init("cpu")
+        Path(a.json).write_text(json.dumps(_row(*a.one, a.repeats)))
+        return
+    if a.before:
+        rows, before = _in_turns(a, runs)
+        _write(Path(a.out) / "membrane_rate_before.json", a.label_before, before)
+    else:
+        import taichi_dem as td
+
+        td.init("cpu")
+        rows = []
+        for n, cases in runs:
+            rows.append(_row(n, cases, a.repeats))
+            _say(rows[-1])
+    _write(Path(a.out) / "membrane_rate.json", a.label, rows)
+
+
+def _row(n: int, cases: int, repeats: int) -> dict:
+    reps = repeats if n * n * cases <= 81 * 81 else 1
+    row = {"grid": n, "cases": cases}
+    for variant in VARIANTS:
+        row[variant] = rate(n, cases, variant, reps)
+    return _ratios(row)
+
+
+def _ratios(row: dict) -> dict:
+    row["ratio"] = row["von_karman"]["rate_Mnups"] / row["small"]["rate_Mnups"]
+    row["ratio_resultant"] = row["resultant"]["rate_Mnups"] / row["small"]["rate_Mnups"]
+    return row
+
+
+def _say(row: dict, who: str = "") -> None:
+    print(f"{who}{row['grid']:4d} x {row['grid']:<4d} {row['cases']:3d} case(s): small {row['small']['rate_Mnups']:6.2f}, "
+          f"von Karman layered {row['von_karman']['rate_Mnups']:6.2f} (ratio {row['ratio']:.3f}), resultant "
+          f"{row['resultant']['rate_Mnups']:6.2f} M node-updates/s (ratio {row['ratio_resultant']:.3f})", flush=True)
+
+
+def _in_turns(a, runs):
+    """Each grid timed in fresh processes of this checkout and of a.before in turns, a.rounds
+    times; per variant the best rate of the rounds. Returns (rows of this code, rows of the other)."""
+    import subprocess
+    import tempfile
+
+    roots = {"after": ROOT, "before": Path(a.before).resolve()}
+    best = {"after": [], "before": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, cases in runs:
+            got = {"after": [], "before": []}
+            for k in range(a.rounds):
+                for who, root in roots.items():
+                    out = Path(tmp) / f"{who}-{n}-{cases}-{k}.json"
+                    env = dict(os.environ, MEMBRANE_RATE_CODE=str(root), PYTHONPATH=str(root))
+                    subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n), str(cases),
+                                    "--repeats", str(a.repeats), "--json", str(out)],
+                                   env=env, check=True, cwd=root, stdout=subprocess.DEVNULL)
+                    got[who].append(json.loads(out.read_text()))
+            for who in roots:
+                row = {"grid": n, "cases": cases, "rounds": a.rounds}
+                for variant in VARIANTS:
+                    if variant in got[who][0]:
+                        row[variant] = max((r[variant] for r in got[who]), key=lambda r: r["rate_Mnups"])
+                if "resultant" not in row:   # (a checkout from before the resultant links)
+                    row["resultant"] = row["von_karman"]
+                best[who].append(_ratios(row))
+                _say(row, f"{who:6s} ")
+    return best["after"], best["before"]
+
+
+def _write(path: Path, label: str, rows: list) -> None:
+    os.makedirs(path.parent, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"label": a.label, "scene": f"Table 1 impact at {SPEED} m/s, first {WINDOW * 1e6:.0f} us",
+    tmp.write_text(json.dumps({"label": label, "scene": f"Table 1 impact at {SPEED} m/s, first {WINDOW * 1e6:.0f} us",
                                "machine": {"cpus": os.cpu_count(), "processor": platform.processor(),
                                            "python": platform.python_version()},
                                "rows": rows}, indent=1))

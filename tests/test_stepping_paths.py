@@ -59,8 +59,8 @@ def test_elastic_plate_same_deflection_on_both_paths():
 @pytest.mark.parametrize("kinematics, section, steps", [("small", "layered", 400), ("von_karman", "resultant", 800)],
                          ids=["small", "von_karman-resultant"])
 def test_impact_with_plasticity_and_fracture_same_on_both_paths(kinematics, section, steps):
-    """The fused stepping takes each row's stages as soon as what they read is known (the ball's
-    contact first); the per-step stepping runs one stage after the other over the whole plate."""
+    """The same impact on both paths; with resultant links also the links' strains (computed a row
+    ahead of the joints that read them on the fused path, in a pass of their own per step)."""
     speed = 200.0 if kinematics == "small" else 400.0
     fused, snap_f = _run(lambda st: _impact(st, kinematics, section, speed), "fused", steps)
     step, snap_s = _run(lambda st: _impact(st, kinematics, section, speed), "per_step", steps)

@@ -737,58 +737,6 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         # default run records every step up to 1000 samples: the general loop alone made its
         # diagnostics 8x slower than a step at 321 x 321)
         inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
-        bad = 0
-        if ti.static(mode == STEP and not self.sections):
-            bad = self._case_rows(c, prm, rec, adv, inner)
-        else:
-            bad = self._case_passes(c, prm, mode, rec, adv, inner)
-        return bad
-
-    @ti.func
-    def _case_rows(self, c, prm: ti.template(), rec, adv, inner: ti.template()):
-        """The time step of case c (the joints' physics: not the layered sections) row by row: each
-        row's joints, cells, links and node update as soon as what they read is known, so that a
-        row's data is used while it is still in the cache (a pass per stage streamed the whole
-        case through memory once per stage: 30 fields of the resultant links at 121 x 121 are
-        3.5 MB, 3x a core's L2). The order: element failures (element mode) and the ball's
-        contact (both read the state at t_n only), then for i = 0 .. nx: the links' strains
-        (section="resultant") and the bending joints of row i, then of row r = i - 1: its twist
-        cells (their corners' joints are rows r, r + 1), its membrane links and cells (their ends'
-        joints, rows r, r + 1, and its twist cells) and its nodes' update (the moments of rows
-        r - 1 .. r + 1, the cells and links of rows r - 1, r). The update changes w, u, v of row r
-        after everything that reads them in this step has read them (rows r - 1 .. r + 1 at
-        most). The same arithmetic per joint and node as the stage by stage order
-        (_case_passes), which the operator and the layered sections keep."""
-        nx = self._nx(prm)
-        if ti.static(self.breakable):
-            for i in range(nx):
-                self._mark_failed_row(c, prm, i)
-        if ti.static(self.with_ball):
-            self._ball_contact(c, prm, rec, adv)
-        k = self._load_row(c)
-        bad = 0
-        for i in range(nx + 1):
-            if i < nx:
-                if ti.static(self.resultant):
-                    self._link_strains_row(c, prm, i)
-                self._bending_row(c, prm, i, rec, False, inner)
-            if i > 0:
-                r = i - 1
-                if ti.static(self.breakable):
-                    if rec:
-                        self._count_broken_row(c, prm, r)
-                if ti.static(not self.beam):
-                    if r < nx - 1:
-                        self._twisting_row(c, prm, r, rec, False)
-                if ti.static(self.von_karman):
-                    self._membrane_row(c, prm, r, rec)
-                bad |= self._shear_row(c, prm, r, STEP, k, rec, adv)
-        return bad
-
-    @ti.func
-    def _case_passes(self, c, prm: ti.template(), mode: ti.template(), rec, adv, inner: ti.template()):
-        """All stages of case c one pass each (the operator, the layered sections)."""
-        lin = ti.static(mode == OPERATOR)
         if ti.static(self.sections and not lin):
             self._case_sections(c, prm, rec)
         else:

@@ -70,8 +70,8 @@ def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
             "first_launch_s": first}
 
 
-#: the speed page's block (docs/speed.md): this code's run beside the run of the code before the
-#: sections kept an elastic range, both kept in outputs/reference/ (scenarios/study_pages.py)
+#: the speed page's block (docs/speed.md): this code's run beside the code before it, timed in
+#: turns (--before), both kept in outputs/reference/ (scenarios/study_pages.py)
 DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json")}
 
 
@@ -81,18 +81,17 @@ def table(res, which="rate") -> list:
     after, before = res
     old = {(r["grid"], r["cases"]): r for r in before["rows"]}
     rows = ["| grid | small | von Karman, layered | ratio | von Karman, resultant | ratio | before: small | "
-            "before: von Karman | before: ratio |",
+            "before: resultant | before: ratio |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in after["rows"]:
         what = f"{r['grid']} x {r['grid']}" + ("" if r["cases"] == 1 and r["grid"] > 21 else
                                               ", one case" if r["cases"] == 1 else
                                               f", {r['cases']} cases in one ensemble")
         b = old.get((r["grid"], r["cases"]))
-        cells = [f"{r['small']['rate_Mnups']:#.3g}", f"{r['von_karman']['rate_Mnups']:#.3g}", f"{r['ratio']:.2f}"]
-        cells += ([f"{r['resultant']['rate_Mnups']:#.3g}", f"{r['ratio_resultant']:.2f}"] if "resultant" in r
-                  else ["-", "-"])
-        cells += ([f"{b['small']['rate_Mnups']:#.3g}", f"{b['von_karman']['rate_Mnups']:#.3g}", f"{b['ratio']:.2f}"]
-                  if b else ["-", "-", "-"])
+        cells = [f"{r['small']['rate_Mnups']:#.3g}", f"{r['von_karman']['rate_Mnups']:#.3g}", f"{r['ratio']:.2f}",
+                 f"{r['resultant']['rate_Mnups']:#.3g}", f"{r['ratio_resultant']:.2f}"]
+        cells += ([f"{b['small']['rate_Mnups']:#.3g}", f"{b['resultant']['rate_Mnups']:#.3g}",
+                   f"{b['ratio_resultant']:.2f}"] if b else ["-", "-", "-"])
         rows.append(f"| {what} | " + " | ".join(cells) + " |")
     return rows
 

@@ -418,10 +418,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 self.intact_x[c, i, j] = 1
                 if ti.static(not self.beam):
                     self.intact_y[c, i, j] = 1
+                self.failed[c, i, j] = 0
             if ti.static(self.axial_cuts):
                 if j == 0:
                     self.row_cut[c, i] = 0   # no joint of the row broken yet
-                self.failed[c, i, j] = 0
             if ti.static(self.with_ball):
                 self.fc[c, i, j] = 0.0
                 if ti.static(self.von_karman):

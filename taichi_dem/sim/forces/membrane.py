@@ -13,7 +13,7 @@ ly), 1/2 E h a_i dy eps_y^2 per y joint, 1/2 G h dx dy gamma^2 per cell; with nu
 case allowed on a plate) this is the plane-stress membrane energy, G = E/2. The forces on w, u, v
 are the exact gradient of this energy: each joint has its axial force N = E h b eps and N times
 its slope, each cell T = G h dx dy gamma and T w_x, T w_y. Where the links are these joints (the
-elastic plate, and the resultant links below: Structure.gathered) the pass of row i sums, node by
+elastic plate, and the resultant links below: Program.gathered) the pass of row i sums, node by
 node, what its links and cells do to node (i, j) and to node (i + 1, j) (fields fm*, fd*), so the
 node update reads two values per displacement; otherwise (section points, Poisson's cells) each
 joint stores its forces and the node update gathers them from the joints around it. Both in
@@ -120,7 +120,7 @@ class MembraneJoints:
         i + 1 has broken (_axial_link). Returns
         (Vector([stored energy if record, plastic work, released energy]) [J], carry).
 
-        Structure.gathered (the links and cells of the elastic plate and the resultant links): the
+        Program.gathered (the links and cells of the elastic plate and the resultant links): the
         forces on the nodes are summed here, node (i, j)'s share into fmu, fmv, fmw and node
         (i + 1, j)'s into fdu, fdv, fdw, so that the node update reads two values per
         displacement instead of the links' and four cells' forces. carry: Vector([T, T w_x, T w_y]
@@ -132,7 +132,7 @@ class MembraneJoints:
         rel = 0.0  # energy released by links cut and shear cells broken at this step
         inv_dx = prm[INV_DX]
         inv_dy = prm[INV_DY]
-        nx_, qx_, ny_, qy_, tc, pxc, pyc = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0   # (Structure.gathered)
+        nx_, qx_, ny_, qy_, tc, pxc, pyc = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0   # (Program.gathered)
         if ti.static(not self.sections):   # (sections: the links are in _section_row)
             if ti.static(interior) or i < self._nx(prm) - 1:
                 s = (self.w[c, i + 1, j] - self.w[c, i, j]) * inv_dx

@@ -174,10 +174,7 @@ def _in_turns(a, runs):
             for who in roots:
                 row = {"grid": n, "cases": cases, "rounds": a.rounds}
                 for variant in VARIANTS:
-                    if variant in got[who][0]:
-                        row[variant] = max((r[variant] for r in got[who]), key=lambda r: r["rate_Mnups"])
-                if "resultant" not in row:   # (a checkout from before the resultant links)
-                    row["resultant"] = row["von_karman"]
+                    row[variant] = max((r[variant] for r in got[who]), key=lambda r: r["rate_Mnups"])
                 best[who].append(_ratios(row))
                 _say(row, f"{who:6s} ")
     return best["after"], best["before"]

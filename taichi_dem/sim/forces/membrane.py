@@ -67,7 +67,8 @@ class MembraneJoints:
         ny = self._ny(prm)
         later = ti.select(self.step_n[c] > 0, 1.0, 0.0)
         # the links of the row have an end at a broken joint only where a joint of row i or i + 1
-        # has broken (section="resultant"; BendingJoints._bending_row), and so have the twist cells
+        # has broken (section="resultant"; set by BendingJoints._bending_joint), and so have the
+        # twist cells
         cut = 1
         if ti.static(self.axial_cuts):
             cut = self.row_cut[c, i]
@@ -368,29 +369,18 @@ class MembraneJoints:
                 fw += self.fdw[c, i - 1, j]
                 if ti.static(not self.beam):
                     fv += self.fdv[c, i - 1, j]
-        elif ti.static(interior):
-            fu = self.nax[c, i, j] - self.nax[c, i - 1, j]
-            fw = self.qax[c, i, j] - self.qax[c, i - 1, j]
-            if ti.static(not self.beam):
-                fv = self.nay[c, i, j] - self.nay[c, i, j - 1]
-                fw -= self.qay[c, i, j - 1]   # (the general path's order of the sums)
-                fw += self.qay[c, i, j]
-                hx = 0.5 * prm[INV_DX]
-                hy = 0.5 * prm[INV_DY]
-                for di, dj in ti.static(ti.ndrange(2, 2)):
-                    fu, fv, fw = self._cell_on_node(c, prm, i - 1 + di, j - 1 + dj, di, dj, hx, hy, fu, fv, fw)
-        else:
-            if i > 0:
+        else:   # each joint's stored forces, from the joints around the node
+            if ti.static(interior) or i > 0:
                 fu -= self.nax[c, i - 1, j]
                 fw -= self.qax[c, i - 1, j]
-            if i < self._nx(prm) - 1:
+            if ti.static(interior) or i < self._nx(prm) - 1:
                 fu += self.nax[c, i, j]
                 fw += self.qax[c, i, j]
             if ti.static(not self.beam):
-                if j > 0:
+                if ti.static(interior) or j > 0:
                     fv -= self.nay[c, i, j - 1]
                     fw -= self.qay[c, i, j - 1]
-                if j < self._ny(prm) - 1:
+                if ti.static(interior) or j < self._ny(prm) - 1:
                     fv += self.nay[c, i, j]
                     fw += self.qay[c, i, j]
                 hx = 0.5 * prm[INV_DX]
@@ -399,7 +389,8 @@ class MembraneJoints:
                 for di, dj in ti.static(ti.ndrange(2, 2)):
                     ci = i - 1 + di
                     cj = j - 1 + dj
-                    if 0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj and cj < self._ny(prm) - 1:
+                    if ti.static(interior) or (0 <= ci and ci < self._nx(prm) - 1 and 0 <= cj
+                                               and cj < self._ny(prm) - 1):
                         fu, fv, fw = self._cell_on_node(c, prm, ci, cj, di, dj, hx, hy, fu, fv, fw)
         return fw, fu, fv
 

@@ -202,7 +202,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 self.intact_t = node_field(ti.i32)   # 1 while the twist cell carries its moment
             self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
         if self.with_ball:
-            self.fc = node_field()                       # contact force on the node [N] (z)
+            if not self.gathered:   # (gathered: the contact adds its forces to fmw, fmu, fmv)
+                self.fc = node_field()                   # contact force on the node [N] (z)
             self.ball_x = ti.Vector.field(3, real)       # ball centre [m]
             self.ball_v = ti.Vector.field(3, real)       # ball velocity [m/s] at t_{n-1/2}
             self.ball_f = ti.Vector.field(3, real)       # contact force on the ball [N]
@@ -267,7 +268,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 # the elastic range of point q at RANGE q (forces.section; von Mises: forces.plane_section)
                 self.er = link_field(real, 2 * nd * (PLANE_RANGE if self.von_mises else RANGE))
                 self._section_fields += [self.ep, self.er]
-        if self.von_karman and self.with_ball:
+        if self.von_karman and self.with_ball and not self.gathered:
             self.fcu = node_field()
             if not self.beam:
                 self.fcv = node_field()
@@ -422,7 +423,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             if ti.static(self.axial_cuts):
                 if j == 0:
                     self.row_cut[c, i] = 0   # no joint of the row broken yet
-            if ti.static(self.with_ball):
+            if ti.static(self.with_ball and not self.gathered):
                 self.fc[c, i, j] = 0.0
                 if ti.static(self.von_karman):
                     self.fcu[c, i, j] = 0.0

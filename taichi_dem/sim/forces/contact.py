@@ -2,7 +2,8 @@
 
 The sphere of element (i, j) sits at (x_i, y_j, w) in small mode and at (x_i + u, y_j + v, w) with
 von Karman kinematics, where the force along the line of centres acts on all three displacements
-(fc, fcu, fcv) and on the ball.
+(fc, fcu, fcv; where the membrane forces are gathered, Program.gathered, it is added to those of the
+node, fmw, fmu, fmv, which the links' pass of the same step has just written) and on the ball.
 
 With failed_elements="vanish" (parameter VANISH) a failed element (element mode) no longer meets
 the ball: its sphere is skipped here and its mass point moves on freely. The contact energy it
@@ -106,11 +107,19 @@ class BallContact:
                 if 0 <= i and i < self._nx(prm) and 0 <= j and j < self._ny(prm):
                     hit, f, n, e = self._contact_at(c, prm, xb, i, j)
                     if hit == 1:
-                        self.fc[c, i, j] = -f * n[2]
-                        if ti.static(self.von_karman):   # along the line of centres, on u and v too
-                            self.fcu[c, i, j] = -f * n[0]
+                        if ti.static(self.gathered):
+                            # onto the membrane forces this step's links have just summed on the
+                            # node (the node update then reads no contact fields)
+                            self.fmw[c, i, j] += -f * n[2]
+                            self.fmu[c, i, j] += -f * n[0]
                             if ti.static(not self.beam):
-                                self.fcv[c, i, j] = -f * n[1]
+                                self.fmv[c, i, j] += -f * n[1]
+                        else:
+                            self.fc[c, i, j] = -f * n[2]
+                            if ti.static(self.von_karman):   # along the line of centres, on u and v too
+                                self.fcu[c, i, j] = -f * n[0]
+                                if ti.static(not self.beam):
+                                    self.fcv[c, i, j] = -f * n[1]
                         fb += f * n
                         if rec:
                             self.diag[c, CONTACT_E] += e

@@ -74,7 +74,7 @@ class EquivalentShear:
                 f -= s_y * prm[INV_DY]
                 f -= t
         if ti.static(mode != OPERATOR):
-            if ti.static(self.with_ball):
+            if ti.static(self.with_ball and not self.gathered):   # (gathered: in fmw, fmu, fmv)
                 f += self.fc[c, i, j]
                 self.fc[c, i, j] = 0.0
             if ti.static(not interior and self.load_slots > 0):
@@ -86,7 +86,7 @@ class EquivalentShear:
         if ti.static(self.von_karman and mode != OPERATOR):
             fw, fu, fv = self._membrane_forces(c, prm, i, j, interior)
             f += fw
-            if ti.static(self.with_ball):   # the contact force's in-plane components (3D contact)
+            if ti.static(self.with_ball and not self.gathered):   # the contact force's in-plane components (3D contact)
                 fu += self.fcu[c, i, j]
                 self.fcu[c, i, j] = 0.0
                 if ti.static(not self.beam):

@@ -97,9 +97,14 @@ def test_unknown_stepping_is_refused():
 
 
 # ---------------------------------------------------------------------------- against the SciPy baseline
-def _baseline_history(sb, plate, nu, edges, at, n_steps, stepping, force=1.0):
-    """(taichi_dem probe history at the automatic step, the baseline's at the same step and steps)."""
+def _baseline_history(sb, plate, nu, edges, at, n_steps, stepping, force=1.0, rel_dt=None):
+    """(taichi_dem probe history at the automatic step, or with rel_dt at (1 + rel_dt) times it,
+    the baseline's at the same step and steps)."""
     sim = td.Simulation(plate, loads=[td.PointLoad(at=at, force=force)], stepping=stepping)
+    if rel_dt is not None:
+        dt = sim.dt * (1.0 + rel_dt)
+        sim.close()
+        sim = td.Simulation(plate, loads=[td.PointLoad(at=at, force=force)], stepping=stepping, dt=dt)
     try:
         assert sim.stepping == stepping
         dt = sim.dt
@@ -119,19 +124,23 @@ def _baseline_history(sb, plate, nu, edges, at, n_steps, stepping, force=1.0):
 
 
 @pytest.mark.parametrize("stepping", ["fused", "per_step"])
-def test_both_paths_agree_with_the_scipy_baseline_to_4e_15_on_the_benchmark_plate(study, stepping):
-    """docs/speed.md (benchmark): "Both paths and the baseline agree to 4e-15": the benchmark's check, the
-    simply supported 21 x 21 plate under a centre step load, 40 steps at the automatic step (as
-    scenarios/benchmark.py runs it), every step of the history compared, relative to its peak.
-    The bound is 1e-14: the last digits depend on the summation order and on dt itself (the same
-    plate at 0.9 x the baseline's own critical step differs by 1.1e-14)."""
+def test_both_paths_agree_with_the_scipy_baseline_to_round_off_on_the_benchmark_plate(study, stepping):
+    """docs/speed.md (benchmark): both paths and the baseline agree to round-off: the benchmark's
+    check, the simply supported 21 x 21 plate under a centre step load, 40 steps, every step of
+    the history compared, relative to its peak; at the automatic step (as scenarios/benchmark.py
+    runs it) and at steps 1e-15 and 1e-7 away from it. The bound is 5e-14: the last digits depend
+    on the summation order and on the step's own last bits (measured: 6e-16 at the automatic step
+    of a fresh cache, 0.8-1.5e-14 at steps 1e-15 to 1e-7 away from it; the automatic step itself
+    moves by such amounts with the Lanczos estimate a process has cached, which made a bound of
+    1e-14 fail under pytest-xdist now and then)."""
     sb = study("scipy_baseline")
     SS = {e: "simply_supported" for e in ("x0", "x1", "y0", "y1")}
     plate = td.Plate(size=(0.12, 0.12), shape=(21, 21), thickness=0.006,
                      material=td.Material(young=71.6e9, density=2700.0), edges=SS)
-    w, ref = _baseline_history(sb, plate, 0.0, SS, (0.06, 0.06), 40, stepping)
-    assert np.max(np.abs(ref)) > 0
-    assert _close(w, ref) < 1e-14
+    for rel in (None, 1e-15, -1e-7):
+        w, ref = _baseline_history(sb, plate, 0.0, SS, (0.06, 0.06), 40, stepping, rel_dt=rel)
+        assert np.max(np.abs(ref)) > 0
+        assert _close(w, ref) < 5e-14, rel
 
 
 EDGES_NU = [

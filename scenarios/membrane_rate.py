@@ -75,6 +75,11 @@ def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
 DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json")}
 
 
+def _rate(x: float) -> str:
+    """A rate [M node-updates/s] to 3 significant digits (105, 38.8, 9.57)."""
+    return f"{x:.0f}" if x >= 99.95 else f"{x:#.3g}"
+
+
 def table(res, which="rate") -> list:
     """The speed page's table, M node-updates/s per grid and kinematics, from the JSON of this run
     and of the run before (``res`` = the two, as DATA names them)."""
@@ -88,9 +93,9 @@ def table(res, which="rate") -> list:
                                               ", one case" if r["cases"] == 1 else
                                               f", {r['cases']} cases in one ensemble")
         b = old.get((r["grid"], r["cases"]))
-        cells = [f"{r['small']['rate_Mnups']:#.3g}", f"{r['von_karman']['rate_Mnups']:#.3g}", f"{r['ratio']:.2f}",
-                 f"{r['resultant']['rate_Mnups']:#.3g}", f"{r['ratio_resultant']:.2f}"]
-        cells += ([f"{b['small']['rate_Mnups']:#.3g}", f"{b['resultant']['rate_Mnups']:#.3g}",
+        cells = [_rate(r['small']['rate_Mnups']), _rate(r['von_karman']['rate_Mnups']), f"{r['ratio']:.2f}",
+                 _rate(r['resultant']['rate_Mnups']), f"{r['ratio_resultant']:.2f}"]
+        cells += ([_rate(b['small']['rate_Mnups']), _rate(b['resultant']['rate_Mnups']),
                    f"{b['ratio_resultant']:.2f}"] if b else ["-", "-", "-"])
         rows.append(f"| {what} | " + " | ".join(cells) + " |")
     return rows

@@ -166,3 +166,33 @@ def test_whole_histories_agree_with_the_scipy_baseline_clamped_and_free_edges_nu
     assert np.max(np.abs(ref)) > 0
     assert _close(w, ref) < 1e-12
     assert _close(w[:41], ref[:41]) < 1e-13
+
+
+RECORDING = {"small mode, plastic": dict(kinematics="small"),
+             "von Karman, elastic": dict(kinematics="von_karman", plastic=False, breakable=False),
+             "von Karman, resultant links": dict(kinematics="von_karman", section="resultant"),
+             "von Karman, layered sections": dict(kinematics="von_karman")}
+
+
+@pytest.mark.parametrize("physics", list(RECORDING))
+def test_a_fused_step_does_not_depend_on_whether_it_records(physics):
+    """The fused stepping records a sample inside the step's own pass: the Table 1 impact (21 x 21,
+    60 us) with 2 samples and with 500 ends in the same state, bit for bit. (Otherwise a run split
+    by a checkpoint, which records at other steps, would not equal the run straight through: the
+    elastic von Karman plate's joints, compiled in two copies, one per value of the flag, were
+    rounded differently by fast math, 4e-12 of the velocities.)"""
+    from taichi_dem.studies.scenes.ball_impact import table1_case
+
+    snaps = []
+    for samples in (2, 500):
+        ens = td.Ensemble([table1_case(250.0, shape=(21, 21), **RECORDING[physics])], stepping="fused")
+        try:
+            ens.run(60e-6, samples=samples)
+            snaps.append(ens.snapshot(0))
+        finally:
+            ens.close()
+    a, b = snaps
+    assert np.max(np.abs(a["v"])) > 0
+    for key in ("w", "v", "u", "u_velocity", "v_inplane", "v_inplane_velocity"):
+        if key in a:
+            assert np.array_equal(a[key], b[key]), key

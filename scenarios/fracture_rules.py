@@ -28,6 +28,8 @@ paper's small deflections, and von Karman (membrane action) where affordable.
                                                             # V50 of the paper's rule, 40 scattered runs each
     python scenarios/fracture_rules.py --kinematics von_karman_resultant --grids 21 41 81 121 161
                                                             # von Karman with resultant links (strain rule)
+    python scenarios/fracture_rules.py --kinematics von_karman --grids 161 --rules strain --speeds 180 204
+                                                            # one fine grid, its first batch inside a known bracket
 
 Writes outputs/fracture_rules/fracture_rules.json (updated after every search; a rerun reuses the
 runs in runs.csv) and fracture_rules.png; --reference copies both to outputs/reference/.
@@ -140,7 +142,7 @@ def _at_limit(lim: dict, grid: int) -> dict:
             else float(r["broken_joints"]) * dx, "residual_speed": r.get("residual_speed")}
 
 
-def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6, rules=None) -> dict:
+def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6, rules=None, speeds=(50.0, 900.0)) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     g_cs = {kin: matched_toughness(21, kin) for kin in grids if set(RULES_OF[kin]) & {"toughness", "hinge"}}
     res = {"toughness_J_per_m2": g_cs, "tol": tol, "t_end": t_end, "max_t_end": 10 * t_end, "searches": []}
@@ -156,7 +158,7 @@ def run(grids: dict, tol: float, out: Path, t_end: float = 600e-6, rules=None) -
             for rule in (r for r in RULES_OF[kin] if rules is None or r in rules):
                 t0 = time.perf_counter()
                 try:
-                    lim = ballistic.limit(make_case, speeds=(50.0, 900.0), tol=tol, t_end=t_end, per_round=8,
+                    lim = ballistic.limit(make_case, speeds=tuple(speeds), tol=tol, t_end=t_end, per_round=8,
                                           out=out / "runs.csv", progress=False, grid=n, rule=rule, kinematics=kin,
                                           toughness=g_cs.get(kin, 0.0), safety=SAFETY[kin])
                 except ValueError as exc:   # a run of the search failed (e.g. it went unstable): say so
@@ -274,6 +276,9 @@ def main(argv=None):
     ap.add_argument("--v50-runs", type=int, default=40, help="scattered runs per V50 (default 40)")
     ap.add_argument("--rules", nargs="+", choices=RULES, help="only these rules (default: all of each kinematics)")
     ap.add_argument("--tol", type=float, default=1.0)
+    ap.add_argument("--speeds", type=float, nargs=2, default=(50.0, 900.0), metavar=("LO", "HI"),
+                    help="the search's first batch spans LO..HI m/s (default 50 900; a known bracket with a "
+                         "margin saves its first rounds on a fine grid; the batch checks both ends)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--tables", action="store_true", help="print the docs' tables from the JSON in --out and stop")
     ap.add_argument("--out", default=None, help="default outputs/fracture_rules (--quick: ..._quick)")
@@ -298,7 +303,7 @@ def main(argv=None):
             ap.error("--v50 needs --kinematics small, von_karman or von_karman_resultant")
         run_v50(a.v50, a.kinematics, a.v50_runs, Path(a.out), tol)
     else:
-        run(grids, tol, Path(a.out), rules=a.rules)
+        run(grids, tol, Path(a.out), rules=a.rules, speeds=a.speeds)
     if a.reference:
         from taichi_dem.studies.scenes._common import copy_to_reference
 

@@ -173,7 +173,15 @@ def xvfb_run():
         with open(lock_path, "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             try:
-                return subprocess.run(["xvfb-run", "-a", *map(str, args)], **kw)
+                for attempt in range(3):
+                    proc = subprocess.run(["xvfb-run", "-a", *map(str, args)], **kw)
+                    # pvbatch aborting as it creates its window (SIGABRT in CreateAWindow) is the X
+                    # server's, not the script's: seen once in a full suite run with the lock held
+                    # (another X client on the machine?); the same call then passes. Run it again.
+                    err = proc.stderr if isinstance(proc.stderr, str) else ""
+                    if not (proc.returncode == 134 and "CreateAWindow" in err):
+                        break
+                return proc
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
 

@@ -103,6 +103,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.pressure = S.pressure
         self.n_cols = S.load_slots + int(S.pressure)   # columns of the load table: point loads, pressure
         self.fused = S.stepping == "fused"
+        # the inner loops of the bending joints, twist cells and node update take the record flag
+        # at run time (one compiled copy) instead of a copy per value: where the two copies, compiled
+        # apart with fast math, were found to round differently (the elastic von Karman plate, von
+        # Mises plates), so that a fused step's result depended on whether it recorded and a run
+        # split by a checkpoint was not the run straight through (test_stepping_paths)
+        self.record_at_run_time = S.von_karman and (S.poisson or not (S.plastic or S.breakable))
         self.rec_len = int(np.clip(REC_BUDGET // (self.capacity * REC_WIDTH), 16, 1024))
         self._free = list(range(self.capacity))
         self._active = None

@@ -214,11 +214,7 @@ class BendingJoints:
                                         False, record, linear)
                 # inner nodes: no edge tests (LLVM vectorises this loop); a step that records
                 # takes a copy with the flag at run time, the others one without it
-                if ti.static(self.von_karman):
-                    # von Karman: one copy, the flag at run time (the two copies, compiled apart with
-                    # fast math, rounded the joints beside the membrane forces differently, and a
-                    # step's result then depended on whether it recorded: a run split by a
-                    # checkpoint differed from the run straight through in the last bits)
+                if ti.static(self.record_at_run_time):
                     acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, record, linear)
                 elif record == 0:
                     acc += self._bending_inner(c, prm, i, last, inv_dx, inv_dy, 0, linear)

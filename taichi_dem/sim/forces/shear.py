@@ -192,12 +192,7 @@ class EquivalentShear:
                 # inner nodes: no edge tests (LLVM vectorises this loop)
                 if ti.static(mode == DIAGNOSE):
                     acc += self._shear_inner(c, prm, i, last, mode, k, 1, 0)
-                elif ti.static(self.poisson and self.von_karman):
-                    # one copy for the steps that record and those that do not (rec at run time): the
-                    # Poisson cells' long sums of the membrane forces, compiled twice with fast math,
-                    # were rounded differently in the two copies, so that a step's result depended on
-                    # whether it recorded (a run split by a checkpoint, which records at other steps,
-                    # then differed from the run straight through in the last bits)
+                elif ti.static(self.record_at_run_time):   # (see Program.record_at_run_time)
                     acc += self._shear_inner(c, prm, i, last, mode, k, rec, 1)
                 else:
                     if fast == 1:

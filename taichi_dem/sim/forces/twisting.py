@@ -109,8 +109,7 @@ class TwistingJoints:
         else:
             # the row's first cell outside the loop over the others lets LLVM vectorise that loop
             e = self._twisting_joint_at(c, prm, i, 0, self._twist(c, i, 0), record, linear)
-            if ti.static(self.von_karman and not (self.plastic or self.breakable)):
-                # (the elastic von Karman plate: one copy, as its bending joints, BendingJoints._bending_row)
+            if ti.static(self.record_at_run_time):
                 e += self._twisting_cells(c, prm, i, record, linear)
             elif record == 0:   # the step that does not record: the flag at compile time
                 e += self._twisting_cells(c, prm, i, 0, linear)

@@ -277,6 +277,36 @@ def test_keyboard_interrupt_between_batches_then_rerun_completes_without_duplica
     assert len(stored) == len(rows) and len({s["row_key"] for s in stored}) == len(rows)
 
 
+class _StopsAtARerun(S.SyntheticEnsemble):
+    """Interrupted (KeyboardInterrupt) when asked to run a case at less than its 1 us step."""
+
+    def __init__(self, cases):
+        if any(c.dt < 1e-6 for c in cases):
+            raise KeyboardInterrupt
+        super().__init__(cases)
+
+
+def test_a_batch_stores_its_decided_rows_before_its_unstable_case_runs_again(tmp_path):
+    """998 m/s goes unstable in a batch of four: the other three rows are in the file before it
+    runs again at half its step, so a sweep interrupted there keeps them, and the rerun of the
+    sweep runs 998 m/s alone (at 1, 1/2 and 1/4 of its step) to the rows of a sweep straight through."""
+    rows = sweep.grid(speed=[200.0, 998.0, 300.0, 250.0])
+    S.SyntheticEnsemble.launched.clear()
+    straight = synthetic(rows, batch=4)
+    assert S.SyntheticEnsemble.launched == [4, 1, 1]
+    out = tmp_path / "runs.csv"
+    S.SyntheticEnsemble.launched.clear()
+    with pytest.raises(KeyboardInterrupt):
+        synthetic(rows, out=out, batch=4, ensemble=_StopsAtARerun)
+    assert S.SyntheticEnsemble.launched == [4]
+    assert sorted(float(r["speed"]) for r in csv_rows(out)) == [200.0, 250.0, 300.0]
+    S.SyntheticEnsemble.launched.clear()
+    got = synthetic(rows, out=out, batch=4)
+    assert S.SyntheticEnsemble.launched == [1, 1, 1]
+    assert got == straight and got[1]["step_halvings"] == 2 and got[1]["time_step"] == 2.5e-7
+    assert len(csv_rows(out)) == 4
+
+
 def test_a_killed_client_process_loses_at_most_its_batch_in_flight(tmp_path):
     out = tmp_path / "runs.csv"
     rows = sweep.grid(speed=SPEEDS)
@@ -408,7 +438,8 @@ def dask_client():
 
 
 def test_dask_and_local_sweeps_give_equal_rows(dask_client, tmp_path):
-    rows = sweep.grid(speed=SPEEDS + [-5.0])
+    # 998 m/s goes unstable in its batch and runs again on a worker as a task of its own, twice
+    rows = sweep.grid(speed=SPEEDS + [-5.0, 998.0])
     local = synthetic(rows, batch=3)
     dask = synthetic(rows, batch=3, executor="dask", scheduler=dask_client, out=tmp_path / "runs.csv")
     assert dask == local

@@ -20,13 +20,16 @@ Unstable runs: a case that goes unstable (an explicit step is estimated for the 
 a von Karman plate's cracked-out strip turned steep stiffens beyond it) drops out of its batch, whose
 other cases run on in their ensemble undisturbed, and runs again on its own from t = 0 at half its
 step, up to ``unstable_retries`` times (default 2); its row's ``step_halvings`` and
-``time_step`` say so, and only a case unstable at every step tried is a row with its error.
+``time_step`` say so, and only a case unstable at every step tried is a row with its error. The
+rerun is a batch of its own, run after the batch it left has delivered (and ``out`` has stored)
+the rows of its other cases, so a long rerun that is interrupted costs only itself.
 
 Resume: with ``out="runs.csv"`` every finished batch is appended to that CSV (one complete
 line per row, flushed and fsynced) under a key that hashes the row and ``t_end`` (and
 ``max_t_end`` when it is not the default). Running the same sweep with the same ``out`` again
 skips the rows already there, so an interrupted or killed sweep loses at most the batches in
-flight and a rerun completes it, every row once. A stored row still "embedded" at a time short of
+flight (a batch whose case went unstable has stored its other rows before that case runs again)
+and a rerun completes it, every row once. A stored row still "embedded" at a time short of
 ``max_t_end`` (a file written before runs were continued) runs again and replaces its line.
 
 Executors: ``executor="local"`` runs the batches one after another in this process;
@@ -471,8 +474,17 @@ def _resume(ensemble_cls, cases, checkpoint, key):
     return ens, results, float(extra["t"]), extra["todo"], extra.get("lost", [])
 
 
+class _Rerun:
+    """In a batch's results: a case that went unstable in the batch and is to run again as a batch
+    of its own (``halve``: at half its step; False: at its own step, the case was lost before the
+    batch resumed from a checkpoint and its error is not known)."""
+
+    def __init__(self, halve: bool):
+        self.halve = halve
+
+
 def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None, checkpoint=None,
-               every=None, key=None, halvings: int = 0) -> list:
+               every=None, key=None, halvings: int = 0, defer: bool = False) -> list:
     """Results (or the error of each failing case) for ``cases`` run as one ensemble to t_end,
     the cases still undecided there continued up to ``max_t_end`` (see :func:`_continue`; None:
     none is). A case that goes unstable in the batch drops out of it (the others run on) and is
@@ -481,7 +493,9 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
     checkpoint: a file the batch's state is saved to after each window (and every ``every`` s of
     simulated time up to t_end), from which a batch run again (its worker died) resumes.
     halvings: a case that goes unstable runs again from t = 0 with half its time step, up to this
-    many times (:func:`_with_half_step`); its Result's info["step_halvings"] counts them."""
+    many times (:func:`_with_half_step`); its Result's info["step_halvings"] counts them.
+    defer: a case of a batch of several that goes unstable (and may still be halved) is not run
+    again here; its result is a :class:`_Rerun` for the caller to run as a batch of its own."""
     from ..io.checkpoint import save
 
     ens = None
@@ -524,7 +538,12 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
     if checkpoint is not None and os.path.exists(checkpoint):
         os.remove(checkpoint)   # the batch is done: its records go to the caller
     for k, err in sorted(lost.items()):
-        if err is None:   # lost before a resume: its error is found again on its own
+        if defer and halvings > 0 and _with_half_step(cases[k]) is not None:
+            if len(cases) > 1:
+                log.info("case %d of a batch of %d went unstable (%s); the others ran on, it runs again on its "
+                         "own", k, len(cases), err)
+            results[k] = _Rerun(halve=err is not None)
+        elif err is None:   # lost before a resume: its error is found again on its own
             results[k] = _run_cases(ensemble_cls, [cases[k]], t_end, stop, samples, max_t_end, decides,
                                     halvings=halvings)[0]
         else:
@@ -562,23 +581,31 @@ def _with_half_step(case):
     return case.replace(dt=0.5 * case.dt)
 
 
-def batch_checkpoint(rows, t_end, max_t_end, samples, checkpoint_dir, checkpoint_every) -> tuple:
+def batch_checkpoint(rows, t_end, max_t_end, samples, checkpoint_dir, checkpoint_every,
+                     first_halving: int = 0) -> tuple:
     """(path, key) of the checkpoint of a batch of rows in ``checkpoint_dir``: the key hashes the
-    rows' keys, t_end, max_t_end, samples and the checkpoint interval."""
-    payload = json.dumps([[row_key(r, t_end, max_t_end) for r in rows], samples, checkpoint_every])
+    rows' keys, t_end, max_t_end, samples, the checkpoint interval and (where > 0) the halvings of
+    the step the batch starts at."""
+    key_rows = [row_key(r, t_end, max_t_end) for r in rows]
+    payload = json.dumps([key_rows, samples, checkpoint_every] + ([first_halving] if first_halving else []))
     key = hashlib.sha256(payload.encode()).hexdigest()
     return os.path.join(os.fspath(checkpoint_dir), f"batch-{key[:20]}.npz"), key
 
 
 def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ensemble=None,
               max_t_end=None, checkpoint_dir=None, checkpoint_every=None,
-              unstable_retries: int = UNSTABLE_RETRIES) -> list[dict]:
+              unstable_retries: int = UNSTABLE_RETRIES, first_halving: int = 0,
+              defer_unstable: bool = False) -> list[dict]:
     """Run one batch of rows as one ensemble to ``t_end``, the cases still undecided there
     continued up to ``max_t_end`` (None: 10 t_end; see :func:`run`); return the rows with their
     measures (or errors). This is the task a Dask worker runs, the continuation included; it
     needs nothing from the calling process. With ``checkpoint_dir`` the batch saves its state
     there (see :func:`run`) and, run again after its worker died, resumes from it. A case that
-    goes unstable runs again with half its step, up to ``unstable_retries`` times (see :func:`run`)."""
+    goes unstable runs again with half its step, up to ``unstable_retries`` times (see :func:`run`).
+    first_halving: the cases start at their step halved this many times (a rerun's batch; it
+    counts towards unstable_retries and step_halvings). defer_unstable: a case of the batch that
+    goes unstable is not run again here: its row is ``{**row, "_rerun": h}``, to be run as a batch
+    of its own with ``first_halving=h`` (what :func:`run` does, after storing the other rows)."""
     from ..model.case import Case
 
     if ensemble is None:
@@ -600,17 +627,28 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
             continue
         if not isinstance(case, Case):
             raise TypeError(f"make_case(**{row!r}) returned {case!r}; it must return a taichi_dem.Case")
+        for _ in range(first_halving):
+            case = _with_half_step(case)
         todo.append((i, case))
     if todo:
         checkpoint = key = None
         if checkpoint_dir is not None:
             os.makedirs(os.fspath(checkpoint_dir), exist_ok=True)
             checkpoint, key = batch_checkpoint([rows[i] for i, _ in todo], t_end, max_t_end, samples,
-                                               checkpoint_dir, checkpoint_every)
+                                               checkpoint_dir, checkpoint_every, first_halving)
         results = _run_cases(ensemble, [c for _, c in todo], t_end, stop, samples, max_t_end, decides,
-                             checkpoint, checkpoint_every, key, halvings=unstable_retries)
+                             checkpoint, checkpoint_every, key, halvings=unstable_retries - first_halving,
+                             defer=defer_unstable)
         for (i, case), res in zip(todo, results):
             row = rows[i]
+            if isinstance(res, _Rerun):
+                out[i] = {**row, "_rerun": first_halving + int(res.halve)}
+                continue
+            if first_halving:
+                if isinstance(res, BaseException):
+                    res.step_halvings = getattr(res, "step_halvings", 0) + first_halving
+                else:
+                    res.info["step_halvings"] = res.info.get("step_halvings", 0) + first_halving
             if isinstance(res, BaseException):
                 text = _error_text(res)
                 if getattr(res, "step_halvings", 0):
@@ -1056,23 +1094,53 @@ def _keyed(batch, got):
 
 def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries, max_t_end,
              checkpoint_dir=None, checkpoint_every=None, unstable_retries=UNSTABLE_RETRIES):
-    """Yield each finished batch's records (with "_key"), locally in order or from Dask as done."""
+    """Yield each finished batch's records (with "_key"), locally in order or from Dask as done. A
+    case that went unstable in its batch comes back marked "_rerun" (the other records of its
+    batch are yielded first) and runs again as a batch of its own, at half its step."""
     ckpt = None if checkpoint_dir is None else os.path.abspath(os.fspath(checkpoint_dir))
+
+    def args(rows, halving):
+        return (make_case, rows, t_end, measure, stop, samples, ensemble, max_t_end, ckpt, checkpoint_every,
+                unstable_retries, halving, True)
+
+    def split(b, got):
+        """(the batch's finished records, the reruns it asks for: (one-row batch, first halving))."""
+        done, again = [], []
+        for item, rec in zip(b, _keyed(b, got)):
+            if "_rerun" in rec:
+                again.append(([item], rec["_rerun"]))
+            else:
+                done.append(rec)
+        return done, again
+
     if client is None:
-        for b in batches:
-            yield _keyed(b, run_batch(make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
-                                      max_t_end, ckpt, checkpoint_every, unstable_retries))
+        queue = [(b, 0) for b in batches]
+        while queue:
+            b, halving = queue.pop(0)
+            done, again = split(b, run_batch(*args([r for _, r in b], halving)))
+            queue += again
+            if done:
+                yield done
         return
     import distributed
 
     futures = {}
-    for b in batches:
-        fut = client.submit(run_batch, make_case, [r for _, r in b], t_end, measure, stop, samples, ensemble,
-                            max_t_end, ckpt, checkpoint_every, unstable_retries, pure=False, retries=retries)
+
+    def submit(b, halving):
+        fut = client.submit(run_batch, *args([r for _, r in b], halving), pure=False, retries=retries)
         futures[fut] = b
+        return fut
+
+    for b in batches:
+        submit(b, 0)
+    ready = distributed.as_completed(list(futures))
     try:
-        for fut in distributed.as_completed(list(futures)):
-            yield _keyed(futures[fut], fut.result())
+        for fut in ready:
+            done, again = split(futures[fut], fut.result())
+            for b, halving in again:
+                ready.add(submit(b, halving))
+            if done:
+                yield done
     finally:
         pending = [f for f in futures if not f.done()]
         if pending:

@@ -307,6 +307,18 @@ def test_a_batch_stores_its_decided_rows_before_its_unstable_case_runs_again(tmp
     assert len(csv_rows(out)) == 4
 
 
+def test_the_cases_of_a_batch_that_go_unstable_run_again_together():
+    """998 and 999 m/s go unstable in a batch of four: they run again as one ensemble at half the
+    step (both unstable), again at a quarter (998 stable there, 999 not: the row with its error)."""
+    rows = sweep.grid(speed=[200.0, 998.0, 999.0, 300.0])
+    S.SyntheticEnsemble.launched.clear()
+    got = synthetic(rows, batch=4)
+    assert S.SyntheticEnsemble.launched == [4, 2, 2]
+    assert got[1]["error"] is None and got[1]["step_halvings"] == 2 and got[1]["time_step"] == 2.5e-7
+    assert got[2]["error"].endswith("at each of 2 halvings of it; this is the last)")
+    assert got[0]["step_halvings"] == got[3]["step_halvings"] == 0
+
+
 def test_a_killed_client_process_loses_at_most_its_batch_in_flight(tmp_path):
     out = tmp_path / "runs.csv"
     rows = sweep.grid(speed=SPEEDS)

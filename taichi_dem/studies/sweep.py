@@ -21,8 +21,9 @@ a von Karman plate's cracked-out strip turned steep stiffens beyond it) drops ou
 other cases run on in their ensemble undisturbed, and runs again on its own from t = 0 at half its
 step, up to ``unstable_retries`` times (default 2); its row's ``step_halvings`` and
 ``time_step`` say so, and only a case unstable at every step tried is a row with its error. The
-rerun is a batch of its own, run after the batch it left has delivered (and ``out`` has stored)
-the rows of its other cases, so a long rerun that is interrupted costs only itself.
+rerun is a batch of its own (with the other cases of its batch that went unstable), run after the
+batch it left has delivered (and ``out`` has stored) the rows of its other cases, so a long rerun
+that is interrupted costs only itself.
 
 Resume: with ``out="runs.csv"`` every finished batch is appended to that CSV (one complete
 line per row, flushed and fsynced) under a key that hashes the row and ``t_end`` (and
@@ -1096,7 +1097,8 @@ def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble
              checkpoint_dir=None, checkpoint_every=None, unstable_retries=UNSTABLE_RETRIES):
     """Yield each finished batch's records (with "_key"), locally in order or from Dask as done. A
     case that went unstable in its batch comes back marked "_rerun" (the other records of its
-    batch are yielded first) and runs again as a batch of its own, at half its step."""
+    batch are yielded first) and runs again in a batch of its own, at half its step, with the
+    others of its batch that did."""
     ckpt = None if checkpoint_dir is None else os.path.abspath(os.fspath(checkpoint_dir))
 
     def args(rows, halving):
@@ -1104,14 +1106,15 @@ def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble
                 unstable_retries, halving, True)
 
     def split(b, got):
-        """(the batch's finished records, the reruns it asks for: (one-row batch, first halving))."""
-        done, again = [], []
+        """(the batch's finished records, the reruns it asks for: (batch, first halving), one batch
+        per halving, so that the cases of a batch that went unstable run again together)."""
+        done, again = [], {}
         for item, rec in zip(b, _keyed(b, got)):
             if "_rerun" in rec:
-                again.append(([item], rec["_rerun"]))
+                again.setdefault(rec["_rerun"], []).append(item)
             else:
                 done.append(rec)
-        return done, again
+        return done, [(items, h) for h, items in sorted(again.items())]
 
     if client is None:
         queue = [(b, 0) for b in batches]

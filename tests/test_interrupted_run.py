@@ -215,6 +215,23 @@ def test_unstable_run_names_step_and_time_and_keeps_what_was_written(sim_factory
     assert (tmp_path / MARKER_NAME).exists()
 
 
+@pytest.mark.parametrize("ratio", [2.0, 5.0])
+def test_an_impact_that_shatters_the_plate_above_the_step_limit_is_stopped_not_returned(sim_factory, ratio):
+    """The Table 1 impact (plasticity, fracture, Hertz contact) at 2 and 5 x the critical step: the
+    growing modes break the joints before any value overflows (600-700 of 760 broken), so the run
+    would end with a plate in pieces and its ledger off by 24-35 % of its energy; the energy
+    balance check stops it within a few steps instead, and says why."""
+    from taichi_dem.studies.scenes.ball_impact import table1_case
+
+    case = table1_case(250.0, dt=None)
+    crit = sim_factory(case.plate, ball=case.ball).critical_dt
+    sim = sim_factory(case.plate, ball=case.ball, dt=ratio * crit, allow_unstable=True)
+    with pytest.raises(td.InstabilityError, match="the energy balance ran away") as info:
+        sim.run(200e-6, samples=200, progress=False)
+    assert info.value.step <= 10
+    assert f"{ratio:.4g} x the critical step" in str(info.value)
+
+
 def test_unstable_run_is_stopped_long_before_it_overflows(sim_factory, tmp_path):
     """Above the limit the leapfrog's modified energy is conserved on a linear plate even while w
     explodes, so the relative energy balance stays ~1e-16: the runaway check must look at the

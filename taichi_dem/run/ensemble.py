@@ -26,7 +26,13 @@ log = logging.getLogger("taichi_dem")
 # (scenarios/benchmark.py): a parallel loop costs 35-120 us to start there, so the serial loop won
 # up to 641 x 641 nodes.
 FUSED_MAX_NODES = 500_000
-RUNAWAY_ERROR = 0.5       # |energy_error| above this is treated as a runaway
+# |energy_error| above this is treated as a runaway. The error is the ledger's drift over the largest
+# energy seen, so a run that has made energy e from nothing shows e / (e + its energy): 0.1 is a run
+# that created a ninth of what it was given. Sound runs close to 5e-3 or better (the studies' data: the
+# impacts with fracture at the automatic step 1e-4 to 3e-3, the stiffest contact of the stability map
+# 5e-3); at 0.5 a von Karman impact on 161 x 161 points that had made about its own energy in a
+# strip turned steep ran on to a perforation with |energy_error| 0.496.
+RUNAWAY_ERROR = 0.1
 # stored (elastic + contact) energy above this many times the energy put in (initial energy + |external
 # work|) is a runaway too. Needed because the leapfrog conserves its modified energy exactly on a linear
 # model even when dt is above the limit (its kinetic part turns negative), so energy_error stays ~1e-16

@@ -218,7 +218,7 @@ def test_unstable_run_names_step_and_time_and_keeps_what_was_written(sim_factory
 @pytest.mark.parametrize("ratio", [2.0, 5.0])
 def test_an_impact_that_shatters_the_plate_above_the_step_limit_is_stopped_not_returned(sim_factory, ratio):
     """The Table 1 impact (plasticity, fracture, Hertz contact) at 2 and 5 x the critical step: the
-    growing modes break the joints before any value overflows (600-700 of 760 broken), so the run
+    growing modes break the joints before any value overflows (618 and 718 broken in 200 us), so the run
     would end with a plate in pieces and its ledger off by 24-35 % of its energy; the energy
     balance check stops it within a few steps instead, and says why."""
     from taichi_dem.studies.scenes.ball_impact import table1_case

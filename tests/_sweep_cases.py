@@ -53,6 +53,7 @@ class SyntheticEnsemble:
     DELAY = None
     DECIDE_T0 = None
     BLOW_AT = None
+    BLOW_AT_FULL_STEP = ()   # speeds that blow up at the tiny case's 1 us step, stable at half of it
 
     def __init__(self, cases):
         self.cases = list(cases)
@@ -73,6 +74,8 @@ class SyntheticEnsemble:
                 err = td.InstabilityError("synthetic blow-up at 999 m/s", step=10, time=1e-6)
             if v == 997.0 and self.BLOW_AT is not None and t_end > self.BLOW_AT:
                 err = td.InstabilityError(f"synthetic blow-up at 997 m/s past {self.BLOW_AT:g} s", step=10, time=t_end)
+            if any(abs(v - u) < 1e-9 for u in self.BLOW_AT_FULL_STEP) and c.dt > 0.5e-6 * (1.0 + 1e-12):
+                err = td.InstabilityError(f"synthetic blow-up at {v:g} m/s, dt = {c.dt:g} s", step=10, time=1e-6)
             if v == 998.0 and c.dt > 0.25e-6 * (1.0 + 1e-12):
                 err = td.InstabilityError(f"synthetic blow-up at 998 m/s, dt = {c.dt:g} s", step=10, time=1e-6)
             errors.append(err)

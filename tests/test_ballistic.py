@@ -1,6 +1,7 @@
 """taichi_dem.studies.ballistic: the limit by batched bisection (a synthetic step at a known speed, and a
 real tiny impact confirmed by single Simulations), V50 from seeded probit data, the study and its
 command line (on the synthetic ensemble)."""
+import csv
 import json
 
 import numpy as np
@@ -70,6 +71,36 @@ def test_limit_continues_undecided_runs_and_counts_those_still_undecided_at_the_
                              ensemble=S.LateSyntheticEnsemble, progress=False, max_t_end=30 * t_end)
     assert longer["bracket"][1] - longer["bracket"][0] < hi - lo
     assert "max_t_end = 0.003 s" in longer["note"]
+
+
+@pytest.mark.parametrize("unstable, rerun", [(260.0, False), (240.0, True)])
+def test_limit_runs_an_unstable_case_again_only_where_the_bracket_needs_it(tmp_path, unstable, rerun):
+    """tol 15 m/s: the coarse batch 100-400 m/s brackets V_BL = 237.3 in (200, 300), the round at
+    220, 240, 260, 280 m/s closes it to (220, 240). A case that goes unstable at its step there is
+    run again at half of it only where the others leave the bracket wider than 2 tol: at 260 m/s
+    they do not (it is left out, named in the note and not stored); at 240 m/s they do (its rerun
+    perforates and closes the bracket)."""
+    class Ens(S.SyntheticEnsemble):
+        BLOW_AT_FULL_STEP = (unstable,)
+
+    S.SyntheticEnsemble.launched.clear()
+    out = tmp_path / "runs.csv"
+    lim = ballistic.limit(S.synthetic_case, speeds=(100.0, 400.0), tol=15.0, t_end=1e-4, per_round=4,
+                          ensemble=Ens, progress=False, out=out)
+    assert lim["bracket"] == [220.0, 240.0] and lim["rounds"] == 1
+    assert S.SyntheticEnsemble.launched == ([4, 4, 1] if rerun else [4, 4])
+    stored = {float(r["speed [m/s]"]) for r in csv.DictReader(open(out))}
+    if rerun:
+        assert lim["not_rerun"] == [] and lim["note"] is None
+        again = next(r for r in lim["runs"] if r["speed"] == unstable)
+        assert again["step_halvings"] == 1 and again["outcome"] == "perforation"
+        assert unstable in stored
+    else:
+        assert [r["speed"] for r in lim["not_rerun"]] == [unstable]
+        assert sweep.NOT_RERUN in lim["not_rerun"][0]["error"]
+        assert unstable not in {r["speed"] for r in lim["runs"]} and unstable not in stored
+        assert "1 run(s) went unstable at their step and were not run again" in lim["note"]
+        assert "260.0 m/s" in lim["note"]
 
 
 def test_limit_refuses_a_bad_max_t_end_before_any_run():

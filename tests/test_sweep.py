@@ -375,6 +375,8 @@ def test_bad_inputs_are_refused_before_any_work(tmp_path):
         synthetic([{"tag": 1}], out=out)
     with pytest.raises(ValueError, match="rows is empty"):
         synthetic([], out=out)
+    with pytest.raises(TypeError, match="rerun_if must be callable or None, got True"):
+        synthetic([{"speed": 1.0}], out=out, rerun_if=True)
     with pytest.raises(ValueError, match=r"grid\(speed=\[\]\) is empty"):
         sweep.grid(speed=[])
     with pytest.raises(TypeError, match="needs a list"):

@@ -139,8 +139,12 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     bracket is at most 2 ``tol`` wide. Returns ``v_bl`` (the bracket's midpoint), ``bracket``
     (highest stopped speed, lowest perforating speed), ``runs`` (every sweep row, by speed),
     ``rounds``, the Recht-Ipson fit ``a``, ``p``, ``rms`` of the perforating runs (with v_bl
-    fixed), and ``note`` (None, or what limits the result: no perforation up to hi, perforation
-    already at lo, a stopped run above a perforating one, runs still undecided at max_t_end).
+    fixed), ``note`` (None, or what limits the result: no perforation up to hi, perforation
+    already at lo, a stopped run above a perforating one, runs still undecided at max_t_end, runs
+    not run again) and ``not_rerun``: the rows of runs that went unstable in a round whose other
+    runs had already narrowed the bracket to 2 ``tol``, so they were not run again at a smaller
+    step (their reruns are the slowest runs of a search: their speeds are nearest v_bl); they are
+    not stored in ``out``.
 
     t_end:     each run's first window [s]; a run still "embedded" there is continued from where
                it is (2, 4, 8 t_end, ...) until it is decided, up to ``max_t_end`` [s] (None: 10
@@ -170,15 +174,26 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
                 batch=per_round, progress=progress, samples=samples, ensemble=ensemble, max_t_end=cap,
                 checkpoint_dir=checkpoint_dir, unstable_retries=unstable_retries)
 
+    runs: list = []
+    skipped: list = []   # went unstable, not run again: the bracket was narrow enough without them
+
+    def rerun_if(rows_now):
+        """Are the reruns of this round's unstable cases needed, or is the bracket already at most
+        2 tol wide without them?"""
+        b = _bracket(runs + [r for r in rows_now if not r.get("error") and "outcome" in r], speed_key)
+        return not (b[0] is not None and b[1] is not None and b[1] - b[0] <= 2 * tol)
+
     def batch(vs):
         rows = [{**fixed_row, speed_key: float(v)} for v in vs]
-        got = sweep.run(make_case, rows, **opts)
+        got = sweep.run(make_case, rows, rerun_if=rerun_if, **opts)
+        skipped.extend(r for r in got if r.get("error") and sweep.NOT_RERUN in r["error"])
+        got = [r for r in got if not (r.get("error") and sweep.NOT_RERUN in r["error"])]
         bad = [r for r in got if r.get("error")]
         if bad:
             raise ValueError(f"the case at {speed_key} = {bad[0][speed_key]!r} failed: {bad[0]['error']}")
         return got
 
-    runs = batch(np.linspace(lo, hi, per_round))
+    runs += batch(np.linspace(lo, hi, per_round))
     rounds = 0
     b_lo, b_hi = _bracket(runs, speed_key)
     stuck = False
@@ -205,6 +220,10 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     if embedded:
         notes.append(f"{len(embedded)} run(s) undecided at the cap max_t_end = {cap:g} s, still embedded "
                      f"(at {_speeds(embedded)} m/s): a longer max_t_end decides them")
+    if skipped:
+        notes.append(f"{len(skipped)} run(s) went unstable at their step and were not run again at a smaller "
+                     f"one, the bracket being narrow enough without them (at "
+                     f"{_speeds([r[speed_key] for r in skipped])} m/s)")
     note = "; ".join(notes) or None
     above = [r[speed_key] for r in runs if r.get("outcome") == "stopped" and b_hi is not None and r[speed_key] > b_hi]
     if above:
@@ -212,7 +231,8 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
             f"not monotone: no perforation at {_speeds(above)} m/s, above the " \
             f"perforation at {b_hi:.1f} m/s"
     v_bl = 0.5 * (b_lo + b_hi) if b_lo is not None and b_hi is not None else None
-    out_d = {"v_bl": v_bl, "bracket": [b_lo, b_hi], "tol": tol, "rounds": rounds, "runs": runs, "note": note}
+    out_d = {"v_bl": v_bl, "bracket": [b_lo, b_hi], "tol": tol, "rounds": rounds, "runs": runs, "note": note,
+             "not_rerun": sorted(skipped, key=lambda r: r[speed_key])}
     if v_bl is not None:
         fit = recht_ipson([r[speed_key] for r in runs], [r.get("residual_speed", 0.0) or 0.0 for r in runs], v_bl)
     else:

@@ -88,6 +88,8 @@ MAX_T_END_FACTOR = 10.0
 #: a case that goes unstable is run again from t = 0 with half its time step, up to this many
 #: times by default (``unstable_retries``)
 UNSTABLE_RETRIES = 2
+#: in the error of a row whose case went unstable and was not run again because ``rerun_if`` said so
+NOT_RERUN = "not run again at a smaller step: rerun_if() was False"
 
 
 # ----------------------------------------------------------------------------------------- rows
@@ -478,10 +480,11 @@ def _resume(ensemble_cls, cases, checkpoint, key):
 class _Rerun:
     """In a batch's results: a case that went unstable in the batch and is to run again as a batch
     of its own (``halve``: at half its step; False: at its own step, the case was lost before the
-    batch resumed from a checkpoint and its error is not known)."""
+    batch resumed from a checkpoint and its error is not known); ``error``: its error's text."""
 
-    def __init__(self, halve: bool):
+    def __init__(self, halve: bool, error: Optional[str] = None):
         self.halve = halve
+        self.error = error
 
 
 def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decides=None, checkpoint=None,
@@ -543,7 +546,7 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
             if len(cases) > 1:
                 log.info("case %d of a batch of %d went unstable (%s); the others ran on, it runs again on its "
                          "own", k, len(cases), err)
-            results[k] = _Rerun(halve=err is not None)
+            results[k] = _Rerun(halve=err is not None, error=None if err is None else _error_text(err))
         elif err is None:   # lost before a resume: its error is found again on its own
             results[k] = _run_cases(ensemble_cls, [cases[k]], t_end, stop, samples, max_t_end, decides,
                                     halvings=halvings)[0]
@@ -605,7 +608,7 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
     goes unstable runs again with half its step, up to ``unstable_retries`` times (see :func:`run`).
     first_halving: the cases start at their step halved this many times (a rerun's batch; it
     counts towards unstable_retries and step_halvings). defer_unstable: a case of the batch that
-    goes unstable is not run again here: its row is ``{**row, "_rerun": h}``, to be run as a batch
+    goes unstable is not run again here: its row is ``{**row, "_rerun": h, "_error": text}``, to be run as a batch
     of its own with ``first_halving=h`` (what :func:`run` does, after storing the other rows)."""
     from ..model.case import Case
 
@@ -643,7 +646,8 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
         for (i, case), res in zip(todo, results):
             row = rows[i]
             if isinstance(res, _Rerun):
-                out[i] = {**row, "_rerun": first_halving + int(res.halve)}
+                out[i] = {**row, "_rerun": first_halving + int(res.halve),
+                          "_error": res.error or "InstabilityError: unstable in its batch"}
                 continue
             if first_halving:
                 if isinstance(res, BaseException):
@@ -949,7 +953,8 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
         batch: Optional[int] = None, progress=None, samples: Optional[int] = 200, ensemble=None,
         retries: int = 2, connect_timeout: float = CONNECT_TIMEOUT,
         max_t_end: Optional[float] = None, checkpoint_dir=None,
-        checkpoint_every: Optional[float] = None, unstable_retries: int = UNSTABLE_RETRIES) -> list[dict]:
+        checkpoint_every: Optional[float] = None, unstable_retries: int = UNSTABLE_RETRIES,
+        rerun_if: Optional[Callable] = None) -> list[dict]:
     """Run ``make_case(**row)`` for every row to ``t_end`` [s] (and on, up to ``max_t_end``, while
     undecided); return one dict per row, in order: the row, what ``measure(result, case)`` returns
     (default :func:`default_measure`) and ``"error"`` (None; or "ValueError: ..." for a row whose
@@ -992,6 +997,12 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
               strip of a von Karman plate turned to a steep slope, whose membrane stiffness grows
               with the slope squared) shows as a run that goes unstable, and a smaller step is
               the remedy. 0: no retry.
+    rerun_if: None, or ``rerun_if(rows) -> bool``, asked before the cases of a batch that went
+              unstable are run again, with the rows this call has so far (stored ones included,
+              without those cases): False skips their reruns, and their rows are returned with
+              the error and "not run again" in it, but not stored in ``out`` (a later sweep
+              that needs them runs them). What :func:`taichi_dem.ballistic.limit` uses to skip
+              reruns inside a bracket that is already narrow enough.
     """
     if not callable(make_case):
         raise TypeError(f"make_case must be a callable make_case(**row) -> taichi_dem.Case, got {make_case!r}")
@@ -1025,6 +1036,8 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
         if ensemble is not None and not (isinstance(ensemble, type) and issubclass(ensemble, Ensemble)):
             raise ValueError(f"checkpoint_dir needs ensemble=None or a subclass of taichi_dem.Ensemble (a "
                              f"checkpoint loads into one), got ensemble={ensemble!r}")
+    if rerun_if is not None and not callable(rerun_if):
+        raise TypeError(f"rerun_if must be callable or None, got {rerun_if!r}")
     if progress is not None and not isinstance(progress, bool) and not callable(progress):
         raise TypeError(f"progress must be None, True, False or a callable progress(done, total), got {progress!r}")
     if executor == "dask" and scheduler is None and _in_worker_import():
@@ -1061,12 +1074,20 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
             batches = [todo[i:i + batch] for i in range(0, len(todo), batch)]
             bar = _Bar(progress, n_unique, len(results))
             try:
+                def again(done):
+                    rows_now = [dict(r) for r in results.values()]
+                    rows_now += [{k: v for k, v in r.items() if k != "_key"} for r in done]
+                    return bool(rerun_if(rows_now))
+
                 for got in _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries,
-                                    cap, checkpoint_dir, checkpoint_every, unstable_retries):
-                    if file is not None:
-                        file.append(got, t_end)
+                                    cap, checkpoint_dir, checkpoint_every, unstable_retries,
+                                    None if rerun_if is None else again):
+                    keep = [r for r in got if not r.get("_transient")]
+                    if file is not None and keep:
+                        file.append(keep, t_end)
                     for rec in got:
                         k = rec.pop("_key")
+                        rec.pop("_transient", None)
                         results[k] = rec
                     bar.update(len(got))
             finally:
@@ -1094,11 +1115,13 @@ def _keyed(batch, got):
 
 
 def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble, retries, max_t_end,
-             checkpoint_dir=None, checkpoint_every=None, unstable_retries=UNSTABLE_RETRIES):
+             checkpoint_dir=None, checkpoint_every=None, unstable_retries=UNSTABLE_RETRIES, rerun_if=None):
     """Yield each finished batch's records (with "_key"), locally in order or from Dask as done. A
     case that went unstable in its batch comes back marked "_rerun" (the other records of its
     batch are yielded first) and runs again in a batch of its own, at half its step, with the
-    others of its batch that did."""
+    others of its batch that did; unless ``rerun_if(done)`` (called then, with the batch's
+    finished records) is False: then its record
+    is yielded with its error and ``"_transient": True`` (see :func:`run`)."""
     ckpt = None if checkpoint_dir is None else os.path.abspath(os.fspath(checkpoint_dir))
 
     def args(rows, halving):
@@ -1114,6 +1137,13 @@ def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble
                 again.setdefault(rec["_rerun"], []).append(item)
             else:
                 done.append(rec)
+        if again and rerun_if is not None and not rerun_if(done):
+            for h, items in again.items():
+                for k, row in items:
+                    rec = next(r for r in got if r.get("_key") == k)
+                    done.append({**row, "_key": k, "_transient": True,
+                                 "error": f"{rec['_error']} ({NOT_RERUN})"})
+            again = {}
         return done, [(items, h) for h, items in sorted(again.items())]
 
     if client is None:

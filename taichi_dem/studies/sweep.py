@@ -1001,7 +1001,7 @@ def run(make_case: Callable, rows, *, t_end: float, measure: Optional[Callable] 
               unstable are run again, with the rows this call has so far (stored ones included,
               without those cases): False skips their reruns, and their rows are returned with
               the error and "not run again" in it, but not stored in ``out`` (a later sweep
-              that needs them runs them). What :func:`taichi_dem.ballistic.limit` uses to skip
+              that needs them runs them). What :func:`taichi_dem.studies.ballistic.limit` uses to skip
               reruns inside a bracket that is already narrow enough.
     """
     if not callable(make_case):

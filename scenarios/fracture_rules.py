@@ -28,11 +28,15 @@ paper's small deflections, and von Karman (membrane action) where affordable.
                                                             # V50 of the paper's rule, 40 scattered runs each
     python scenarios/fracture_rules.py --kinematics von_karman_resultant --grids 21 41 81 121 161
                                                             # von Karman with resultant links (strain rule)
-    python scenarios/fracture_rules.py --kinematics von_karman --grids 161 --rules strain --speeds 180 204
-                                                            # one fine grid, its first batch inside a known bracket
+    python scenarios/fracture_rules.py --kinematics von_karman --grids 161 --rules strain --speeds 180 204 \
+        --start-from outputs/reference/fracture_rules.json
+                                                            # one fine grid, its first batch inside a known
+                                                            # bracket, added to the published searches
 
 Writes outputs/fracture_rules/fracture_rules.json (updated after every search; a rerun reuses the
 runs in runs.csv) and fracture_rules.png; --reference copies both to outputs/reference/.
+--start-from FILE: where --out has no fracture_rules.json yet, start from FILE's searches (the
+script does not overwrite a file it did not write, and says so before any run).
 """
 from __future__ import annotations
 
@@ -284,12 +288,33 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="default outputs/fracture_rules (--quick: ..._quick)")
     ap.add_argument("--reference", action="store_true",
                     help="also copy the picture and its JSON to outputs/reference/ (the docs')")
+    ap.add_argument("--start-from", default=None, metavar="FILE",
+                    help="where --out has no fracture_rules.json yet, start from this one's searches (e.g. "
+                         "outputs/reference/fracture_rules.json)")
     a = ap.parse_args(argv)
     a.out = a.out or ("outputs/fracture_rules_quick" if a.quick else "outputs/fracture_rules")
     if a.tables:
         res = json.loads((Path(a.out) / "fracture_rules.json").read_text())
         print("\n\n".join("\n".join(table(res, k)) for k in RULES_OF if any(e["kinematics"] == k for e in res["searches"])))
         return
+    out = Path(a.out)
+    from taichi_dem.io.export import register_output
+
+    earlier = None
+    if a.start_from is not None:
+        try:
+            earlier = json.loads(Path(a.start_from).read_text())
+        except (OSError, ValueError) as exc:
+            ap.error(f"--start-from {a.start_from}: cannot read it as the study's JSON ({exc})")
+        if not isinstance(earlier, dict) or not isinstance(earlier.get("searches"), list):
+            ap.error(f"--start-from {a.start_from}: not a fracture_rules.json (no list of searches)")
+    try:   # before any run: the files this run writes are its own (a copy put there is refused)
+        for name in ("fracture_rules.json", "fracture_rules.png"):
+            register_output(out, name)
+    except FileExistsError as exc:
+        ap.error(f"{exc} To build on earlier results, keep their JSON elsewhere and pass --start-from FILE.")
+    if earlier is not None and not (out / "fracture_rules.json").exists():
+        _write(out, earlier)
     td.init()
     if a.quick:
         grids, tol = {"small": [7, 9]}, 25.0

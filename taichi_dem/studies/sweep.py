@@ -498,8 +498,8 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
     simulated time up to t_end), from which a batch run again (its worker died) resumes.
     halvings: a case that goes unstable runs again from t = 0 with half its time step, up to this
     many times (:func:`_with_half_step`); its Result's info["step_halvings"] counts them.
-    defer: a case of a batch of several that goes unstable (and may still be halved) is not run
-    again here; its result is a :class:`_Rerun` for the caller to run as a batch of its own."""
+    defer: a case that goes unstable in the batch (and may still be halved) is not run again
+    here; its result is a :class:`_Rerun` for the caller to run in a batch of its own."""
     from ..io.checkpoint import save
 
     ens = None
@@ -544,8 +544,8 @@ def _run_cases(ensemble_cls, cases, t_end, stop, samples, max_t_end=None, decide
     for k, err in sorted(lost.items()):
         if defer and halvings > 0 and _with_half_step(cases[k]) is not None:
             if len(cases) > 1:
-                log.info("case %d of a batch of %d went unstable (%s); the others ran on, it runs again on its "
-                         "own", k, len(cases), err)
+                log.info("case %d of a batch of %d went unstable (%s); the others ran on, it runs again in a "
+                         "batch of its own", k, len(cases), err)
             results[k] = _Rerun(halve=err is not None, error=None if err is None else _error_text(err))
         elif err is None:   # lost before a resume: its error is found again on its own
             results[k] = _run_cases(ensemble_cls, [cases[k]], t_end, stop, samples, max_t_end, decides,
@@ -608,8 +608,9 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
     goes unstable runs again with half its step, up to ``unstable_retries`` times (see :func:`run`).
     first_halving: the cases start at their step halved this many times (a rerun's batch; it
     counts towards unstable_retries and step_halvings). defer_unstable: a case of the batch that
-    goes unstable is not run again here: its row is ``{**row, "_rerun": h, "_error": text}``, to be run as a batch
-    of its own with ``first_halving=h`` (what :func:`run` does, after storing the other rows)."""
+    goes unstable is not run again here: its row is ``{**row, "_rerun": h, "_error": text}``, to
+    be run in a batch of its own with ``first_halving=h`` (what :func:`run` does, after storing
+    the other rows)."""
     from ..model.case import Case
 
     if ensemble is None:

@@ -186,8 +186,9 @@ def limit(make_case: Callable, speeds=(50.0, 800.0), tol: float = 1.0, *, t_end:
     def batch(vs):
         rows = [{**fixed_row, speed_key: float(v)} for v in vs]
         got = sweep.run(make_case, rows, rerun_if=rerun_if, **opts)
-        skipped.extend(r for r in got if r.get("error") and sweep.NOT_RERUN in r["error"])
-        got = [r for r in got if not (r.get("error") and sweep.NOT_RERUN in r["error"])]
+        left_out = [sweep.NOT_RERUN in (r.get("error") or "") for r in got]
+        skipped.extend(r for r, x in zip(got, left_out) if x)
+        got = [r for r, x in zip(got, left_out) if not x]
         bad = [r for r in got if r.get("error")]
         if bad:
             raise ValueError(f"the case at {speed_key} = {bad[0][speed_key]!r} failed: {bad[0]['error']}")

@@ -568,10 +568,15 @@ def _unstable_again(ensemble_cls, case, failed, t_end, stop, samples, max_t_end,
         return failed
     log.info("a case went unstable (%s); running it again from t = 0 with half its time step", failed)
     got = _run_cases(ensemble_cls, [smaller], t_end, stop, samples, max_t_end, decides, halvings=halvings - 1)[0]
+    return _add_halvings(got, 1)
+
+
+def _add_halvings(got, n: int):
+    """``got`` (a Result, or a case's error) counting ``n`` more halvings of its step."""
     if isinstance(got, BaseException):
-        got.step_halvings = getattr(got, "step_halvings", 0) + 1
+        got.step_halvings = getattr(got, "step_halvings", 0) + n
     else:
-        got.info["step_halvings"] = got.info.get("step_halvings", 0) + 1
+        got.info["step_halvings"] = got.info.get("step_halvings", 0) + n
     return got
 
 
@@ -651,10 +656,7 @@ def run_batch(make_case, rows, t_end, measure=None, stop=None, samples=None, ens
                           "_error": res.error or "InstabilityError: unstable in its batch"}
                 continue
             if first_halving:
-                if isinstance(res, BaseException):
-                    res.step_halvings = getattr(res, "step_halvings", 0) + first_halving
-                else:
-                    res.info["step_halvings"] = res.info.get("step_halvings", 0) + first_halving
+                res = _add_halvings(res, first_halving)
             if isinstance(res, BaseException):
                 text = _error_text(res)
                 if getattr(res, "step_halvings", 0):
@@ -1132,18 +1134,16 @@ def _execute(client, batches, make_case, t_end, measure, stop, samples, ensemble
     def split(b, got):
         """(the batch's finished records, the reruns it asks for: (batch, first halving), one batch
         per halving, so that the cases of a batch that went unstable run again together)."""
-        done, again = [], {}
+        done, again, errors = [], {}, []
         for item, rec in zip(b, _keyed(b, got)):
             if "_rerun" in rec:
                 again.setdefault(rec["_rerun"], []).append(item)
+                errors.append((item, rec["_error"]))
             else:
                 done.append(rec)
         if again and rerun_if is not None and not rerun_if(done):
-            for h, items in again.items():
-                for k, row in items:
-                    rec = next(r for r in got if r.get("_key") == k)
-                    done.append({**row, "_key": k, "_transient": True,
-                                 "error": f"{rec['_error']} ({NOT_RERUN})"})
+            done += [{**row, "_key": k, "_transient": True, "error": f"{text} ({NOT_RERUN})"}
+                     for (k, row), text in errors]
             again = {}
         return done, [(items, h) for h, items in sorted(again.items())]
 

@@ -102,7 +102,10 @@ def limits(grids, tol, folder):
 
 
 #: the JSON of both parts (outputs/reference/ holds it for the docs' blocks, scenarios/study_pages.py)
-DATA = {"impact": "large_deflection.json", "limits": "large_deflection.json"}
+DATA = {"impact": "large_deflection.json", "limits": "large_deflection.json",
+        "ball_energy": "large_deflection.json",
+        # the page's reading of the fracture-rules study's von Karman grid study (the paper's strain rule)
+        "grid_study": "fracture_rules.json"}
 
 
 def table(res: dict, which: str) -> list:
@@ -110,6 +113,24 @@ def table(res: dict, which: str) -> list:
     from the study's JSON: ``which`` = "impact" (the 200 m/s runs side by side) or "limits" (v_bl
     per grid and kinematics)."""
     names = {"small": "small (paper's)", "von_karman": "von Karman"}
+    if which == "ball_energy":
+        e0 = {k: res["impact"][k]["ball_kinetic_energy"][0] for k in KINEMATICS}
+        if max(e0.values()) - min(e0.values()) > 1e-9 * max(e0.values()):
+            raise ValueError(f"the two kinematics' balls start with different energies: {e0}")
+        return [f"**Table 1 at 200 m/s on 21 x 21** (the ball brings {e0['small']:.0f} J), both kinematics side "
+                f"by side (part `impact`):"]
+    if which == "grid_study":
+        found = [e for e in res["searches"] if e["kinematics"] == "von_karman" and e["rule"] == "strain"
+                 and e.get("section") is None and 41 <= e["grid"] <= 121 and e["v_bl"] is not None]
+        v = {e["grid"]: e["v_bl"] for e in found}
+        safety = {e.get("safety") for e in found}
+        if not v or max(v.values()) >= 200.0 or len(safety) != 1:
+            raise ValueError(f"the von Karman grid study no longer stays below 200 m/s from 41 points on, at "
+                             f"one step safety: {v}, {safety}")
+        return [f"The grid study of the fracture rules ({{doc}}`fracture_rules`) carries the von Karman searches to "
+                f"{max(v)} points (at {safety.pop():g} of the critical step): from "
+                f"{min(v)} points on they stay within {min(v.values()):.0f}-{max(v.values()):.0f} m/s, below the "
+                f"paper's 200 m/s, at which the paper reports the ball through the plate."]
     if which == "impact":
         r = res["impact"]
 

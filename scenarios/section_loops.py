@@ -28,6 +28,22 @@ sys.path.insert(0, str(ROOT))
 E, S0, H, B = 71.6e9, 505e6, 0.006, 1.0     # Table 1's aluminium, per metre of width
 
 
+#: the theory page's block (docs/theory/large_deflections.md, scenarios/study_pages.py): the loops'
+#: plastic work, from the stored result of this script's main (it has no quick form: the quick
+#: result tests/test_study_mains.py stores and holds is the full one)
+DATA = {"plastic_work": "quick/section_loops.json"}
+
+
+def table(res, which="plastic_work") -> list:
+    """The theory page's reading of the loops: the plastic work of the three cycles in each reading."""
+    L = res["loops"]
+    layered, iso = L["layered_plastic_work_J_per_m2"], L["isotropic_plastic_work_J_per_m2"]
+    if not iso > layered > 0:
+        raise ValueError(f"the isotropic joint's loops are no longer the wider: {layered} vs {iso} J/m2")
+    return [f"Its loops are wider: the plastic work of the three growing cycles is {layered:.3g} J/m² for the "
+            f"section and {iso:.3g} J/m² for the isotropic joint, {100 * (iso / layered - 1):+.0f} %."]
+
+
 def loops(td):
     from taichi_dem.sim.forces.plasticity import moment_angle_path
     from taichi_dem.sim.forces.section import section_path

@@ -90,7 +90,14 @@ def provenance_lines(name: str, paths, loaded) -> list:
     """The provenance block's lines of the study ``name``: one per JSON file (``paths``, their
     ``loaded`` contents)."""
     lines = [f"What made the JSON that the blocks of `scenarios/{name}.py` on this page read:", ""]
-    return lines + [f"- `{path.relative_to(REFERENCE.parents[1]).as_posix()}`: {made_line(d)}." for path, d in zip(paths, loaded)]
+    def made(path, d):
+        if path.parent.name == "quick" and not (isinstance(d, dict) and d.get("provenance")):
+            return ("the script's result stored for tests/test_study_mains.py, which reruns the script and "
+                    "compares (stored without provenance)")
+        return made_line(d)
+
+    return lines + [f"- `{path.relative_to(REFERENCE.parents[1]).as_posix()}`: {made(path, d)}."
+                    for path, d in zip(paths, loaded)]
 
 
 def expected(name: str, which) -> str:

@@ -67,7 +67,7 @@ def test_every_study_on_a_page_shows_what_made_its_data(study):
 
 LINE = re.compile(r"^- `(?P<path>[^`]+)`: (?:made with taichi_dem (?P<version>\S+) \(Taichi (?P<taichi>\S+)\) at "
                   r"commit (?P<commit>\S+) on (?P<date>\d{4}-\d\d-\d\d)|(?P<before>made before provenance was "
-                  r"recorded))", re.M)
+                  r"recorded)|(?P<quick>the script's result stored for tests/test_study_mains.py))", re.M)
 
 
 def _lines_match_their_json(body):
@@ -76,8 +76,8 @@ def _lines_match_their_json(body):
     for m in lines:
         data = json.loads((ROOT / m["path"]).read_text(encoding="utf-8"))
         p = data.get("provenance")
-        if p is None:
-            assert m["before"], m.group()
+        if p is None:   # a quick result is stored without it (tests/test_study_mains.py's _untimed)
+            assert m["quick"] if m["path"].startswith("outputs/reference/quick/") else m["before"], m.group()
         else:
             assert (m["version"], m["taichi"], m["commit"]) == (p["version"], p["taichi"], p["commit"]), m.group()
             assert dt.datetime.fromisoformat(p["date"]).date().isoformat() == m["date"], m.group()

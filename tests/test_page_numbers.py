@@ -1,12 +1,20 @@
-"""The study pages' prose types no measured number: on docs/studies/material_laws.md and
-docs/studies/fracture_rules.md every number outside their data blocks (which
-tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size
-(a label of the study's data, e.g. "41 points", "21 x 21") or a phrase of the allow-list below,
-each with the reason it is typed: a model input, a name, or a number the page itself says is
+"""The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
+docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md)
+every number outside their data blocks (which tests/test_study_tables.py holds to the studies'
+JSON), code and $...$ math is a grid's size (a label of the study's data, e.g. "41 points", "21 x
+21") or a phrase of the allow-list below, each with the reason it is typed: a model input, a name,
+an equation number, arithmetic of stated inputs (checked here), a number a named test of the
+suite asserts (the reason names the test and its bound), or a number the page itself says is
 history or from a log that the committed data does not keep. Anything else fails, so a reading
 typed into the prose instead of being generated from the JSON (scenarios/study_pages.py --write)
-is found."""
+is found.
+
+Not covered: docs/changelog.md, which is history by nature (each entry the numbers of its day);
+numbers inside $...$ math (on these pages some readings are typed there, e.g. an error
+$8.8 \times 10^{-4}$; the check does not read math); and the pages not yet listed in ``ALLOWED``
+(docs/paraview.md, docs/materials.md, docs/stability.md, docs/studies/ballistic.md, the guides, ...)."""
 import json
+import math
 import re
 from pathlib import Path
 
@@ -50,12 +58,100 @@ ALLOWED = {
         "at 2.4 ms of simulated time after 21 min": "log: an earlier attempt's progress",
         "about 1.5 h": "log: the wall time of the search's three invocations",
     },
+    "docs/studies/large_deflection.md": {
+        "Table 1": "the paper's table of inputs: a name",
+        "at 200 m/s": "the impact part's ball speed (scenarios/large_deflection_study.py): an input",
+        "At 160 us": "the time of the snapshot the JSON keeps (yielded_160us): a label of the data",
+        "at 320 us": "the impact part's end time: an input",
+        "+-1 m/s": "the bisection's tolerance: an input",
+        "on 21 and 41 points": "the limits part's grids, with their time step: labels of the data",
+        "s on 81)": "the limits part's finest grid, with its time step: a label of the data",
+        "229.6 / 201.0 / 203.1 m/s": "historical note (labelled: before a cracked joint broke as a whole)",
+        "to 0.5 % in peak deflection": "tests/test_von_mises_plate.py asserts the peak deflections within 5e-3",
+        "0.75 % → 0.16 % from 11 to 21 points": "tests/test_von_mises_plate.py asserts the gaps < 9e-3 and < 2e-3 "
+                                               "(and a fall by 0.35x at least) on 11 x 11 and 21 x 21",
+    },
+    "docs/theory/large_deflections.md": {
+        # model inputs, names, equation numbers, test set-ups
+        "for up to 0.49": "the largest Poisson's ratio tests/test_von_karman_static.py runs (parametrised): an input",
+        "at t = 0": "a time: the start",
+        "over 8000 steps": "the run length of the ledger test: an input",
+        "over 40 000 steps": "the run length of the drift test: an input",
+        "(41 points, h/L = 0.02)": "the tests' beam: inputs",
+        "safety 0.9": "the automatic step's safety factor: a model constant",
+        "up to about 0.45": "derived from the safety: 1/0.81 = 1 + w_x^2 + eps covers |w_x| up to about 0.45-0.48",
+        "multiplied by 2.1 (slopes up to 1": "the impact margin of the critical-step estimate: a model constant",
+        "step is 0.62 of": "0.9 / sqrt(2.1), the two constants before it (checked below)",
+        "rtol = 1e-10": "the static solve's default tolerance: an input",
+        "default 100": "the static solve's default iteration cap: an input",
+        "are 0)": "identically zero on a beam: not a reading",
+        "(0 where there is none": "zero by definition where there is no joint",
+        "16 elastic-perfectly plastic fibres": "the section's fibre count: a model constant",
+        "at 16 fibres": "the section's fibre count: a model constant",
+        "Poisson's ratio 0": "the resultant links' only ratio: a model restriction",
+        "(41 x 3,": "a test's grid: a label",
+        "and (41)": "the beam test's finer grid: a label",
+        "At and 0.02": "the second small amplitude w/h of tests/test_von_karman_static.py: an input",
+        "at 1, at 2": "amplitudes A/h of tests/test_von_karman.py: inputs",
+        "over 12 periods": "the A/h = 3 run's length: an input",
+        "aluminium 6061-T6": "an alloy's name",
+        "64-bit": "a word size: a name",
+        "impact at 800 m/s": "the stability test's ball speed: an input",
+        "(0.9 critical_dt,": "the automatic step's safety factor: a model constant",
+        "eq. 12": "the paper's equation number",
+        "eq. 14": "the paper's equation number",
+        "eqs. 8-12": "the paper's equation numbers",
+        "Table 1": "the paper's table of inputs: a name",
+        # arithmetic of the stated inputs (checked by test_the_theory_page_s_derived_numbers_hold)
+        "within 0.1 %, 1/2.2": "dt_crit = dx / c / sin(39 pi / 80) on 41 points (0.08 % above dx / c; the closed "
+                               "form tests/test_von_karman.py::test_critical_step_covers_the_axial_waves asserts to "
+                               "1e-6), and the bending / axial step ratio it asserts to 2.2 +- 3 %",
+        "doubles at 40 /s and is 2.9 times the static one at 1000 /s": "Cowper-Symonds with D = 40.4 /s, q = 5",
+        "15 % for the steel": "x_r of the speed page's steel (scenarios/material_cost.py: 310 MPa, 200 GPa, D = 100 /s, q = 10, 0.33 us)",
+        "0.6 % for an aluminium alloy": "x_r of the Table 1 alloy (505 MPa, 70 GPa, D = 6500 /s, q = 4, 0.1 us)",
+        # numbers a test asserts (the test, and its bound)
+        "about 1.9": "Ritz's w_c/h of the sliding plate, which "
+                     "tests/test_von_karman_static.py::test_simply_supported_sliding_plate_under_pressure_converges_to_ritz "
+                     "asserts within 0.05 of 1.9",
+        "the 0.15 % by which": "the same test asserts the sliding plate stiffer by 0.05-0.45 %",
+        "stiffer to 1.2 %": "the same test asserts the DEM's difference to Ritz's within 2 %",
+        "Newton takes 5 iterations on the plate": "tests/test_von_karman_static.py asserts <= 6",
+        "8-9 on the beam": "tests/test_von_karman_static.py asserts <= 10",
+        "(required: 0.5 %)": "tests/test_von_karman.py's bound itself",
+        "beats by up to 3 %": "tests/test_von_karman.py (A/h = 3) asserts the amplitude within 5 %",
+        "0.14 % off over four periods and 0.64 % over twelve": "the same test asserts < 0.3 % and < 0.8 %",
+        "to 0.57 % of": "tests/test_section.py asserts < 0.7 %",
+        "within 0.2 %": "tests/test_section.py asserts M/Mp + (N/Np)^2 = 1 within 3e-3",
+        "within 1 % of": "tests/test_hardening.py asserts the bilinear section's moment to 1 % of M0",
+        "within 2 and of them": "tests/test_hardening.py asserts the series log and exp within 2 and |t| + 2 units",
+        "6.9 → 6.2 → 5.5 mm": "tests/test_hardening.py asserts these peaks to 0.1 mm",
+        "residual speed 581 m/s": "tests/test_von_karman_sections.py asserts 581.4 +- 4 m/s (the page's 577-585)",
+        "(tested: 577-585 m/s,": "that test's bound itself",
+        # the compile-cost paragraph: labelled history of how the kernels were restructured (no data kept)
+        "over ten minutes on a 7 x 7 grid": "history: a setting tried and not used",
+        "took 49 s to compile": "history: the operator kernel before the row was bound to a local",
+        "first, 3 s)": "history: after that change",
+        "took 1.7-2x as long": "history: a second copy of the stages, not kept",
+        "made it 2x slower again": "history: a third copy, not kept",
+        "10-20 % shorter": "history: the first results after the start kernel was removed",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
 
+#: the grid sizes (points a side) a page names as labels, where they are not a study's "searches"
+GRIDS = {
+    "docs/studies/large_deflection.md": lambda: {v["grid"] for v in json.loads(
+        (REFERENCE / "large_deflection.json").read_text())["limits"].values()},
+    # the grids of the tests the page quotes (tests/test_von_karman*.py): labels of their set-ups
+    "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
+}
+
+
 def grids(page: str) -> set:
     """The grid sizes of the study's data (points a side): on the page they are labels."""
+    if page in GRIDS:
+        return GRIDS[page]()
     name = Path(page).stem
     return {e["grid"] for e in json.loads((REFERENCE / f"{name}.json").read_text())["searches"]}
 
@@ -103,6 +199,19 @@ def test_a_number_typed_into_the_prose_is_found(study, tmp_path):
         forged.write_text(text[:i] + "The plate also rang at 123.4 m/s on 41 points.\n\n" + text[i:], encoding="utf-8")
         found, missing = typed_numbers(forged.read_text(encoding="utf-8"), block, allowed, grids(page))
         assert [n for n, _ in found] == ["123.4"] and not missing, (page, found, missing)
+
+
+def test_the_theory_page_s_derived_numbers_hold():
+    """The numbers docs/theory/large_deflections.md derives from the inputs it states are that
+    arithmetic (allow-listed above as derived)."""
+    assert round(0.9 / math.sqrt(2.1), 2) == 0.62
+    axial = 1 / math.sin(39 * math.pi / 80) - 1                  # 41 points: the axial chain's dt above dx / c
+    assert 0.0005 < axial < 0.001                                # "within 0.1 %"
+    cs = lambda r, d, q: 1 + (r / d) ** (1 / q)
+    assert round(cs(40.0, 40.4, 5.0), 1) == 2.0 and round(cs(1000.0, 40.4, 5.0), 1) == 2.9
+    x_r = lambda s0, e, dt, d, q: (1e-10 * s0 / (e * dt * d)) ** (1 / q)
+    assert round(100 * x_r(310e6, 200e9, 0.33e-6, 100.0, 10.0)) == 15     # scenarios/material_cost.py's STEEL
+    assert round(100 * x_r(505e6, 70e9, 0.1e-6, 6500.0, 4.0), 1) == 0.6
 
 
 def test_a_reading_whose_words_its_data_no_longer_bear_is_refused(study):

@@ -1,9 +1,10 @@
 """The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
-docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md)
-every number outside their data blocks (which tests/test_study_tables.py holds to the studies'
-JSON), code and $...$ math is a grid's size (a label of the study's data, e.g. "41 points", "21 x
-21") or a phrase of the allow-list below, each with the reason it is typed: a model input, a name,
-an equation number, arithmetic of stated inputs (checked here), a number a named test of the
+docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
+docs/paraview.md) every number outside their data blocks (which tests/test_study_tables.py holds
+to the studies' JSON), code and $...$ math is a grid's size (a label of the study's data, e.g.
+"41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
+each with the reason it is typed: a model input, a name, an equation number, a setting the page
+tells the reader to use, arithmetic of stated inputs (checked here), a number a named test of the
 suite asserts (the reason names the test and its bound), or a number the page itself says is
 history or from a log that the committed data does not keep. Anything else fails, so a reading
 typed into the prose instead of being generated from the JSON (scenarios/study_pages.py --write)
@@ -12,7 +13,7 @@ is found.
 Not covered: docs/changelog.md, which is history by nature (each entry the numbers of its day);
 numbers inside $...$ math (on these pages some readings are typed there, e.g. an error
 $8.8 \times 10^{-4}$; the check does not read math); and the pages not yet listed in ``ALLOWED``
-(docs/paraview.md, docs/materials.md, docs/stability.md, docs/studies/ballistic.md, the guides, ...)."""
+(docs/materials.md, docs/stability.md, docs/studies/ballistic.md, the guides, ...)."""
 import json
 import math
 import re
@@ -135,6 +136,39 @@ ALLOWED = {
         "made it 2x slower again": "history: a third copy, not kept",
         "10-20 % shorter": "history: the first results after the start kernel was removed",
     },
+    "docs/paraview.md": {
+        # times and settings of the scenes and of render_paraview.py: inputs
+        "0.00016 is 160 us": "the picture's time, as the time field shows it: an input of the rendering",
+        "at 160 us": "the picture's time: an input",
+        "t = 160 us": "the picture's time: an input",
+        "At 160 us": "the picture's time: an input",
+        "default 160e-6": "render_paraview.py's default time: an input",
+        "101 frames, every 4 us over 400 us": "ball_impact's defaults, frames = 100 over t_end = 400e-6 (checked below)",
+        "K + 1": "the frame count of frames = K: a formula",
+        "(ny-1)": "the cell index formula",
+        "y = ly/2": "the beam's line: a formula",
+        "Fig. 10": "the paper's figure number",
+        "eq. 14": "the paper's equation number",
+        "Table 1": "the paper's table of inputs: a name",
+        # the viewer's settings this page recommends: inputs a reader types into ParaView
+        "range 1e-4 to 0.3 rad": "a colour map range to set",
+        "the floor 1e-5": "a colour map floor to set",
+        "14 table values": "a colour map setting",
+        "between 0.5 and 2": "a threshold to set",
+        "between 0 and 0.5": "a threshold to set",
+        "( 0.5 to 1,": "a threshold to set",
+        "(1, 1, k)": "a scale vector to set",
+        "(0, 0, 1)": "a normal to set",
+        "k - 1": "the scale factor formula",
+        "(k = 10 helps)": "a scale to set",
+        "(k = 1e4 to 1e5)": "a scale to set",
+        # the scenes' sizes and loads: inputs
+        "on a 120 mm plate": "the Table 1 plate's size: an input",
+        "the 1 m beam": "the cantilever scene's length: an input",
+        "a 1 m plate": "the plate scene's size: an input",
+        "its 1 N load": "the plate scene's load: an input",
+        "ParaView 5.11": "a program's version: a name",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -145,7 +179,11 @@ GRIDS = {
         (REFERENCE / "large_deflection.json").read_text())["limits"].values()},
     # the grids of the tests the page quotes (tests/test_von_karman*.py): labels of their set-ups
     "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
+    "docs/paraview.md": lambda: {21},                # the Table 1 grid
 }
+#: bare numbers a page may type anywhere, and why: on the ParaView page the values of the 0/1 flag
+#: arrays and of the broken-joints count (0, 1 or 2) its tables and recipes describe
+VALUES = {"docs/paraview.md": {"0", "1", "2"}}
 
 
 def grids(page: str) -> set:
@@ -156,7 +194,7 @@ def grids(page: str) -> set:
     return {e["grid"] for e in json.loads((REFERENCE / f"{name}.json").read_text())["searches"]}
 
 
-def typed_numbers(text: str, block, allowed: dict, sizes: set):
+def typed_numbers(text: str, block, allowed: dict, sizes: set, values=frozenset()):
     """([(number, context)] the prose of ``text`` types, [allowed phrases not found]): the prose is
     the page outside its data blocks (``block``, the pattern of scenarios/study_pages.py), code
     fences, inline code, $...$ math, HTML comments and link targets."""
@@ -176,13 +214,15 @@ def typed_numbers(text: str, block, allowed: dict, sizes: set):
     ok = lambda m: " " if int(m.group(1)) in sizes else m.group()
     text = re.sub(r"\b(\d+) x \1\b", ok, text)
     text = re.sub(r"\b(\d+)(?= points?\b|-point\b)", ok, text)
-    return [(m.group(), text[max(0, m.start() - 40):m.end() + 20]) for m in NUMBER.finditer(text)], missing
+    return [(m.group(), text[max(0, m.start() - 40):m.end() + 20]) for m in NUMBER.finditer(text)
+            if m.group() not in values], missing
 
 
 def test_the_study_pages_type_no_measured_number_in_their_prose(study):
     block = study("study_pages").BLOCK
     for page, allowed in ALLOWED.items():
-        found, missing = typed_numbers((ROOT / page).read_text(encoding="utf-8"), block, allowed, grids(page))
+        found, missing = typed_numbers((ROOT / page).read_text(encoding="utf-8"), block, allowed, grids(page),
+                                      VALUES.get(page, ()))
         assert not found, f"{page}: numbers typed in the prose (generate them in a data block, or allow-list " \
                           f"them here with the reason):\n" + "\n".join(f"  {n!r} in ...{c}..." for n, c in found)
         assert not missing, f"{page}: allow-listed phrases no longer on the page (drop them here): {missing}"
@@ -194,10 +234,12 @@ def test_a_number_typed_into_the_prose_is_found(study, tmp_path):
     block = study("study_pages").BLOCK
     for page, allowed in ALLOWED.items():
         text = (ROOT / page).read_text(encoding="utf-8")
-        i = text.index("<!-- data:")
+        i = text.find("<!-- data:")
+        i = i if i >= 0 else text.index("\n\n") + 2          # a page without blocks: after its first paragraph
         forged = tmp_path / Path(page).name
-        forged.write_text(text[:i] + "The plate also rang at 123.4 m/s on 41 points.\n\n" + text[i:], encoding="utf-8")
-        found, missing = typed_numbers(forged.read_text(encoding="utf-8"), block, allowed, grids(page))
+        forged.write_text(text[:i] + f"The plate also rang at 123.4 m/s on {max(grids(page))} points.\n\n" + text[i:], encoding="utf-8")
+        found, missing = typed_numbers(forged.read_text(encoding="utf-8"), block, allowed, grids(page),
+                                        VALUES.get(page, ()))
         assert [n for n, _ in found] == ["123.4"] and not missing, (page, found, missing)
 
 
@@ -212,6 +254,17 @@ def test_the_theory_page_s_derived_numbers_hold():
     x_r = lambda s0, e, dt, d, q: (1e-10 * s0 / (e * dt * d)) ** (1 / q)
     assert round(100 * x_r(310e6, 200e9, 0.33e-6, 100.0, 10.0)) == 15     # scenarios/material_cost.py's STEEL
     assert round(100 * x_r(505e6, 70e9, 0.1e-6, 6500.0, 4.0), 1) == 0.6
+
+
+def test_the_paraview_page_s_frames_are_the_scene_s_defaults():
+    """docs/paraview.md's "101 frames, every 4 us over 400 us" is ball_impact's defaults."""
+    import inspect
+
+    from taichi_dem.studies.scenes import ball_impact
+
+    p = inspect.signature(ball_impact.run).parameters
+    frames, t_end = p["frames"].default, p["t_end"].default
+    assert (frames + 1, round(1e6 * t_end / frames, 9), round(1e6 * t_end, 9)) == (101, 4.0, 400.0)
 
 
 def test_a_reading_whose_words_its_data_no_longer_bear_is_refused(study):

@@ -1,7 +1,7 @@
 """The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
 docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
-docs/paraview.md) every number outside their data blocks (which tests/test_study_tables.py holds
-to the studies' JSON), code and $...$ math is a grid's size (a label of the study's data, e.g.
+docs/paraview.md, docs/stability.md) every number outside their data blocks (which
+tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a label of the study's data, e.g.
 "41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
 each with the reason it is typed: a model input, a name, an equation number, a setting the page
 tells the reader to use, arithmetic of stated inputs (checked here), a number a named test of the
@@ -13,7 +13,7 @@ is found.
 Not covered: docs/changelog.md, which is history by nature (each entry the numbers of its day);
 numbers inside $...$ math (on these pages some readings are typed there, e.g. an error
 $8.8 \times 10^{-4}$; the check does not read math); and the pages not yet listed in ``ALLOWED``
-(docs/materials.md, docs/stability.md, docs/studies/ballistic.md, the guides, ...)."""
+(docs/materials.md, docs/studies/ballistic.md, the guides, ...)."""
 import json
 import math
 import re
@@ -169,6 +169,48 @@ ALLOWED = {
         "its 1 N load": "the plate scene's load: an input",
         "ParaView 5.11": "a program's version: a name",
     },
+    "docs/stability.md": {
+        "the automatic step is 0.9 of it": "the automatic step's safety factor: a model constant",
+        "Table 1": "the paper's table of inputs: a name",
+        # read from the page and asserted exactly by the tests named on it
+        "at 2 and 5 x its critical step": "the two steps of tests/test_interrupted_run.py's shattering test: inputs",
+        "run to 200 us": "that test's run length: an input",
+        "breaks 618 and 718 joints": "tests/test_interrupted_run.py (the shattering test) reads these from the page "
+                                     "and asserts them exactly",
+        "off by up to 35 % and 24 % of its energy": "the same test, exactly (to the percent)",
+        "off by more than 10 % of": "ensemble.RUNAWAY_ERROR, which the same test asserts equal to it",
+        "stop within 5 steps": "the same test asserts the stop at step <= 5",
+        "lower by 2.1 % and 5.2 %": "tests/test_impact.py::test_the_table1_impact_keeps_its_outcome_at_the_automatic_"
+                                    "step reads them from the page and asserts them to 0.1 %",
+        "(0.9 critical,": "the automatic step's safety factor: a model constant",
+        "at 200 and 400 m/s (to 400 us)": "that test's speeds and run length: inputs",
+        "(1e-7 s)": "Table 1's time step: an input",
+        "3 x 3 clamped plate (one free node, 3.5 steps per period) ratchets at 0.9, dissipating 19 times the "
+        "converged plastic work in 200 steps":
+            "tests/test_properties.py::test_the_stability_page_states_how_far_the_single_node_plate_ratchets reads "
+            "3.5 and 19 from the page and asserts them (to 0.1 and to the integer); 3 x 3, 0.9, 200: its inputs",
+        "safety = 0.3": "the remedy's safety factor: an input (tests/test_properties.py)",
+        "slopes up to 1 (its": "the impact margin's slope bound: a model constant",
+        "times 2.1,": "ensemble.VK_IMPACT_STIFFENING, which tests/test_von_karman_sections.py reads from the page",
+        "the default 0.9 is 0.62 of the step at rest. On 21 x 21 at 231 m/s, to 600 us, the largest ledger error is "
+        "0.46 % at 0.9 of the step at rest, 0.25 % at 0.7, 0.23 % at the default 0.62, 0.13 % at 0.5 and 0.044 % at "
+        "0.3, every run perforating with the same 34 broken joints and a plastic work of 164-174 J":
+            "tests/test_von_karman_sections.py::test_the_impact_with_membrane_action_against_the_step_at_rest reads "
+            "these from the page and asserts each to its digits (0.9 ... 0.3, 21 x 21, 231 m/s, 600 us: its inputs)",
+        "(residual speed 51 m/s)": "tests/test_von_karman_sections.py asserts 46-56 m/s for that steel run",
+        "(tested to 1 ms,": "that test's run length: an input",
+        # the labelled history of the punched-out plugs (before a cracked joint broke as a whole; not rerun)
+        "A run on 61 x 61 at 198 m/s once ran away": "history: a run on code before the fix",
+        "at 846 us": "history: when it ran away",
+        "at 267 m/s at 1.7 ms": "history: the steel run's stop on that code",
+        "at slopes of 3-4": "history: what was seen in that run",
+        "(the ledger's error, 0.5, is": "history: that run's ledger",
+        "the slopes up to 1 that the step covers": "the impact margin's slope bound: a model constant",
+        "period-2-step oscillation": "the oscillation's name (it alternates every step)",
+        "searches on 61 x 61": "a grid: a label",
+        "(a first-order gain of 4 % here, which this design removed)": "history: the naive release, not kept",
+        "a V50 set of 40": "the V50 set's size: an input",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -180,6 +222,7 @@ GRIDS = {
     # the grids of the tests the page quotes (tests/test_von_karman*.py): labels of their set-ups
     "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
     "docs/paraview.md": lambda: {21},                # the Table 1 grid
+    "docs/stability.md": lambda: {21},               # the map's grid (stability_map.json keeps no grid list)
 }
 #: bare numbers a page may type anywhere, and why: on the ParaView page the values of the 0/1 flag
 #: arrays and of the broken-joints count (0, 1 or 2) its tables and recipes describe

@@ -59,9 +59,62 @@ def impact_run(speed, dt, n, t_end=T_END):
     return impact_runs([(speed, dt, n)], t_end)[0]
 
 
-def table(res: dict, which: str) -> list:
+#: the JSON of each data block of the study page (scenarios/study_pages.py): the findings also
+#: read the large-deflection study's small-mode limits on 21 and 41 points
+DATA = {"time_step": "impact_convergence.json", "grid": "impact_convergence.json",
+        "findings": ("impact_convergence.json", "large_deflection.json")}
+
+
+def _findings(res, limits) -> list:
+    """The page's two findings in words, from the study's JSON (``res``) and the large-deflection
+    study's (``limits``); a rerun whose data no longer bear the words stops the rewrite."""
+    ts, grid = res["time_step"], res["grid"]
+    speeds = sorted({r["speed"] for r in ts})
+    lo, hi = speeds[0], speeds[-1]
+    by = lambda rows, v: [r for r in rows if r["speed"] == v]
+    for v in speeds:
+        rs = by(ts, v)
+        if len({r["outcome"] for r in rs}) != 1 or len({r["broken_joints"] for r in rs}) != 1:
+            raise ValueError(f"halving the step changes the outcome or the broken joints at {v} m/s")
+    wp = [abs(r["plastic_work"] / by(ts, r["speed"])[0]["plastic_work"] - 1) for r in ts]
+    vz_lo = sorted({f"{r['final_ball_vz']:+.1f}" for r in by(ts, lo)})
+    res_hi = sorted(r["residual_speed"] for r in by(ts, hi))
+    if {r["outcome"] for r in by(grid, lo)} != {"stopped"} or {r["outcome"] for r in by(grid, hi)} != {"perforation"}:
+        raise ValueError("the grid study's outcomes are no longer stopped at the lower speed, through at the higher")
+    g_hi = sorted(by(grid, hi), key=lambda r: r["points"])
+    pts = [r["points"] for r in sorted(grid, key=lambda r: r["points"])]
+    v = {n: limits["limits"][f"small/{n}"]["v_bl"] for n in (21, 41)}
+    if not all(250.0 < x < 300.0 for x in v.values()):
+        raise ValueError(f"the small-mode limits on 21 and 41 points left 250-300 m/s: {v}")
+    fmt = lambda x: f"{x:.1f}"
+    residuals = ", ".join(f"{r['residual_speed']:.0f}" for r in g_hi)
+    grids = ", ".join(str(r["points"]) for r in g_hi)
+    return [
+        f"- **Time step: converged at the paper's {('%g' % ts[0]['dt']).replace('e-0', 'e-')} s.** Halving it twice leaves the outcome, the "
+        f"ball's final speed ({' to '.join(vz_lo)} m/s at {lo:.0f} m/s, {fmt(res_hi[0])}-{fmt(res_hi[-1])} m/s "
+        f"residual at {hi:.0f} m/s), the set of broken joints and the plastic work (within "
+        f"{100 * max(wp):.1g} %) unchanged; the ledger's closure drops as $\\Delta t^2$. `tests/test_impact.py` "
+        f"checks this.",
+        f"- **Grid: the outcome holds, the amounts do not converge.** At {lo:.0f} m/s the ball is stopped on every "
+        f"grid from {pts[0]} x {pts[0]} to {pts[-1]} x {pts[-1]}; at {hi:.0f} m/s it goes through on every grid. "
+        f"But the residual speed at {hi:.0f} m/s ({residuals} m/s on "
+        f"{grids} points), the plastic work ({g_hi[0]['plastic_work']:.0f} to "
+        f"{g_hi[-1]['plastic_work']:.0f} J) and the number of broken joints ({g_hi[0]['broken_joints']:.0f} to "
+        f"{g_hi[-1]['broken_joints']:.0f}) move with the grid: fracture localises in the row of joints it starts "
+        f"in, whose size is the spacing, and the element spheres the ball touches shrink with it. This is the "
+        f"paper's model as it stands (a strain criterion without a length scale); compare impact results only "
+        f"between runs on the same grid, and treat perforation/no-perforation as the robust answer. The "
+        f"ballistic limit holds its bracket as well: the large-deflection study's searches in small mode "
+        f"({{doc}}`large_deflection`) put it at {v[21]:.1f} m/s on 21 x 21 and {v[41]:.1f} m/s on 41 x 41, both "
+        f"between 250 and 300 m/s."]
+
+
+def table(res, which: str) -> list:
     """The study page's table (docs/studies/time_step_and_grid.md, a data block) as Markdown lines,
-    from the study's JSON: ``which`` = "time_step" or "grid", one row per run."""
+    from the study's JSON: ``which`` = "time_step" or "grid", one row per run; "findings": the
+    page's readings in words (``res`` = this study's JSON and the large-deflection study's)."""
+    if which == "findings":
+        return _findings(*res)
     head = ("| speed [m/s] | points a side | dt [s] | outcome | ball v_z at 400 us [m/s] | broken joints "
             "| plastic work [J] | fracture energy [J] | ledger |")
     rows = [head, "|---" * 9 + "|"]

@@ -1,8 +1,8 @@
 """The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
 docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
-docs/paraview.md, docs/stability.md) every number outside their data blocks (which
-tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a label of the study's data, e.g.
-"41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
+docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md) every number outside their data blocks (which
+tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a
+label of the study's data, e.g. "41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
 each with the reason it is typed: a model input, a name, an equation number, a setting the page
 tells the reader to use, arithmetic of stated inputs (checked here), a number a named test of the
 suite asserts (the reason names the test and its bound), or a number the page itself says is
@@ -211,6 +211,10 @@ ALLOWED = {
         "(a first-order gain of 4 % here, which this design removed)": "history: the naive release, not kept",
         "a V50 set of 40": "the V50 set's size: an input",
     },
+    "docs/studies/time_step_and_grid.md": {
+        "Table 1": "the paper's table of inputs: a name",
+        "at 200 and 400 m/s": "the study's two ball speeds (scenarios/impact_convergence.py): inputs",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -222,7 +226,9 @@ GRIDS = {
     # the grids of the tests the page quotes (tests/test_von_karman*.py): labels of their set-ups
     "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
     "docs/paraview.md": lambda: {21},                # the Table 1 grid
-    "docs/stability.md": lambda: {21},               # the map's grid (stability_map.json keeps no grid list)
+    "docs/stability.md": lambda: {21},
+    "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
+        (REFERENCE / "impact_convergence.json").read_text())[part]},               # the map's grid (stability_map.json keeps no grid list)
 }
 #: bare numbers a page may type anywhere, and why: on the ParaView page the values of the 0/1 flag
 #: arrays and of the broken-joints count (0, 1 or 2) its tables and recipes describe

@@ -1,6 +1,6 @@
 """The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
 docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
-docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md) every number outside their data blocks (which
+docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md, docs/speed.md) every number outside their data blocks (which
 tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a
 label of the study's data, e.g. "41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
 each with the reason it is typed: a model input, a name, an equation number, a setting the page
@@ -215,6 +215,16 @@ ALLOWED = {
         "Table 1": "the paper's table of inputs: a name",
         "at 200 and 400 m/s": "the study's two ball speeds (scenarios/impact_convergence.py): inputs",
     },
+    "docs/speed.md": {
+        "a shared 2-core VM": "the machine: a name",
+        "Taichi 1.7.4": "a program's version: a name",
+        "Taichi 1.7": "a program's version: a name",
+        "Table 1": "the paper's table of inputs: a name",
+        "At 21 x 21 a run of the user's path is 20 000 steps of 441 nodes with 1001 samples":
+            "the benchmark's user-path scene (scenarios/benchmark.py): inputs (441 = 21 x 21)",
+        "11 to 161 points a side": "the accuracy study's grids: labels",
+        "at 200 samples": "the diagnostics' sample count: an input",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -227,6 +237,7 @@ GRIDS = {
     "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
     "docs/paraview.md": lambda: {21},                # the Table 1 grid
     "docs/stability.md": lambda: {21},
+    "docs/speed.md": lambda: {21},
     "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
         (REFERENCE / "impact_convergence.json").read_text())[part]},               # the map's grid (stability_map.json keeps no grid list)
 }

@@ -1,6 +1,6 @@
 """The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
 docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
-docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md, docs/speed.md) every number outside their data blocks (which
+docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md, docs/speed.md, docs/guides/ballistic_limit.md) every number outside their data blocks (which
 tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a
 label of the study's data, e.g. "41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
 each with the reason it is typed: a model input, a name, an equation number, a setting the page
@@ -225,6 +225,11 @@ ALLOWED = {
         "11 to 161 points a side": "the accuracy study's grids: labels",
         "at 200 samples": "the diagnostics' sample count: an input",
     },
+    "docs/guides/ballistic_limit.md": {
+        "from 50 to 800 m/s": "the sweep's speeds: inputs",
+        "(0 when it is stopped)": "zero by definition",
+        "narrow each to 2 m/s": "the bisection's width, 2 x --tol 1: an input",
+    },
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -238,6 +243,7 @@ GRIDS = {
     "docs/paraview.md": lambda: {21},                # the Table 1 grid
     "docs/stability.md": lambda: {21},
     "docs/speed.md": lambda: {21},
+    "docs/guides/ballistic_limit.md": lambda: {21},
     "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
         (REFERENCE / "impact_convergence.json").read_text())[part]},               # the map's grid (stability_map.json keeps no grid list)
 }

@@ -31,7 +31,8 @@ def test_the_study_pages_hold_their_numbers_in_data_blocks(study):
                         ("material_laws", "findings"), ("material_laws", "von_mises_findings"),
                         ("fracture_rules", "findings"), ("fracture_rules", "search_161"),
                         ("large_deflection_study", "ball_energy"), ("large_deflection_study", "grid_study"),
-                        ("section_loops", "plastic_work"), ("impact_convergence", "findings")):
+                        ("section_loops", "plastic_work"), ("impact_convergence", "findings"),
+                        ("ballistic_limit", "findings")):
         assert (name, which) in found, (name, which)
     sp = study("study_pages")
     for _, name, which in _blocks(study):

@@ -11,12 +11,13 @@ perforating speeds near the limit.)
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from . import _common as C
-from .ball_impact import table1_case
+from .ball_impact import TABLE1, table1_case
 from ..._checks import require_real
 from ...backend import init
 from ...io.export import write_json
@@ -174,10 +175,60 @@ def chart(rows, fits, options, speeds, folder):
     return C.save_figure(fig, folder, "ballistic_limit.png")
 
 
+def _findings(s: dict) -> list:
+    """The guide's reading of the table in words; data that no longer bear its words stop the
+    rewrite (scenarios/study_pages.py)."""
+    fits = s["fits"]
+    v = {k: f["v_bl"] for k, f in fits.items()}
+    if any(x is None for x in v.values()):
+        raise ValueError(f"an option found no ballistic limit: {v}")
+    perforated_at_200 = [k for k in fits if any(r["speed"] <= 200.0 and r["residual_speed"] > 0 for r in s["runs"]
+                                                 if f"{r['fracture_mode']}/{r['contact_law']}" == k)]
+    if perforated_at_200 or min(v.values()) <= 200.0:
+        raise ValueError(f"an option perforates at 200 m/s or below: {perforated_at_200}, {v}")
+    modes = sorted({k.split("/")[0] for k in v})
+    laws = sorted({k.split("/")[1] for k in v})
+    d_mode = min(abs(v[f"{modes[0]}/{law}"] - v[f"{modes[1]}/{law}"]) for law in laws)
+    d_law = max(abs(v[f"{mode}/{laws[0]}"] - v[f"{mode}/{laws[1]}"]) for mode in modes)
+    if not d_mode > d_law:
+        raise ValueError(f"the fracture choice no longer moves v_bl most: {v}")
+    nx, ny = TABLE1["shape"]        # the scene's plate (its JSON keeps no grid)
+    lo, hi = 5 * math.floor(min(v.values()) / 5), 5 * math.ceil(max(v.values()) / 5)   # to 5 m/s
+    return [f"No option perforates at the paper's 200 m/s: the ballistic limit of this {nx} x "
+            f"{ny} model lies between {lo} and {hi} m/s depending "
+            f"on the choices, the fracture choice moving it most (joint-wise fracture opens a hole with less "
+            f"plastic work than failing whole elements: the last column). The bisection gives this model's limit "
+            f"to within {s['tol']:g} m/s; the ballistic study's own search on the same plate "
+            f"({{doc}}`../studies/ballistic`) brackets the same limits (a test holds the default option's two "
+            f"brackets to overlap); how the limit moves with the grid and with each reading of the paper is that "
+            f"study's subject."]
+
+
+def _sweep_fit(s: dict) -> list:
+    """Why v_bl is bisected, not fitted to the sweep: the default option's free Recht-Ipson fit to
+    the sweep's runs (round 0) against the bisected limit."""
+    key = "joint/hertz"
+    sweep = [r for r in s["runs"] if r["round"] == 0 and f"{r['fracture_mode']}/{r['contact_law']}" == key]
+    free = recht_ipson_fit([r["speed"] for r in sweep], [r["residual_speed"] for r in sweep])
+    v_bl = s["fits"][key]["v_bl"]
+    off = round(free["v_bl"] - v_bl)
+    near = sorted(r["speed"] for r in sweep if r["residual_speed"] > 0 and r["speed"] - v_bl <= 100.0)
+    if off <= 0 or not near:
+        raise ValueError(f"the free fit no longer lands above the bisected limit: {free['v_bl']} vs {v_bl}")
+    return [f"(Fitting v_bl itself to the coarse sweep put it {off} m/s above the bisected limit for the default "
+            f"options: the sweep's only perforating speeds within 100 m/s of it are "
+            f"{' and '.join(f'{x:.0f}' for x in near)} m/s.)"]
+
+
 def table(s: dict, which=None) -> list:
     """The ballistic-limit guide's table (docs/guides/ballistic_limit.md) as Markdown lines, from
     the scene's JSON: per option the sweep's bracket, the bisected v_bl with its bracket, the
-    Recht-Ipson constants and two residual speeds."""
+    Recht-Ipson constants and two residual speeds; ``which`` = "findings": the guide's reading of
+    it in words."""
+    if which == "findings":
+        return _findings(s)
+    if which == "sweep_fit":
+        return _sweep_fit(s)
     L = ["| fracture / contact | sweep: stopped up to / perforates from | v_bl (bisection) | Recht-Ipson a, p "
          "| residual speed at 400 / 800 m/s | plastic work at 500 m/s |",
          "|---|---|---|---|---|---|"]

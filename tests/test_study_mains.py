@@ -26,12 +26,28 @@ NOT_RUN = {
     "compile_benchmark": "measures cold compiles in fresh kernel caches (several minutes even --quick) and "
                          "writes into the repository's outputs/ (no --out)",
     "compile_options": "measures cold compiles with the offline cache off, six of them even --quick (minutes)",
-    # quick forms of a few minutes each on 2 cores, not yet covered here:
-    "material_laws": "--quick runs about 2 min (compiles of each law); not yet covered",
-    "membrane_rate": "--quick runs about 3 min (21 x 21, three variants, 1 and 64 cases); not yet covered",
-    "ballistic_study": "--quick runs a few minutes (a thin wrapper of taichi_dem.ballistic.main, whose sweep "
-                       "tests/test_ballistic.py runs); not yet covered",
 }
+
+
+#: study scripts whose main another test file runs (this module's docstring)
+RUN_ELSEWHERE = {"benchmark": "test_studies.py", "accuracy_vs_cost": "test_studies.py",
+                 "impact_convergence": "test_studies.py", "sweep_benchmark": "test_studies.py",
+                 "material_cost": "test_material_cost.py", "render_paraview": "test_render_paraview.py"}
+
+
+def test_every_study_main_is_run_by_a_test_or_says_why_not():
+    """Each scenarios/*.py with a ``main`` is run here (a test that calls it by name), by the test
+    file RUN_ELSEWHERE names, or listed in NOT_RUN with the reason."""
+    import re
+
+    mains = {p.stem for p in (ROOT / "scenarios").glob("*.py") if re.search(r"^def main\(", p.read_text(), re.M)}
+    here = Path(__file__).read_text()
+    run_here = {m for m in mains if re.search(rf"(run_main\(study, |study\()\"{m}\"", here)}
+    for name, where in RUN_ELSEWHERE.items():
+        text = (ROOT / "tests" / where).read_text()
+        assert name in text, (name, where)     # (render_paraview's runs as a script, under pvbatch)
+    assert not (set(NOT_RUN) & (run_here | set(RUN_ELSEWHERE))), "listed as not run, but run"
+    assert mains == run_here | set(RUN_ELSEWHERE) | set(NOT_RUN), mains ^ (run_here | set(RUN_ELSEWHERE) | set(NOT_RUN))
 
 
 # --------------------------------------------------------------------------------- provenance
@@ -362,3 +378,77 @@ def test_ballistic_studies_quick_main(tmp_path, study):
         elif r["at_200"]["outcome"] == "perforation":
             assert lo < 200.0, r
     assert set(files["sources"]["sources"]) >= {"impact point only", "material only"}
+
+
+#: the laws the quick material-laws main runs here: a perfectly plastic, a rate-law and a von Mises
+#: plate with membrane action and the von Mises points of small mode (all eleven take 5 min cold)
+QUICK_LAWS = ("table1", "table1_rate", "table1_nu033", "small_nu033")
+
+
+@pytest.mark.slow   # (about 40 s warm, 2 min with a cold kernel cache: four laws on a 9 x 9 plate)
+def test_material_laws_quick_main(tmp_path, study):
+    ml, _, res = run_main(study, "material_laws", ["--quick", "--laws", *QUICK_LAWS], tmp_path, "material_laws.json",
+                          stored="material_laws")
+    assert (tmp_path / "material_laws.png").stat().st_size > 10_000
+    assert res["tol"] == 25.0 and res["max_t_end"] == pytest.approx(10 * res["t_end"], rel=1e-12)
+    assert res["laws"] == {k: repr(ml.material(k)) for k in ml.LAWS}
+    assert sorted((e["grid"], e["law"]) for e in res["searches"]) == sorted((9, k) for k in QUICK_LAWS)
+    for e in res["searches"]:
+        if e["v_bl"] is None:                  # a search may stop (its note says why), never silently
+            assert e["note"] and e["note"].startswith("search stopped"), e
+            continue
+        _bracket_ok(e, res["tol"])
+        a = e["at_limit"]                      # the lowest perforating run is the bracket's top
+        assert a["speed"] == pytest.approx(e["bracket"][1], rel=1e-12), e
+        assert a["residual_speed"] > 0 and a["plastic_work"] > 0 and a["broken_joints"] > 0, e
+    # the docs' tables render from it: a row per law, "not run" for the laws left out
+    for which, laws in ml.TABLES.items():
+        rows = {ln.split(" | ")[0][2:]: ln for ln in ml.table(res, which)[2:]}
+        assert set(rows) == {ml.LABELS[k] for k in laws}, which
+        for k in laws:
+            assert ("not run" in rows[ml.LABELS[k]]) == (k not in QUICK_LAWS), (which, k)
+
+
+# (about 35 s: 21 x 21, three variants, 1 and 64 cases, one repeat each; not slow-marked)
+def test_membrane_rate_quick_main(tmp_path, study):
+    mr, _, res = run_main(study, "membrane_rate", ["--quick", "--repeats", "1", "--label", "test"], tmp_path,
+                          "membrane_rate.json")
+    assert res["label"] == "test" and res["machine"]["cpus"] >= 1
+    assert [(r["grid"], r["cases"]) for r in res["rows"]] == [(21, 1), (21, 64)]
+    for r in res["rows"]:
+        n, cases = r["grid"], r["cases"]
+        for v in mr.VARIANTS:
+            t = r[v]
+            # the rate is the node-updates of the timed steps over their wall time
+            assert t["rate_Mnups"] == pytest.approx(cases * t["steps"] * n * n / t["wall_s"] / 1e6, rel=1e-12), v
+            assert t["steps"] >= round(mr.WINDOW / t["dt_s"]) and cases * t["steps"] * n * n >= mr.MIN_UPDATES, v
+            assert t["first_launch_s"] > 0 and t["dt_s"] > 0
+        assert r["ratio"] == pytest.approx(r["von_karman"]["rate_Mnups"] / r["small"]["rate_Mnups"], rel=1e-12)
+        assert r["ratio_resultant"] == pytest.approx(r["resultant"]["rate_Mnups"] / r["small"]["rate_Mnups"], rel=1e-12)
+        # membrane action adds joints: its step cannot be longer than small mode's
+        assert r["von_karman"]["dt_s"] <= r["small"]["dt_s"] * (1 + 1e-12)
+        assert r["resultant"]["dt_s"] <= r["small"]["dt_s"] * (1 + 1e-12)
+    lines = mr.table([res, res])               # the speed page's table renders it (here beside itself)
+    assert [ln.split(" |")[0] for ln in lines[2:]] == ["| 21 x 21, one case", "| 21 x 21, 64 cases in one ensemble"]
+
+
+# (1-2 s with the kernel cache warm: one option's bisection and nine scattered runs on a 7 x 7 plate)
+def test_ballistic_study_quick_main(tmp_path, study, capsys):
+    bs = study("ballistic_study")
+    t0 = _now()
+    summary = bs.main(["--quick", "--no-progress", "--out", str(tmp_path)])
+    res = _load(tmp_path / "ballistic_limit.json")
+    assert_matches_stored("ballistic_study", res)
+    assert_provenance(res, t0)
+    for name in ("runs.csv", "ballistic_limit.png", "test_report.txt"):
+        assert (tmp_path / name).is_file(), name
+    assert summary["out"] == str(tmp_path)
+    assert json.loads(json.dumps({k: v for k, v in summary.items() if k != "out"})) == res
+    # the quick configuration, and a later option overriding it
+    assert (res["grid"], res["tol"], res["runs"], res["speeds"]) == (7, 25.0, 9, [50.0, 800.0])
+    assert set(res["options"]) == {"joint/hertz"}
+    e = res["options"]["joint/hertz"]
+    _bracket_ok(e, res["tol"])
+    if e.get("v50") is not None:
+        assert e["ci95"][0] <= e["v50"] <= e["ci95"][1] and e["v10"] <= e["v50"] <= e["v90"]
+    assert f"v_bl = {e['v_bl']:.1f} m/s" in capsys.readouterr().out

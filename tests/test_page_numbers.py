@@ -1,19 +1,20 @@
-"""The pages' prose types no measured number: on the pages of ``ALLOWED`` (docs/studies/material_laws.md,
-docs/studies/fracture_rules.md, docs/studies/large_deflection.md, docs/theory/large_deflections.md,
-docs/paraview.md, docs/stability.md, docs/studies/time_step_and_grid.md, docs/speed.md, docs/guides/ballistic_limit.md) every number outside their data blocks (which
-tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size (a
-label of the study's data, e.g. "41 points", "21 x 21"), one of the page's flag ``VALUES``, or a phrase of the allow-list below,
-each with the reason it is typed: a model input, a name, an equation number, a setting the page
-tells the reader to use, arithmetic of stated inputs (checked here), a number a named test of the
-suite asserts (the reason names the test and its bound), or a number the page itself says is
-history or from a log that the committed data does not keep. Anything else fails, so a reading
-typed into the prose instead of being generated from the JSON (scenarios/study_pages.py --write)
-is found.
+"""The pages' prose types no measured number: on the pages of ``ALLOWED``
+(docs/studies/material_laws.md, docs/studies/fracture_rules.md, docs/studies/large_deflection.md,
+docs/theory/large_deflections.md, docs/paraview.md, docs/stability.md,
+docs/studies/time_step_and_grid.md, docs/speed.md, docs/guides/ballistic_limit.md) every number
+outside their data blocks (which tests/test_study_tables.py holds to the studies' JSON), code and
+$...$ math is a grid's size (a label of the study's data, e.g. "41 points", "21 x 21"), one of the
+page's flag ``VALUES``, or a phrase of the allow-list below, each with the reason it is typed: a
+model input, a name, an equation number, a setting the page tells the reader to use, arithmetic of
+stated inputs (checked here), a number a named test of the suite asserts (the reason names the test
+and its bound), or a number the page itself says is history or from a log that the committed data
+does not keep. Anything else fails, so a reading typed into the prose instead of being generated
+from the JSON (scenarios/study_pages.py --write) is found.
 
 Not covered: docs/changelog.md, which is history by nature (each entry the numbers of its day);
 numbers inside $...$ math (on these pages some readings are typed there, e.g. an error
 $8.8 \times 10^{-4}$; the check does not read math); and the pages not yet listed in ``ALLOWED``
-(docs/materials.md, docs/studies/ballistic.md, the guides, ...)."""
+(``NOT_CHECKED``, each with why; a new page that types numbers must join one of the two)."""
 import json
 import math
 import re
@@ -231,6 +232,17 @@ ALLOWED = {
         "narrow each to 2 m/s": "the bisection's width, 2 x --tol 1: an input",
     },
 }
+#: pages that type numbers in their prose and are not checked here, and why
+NOT_CHECKED = {
+    "docs/changelog.md": "history by nature: each entry gives the numbers of its day, never rerun",
+    # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
+    **{page: "not yet reviewed" for page in (
+        "docs/materials.md", "docs/model.md", "docs/common_errors.md", "docs/index.md", "docs/layout.md",
+        "docs/studies/ballistic.md", "docs/guides/scenes.md", "docs/guides/ensembles.md",
+        "docs/guides/getting_started.md", "docs/guides/gpu.md", "docs/guides/restart.md",
+        "docs/guides/sweeps.md", "docs/guides/using.md", "docs/theory/choices.md",
+        "docs/theory/paper_model.md", "docs/api/index.md", "docs/api/studies.md")},
+}
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
 
@@ -292,6 +304,19 @@ def test_the_study_pages_type_no_measured_number_in_their_prose(study):
         assert not found, f"{page}: numbers typed in the prose (generate them in a data block, or allow-list " \
                           f"them here with the reason):\n" + "\n".join(f"  {n!r} in ...{c}..." for n, c in found)
         assert not missing, f"{page}: allow-listed phrases no longer on the page (drop them here): {missing}"
+
+
+def test_every_page_that_types_numbers_is_checked_or_says_why_not(study):
+    """A docs page with numbers in its prose is either checked (``ALLOWED``) or listed in
+    ``NOT_CHECKED`` with the reason; a listed page that is gone, or that types no number any more,
+    is dropped from the list."""
+    block = study("study_pages").BLOCK
+    docs = ROOT / "docs"
+    typed = {p.relative_to(ROOT).as_posix() for p in docs.rglob("*.md") if "_build" not in p.parts
+             and typed_numbers(p.read_text(encoding="utf-8"), block, {}, set())[0]}
+    assert not set(ALLOWED) & set(NOT_CHECKED)
+    assert typed - set(ALLOWED) - set(NOT_CHECKED) == set(), "pages with typed numbers, neither checked nor listed"
+    assert set(NOT_CHECKED) <= typed, f"listed, but no longer typing numbers: {set(NOT_CHECKED) - typed}"
 
 
 def test_a_number_typed_into_the_prose_is_found(study, tmp_path):

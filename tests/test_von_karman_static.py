@@ -271,6 +271,8 @@ def test_simply_supported_sliding_plate_under_pressure_converges_to_ritz(sim_fac
     Q = 3000.0
     wc_ref, eps_ref = ritz_plate(Q, inplane="sliding")
     wc_held, _ = ritz_plate(Q)
+    # docs/theory/large_deflections.md: w_c/h "about 1.9", the sliding plate "the stiffer by 0.15 %"
+    assert abs(wc_ref - 1.9) < 0.05 and 5e-4 < 1 - wc_ref / wc_held < 4.5e-3
     assert abs(ritz_plate(Q, terms=21, inplane="sliding")[0] / wc_ref - 1) < 5e-5
     err, wc = {}, {}
     for n in (11, 21):

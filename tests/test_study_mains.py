@@ -409,7 +409,7 @@ def test_material_laws_quick_main(tmp_path, study):
             assert ("not run" in rows[ml.LABELS[k]]) == (k not in QUICK_LAWS), (which, k)
 
 
-# (about 35 s: 21 x 21, three variants, 1 and 64 cases, one repeat each; not slow-marked)
+@pytest.mark.slow   # (35-60 s, with the machine's load: 21 x 21, three variants, 1 and 64 cases, one repeat each)
 def test_membrane_rate_quick_main(tmp_path, study):
     mr, _, res = run_main(study, "membrane_rate", ["--quick", "--repeats", "1", "--label", "test"], tmp_path,
                           "membrane_rate.json")

@@ -1,12 +1,22 @@
-"""The study pages' prose types no measured number: on docs/studies/material_laws.md and
-docs/studies/fracture_rules.md every number outside their data blocks (which
-tests/test_study_tables.py holds to the studies' JSON), code and $...$ math is a grid's size
-(a label of the study's data, e.g. "41 points", "21 x 21") or a phrase of the allow-list below,
-each with the reason it is typed: a model input, a name, or a number the page itself says is
-history or from a log that the committed data does not keep. Anything else fails, so a reading
-typed into the prose instead of being generated from the JSON (scenarios/study_pages.py --write)
-is found."""
+"""The pages' prose types no measured number: on the pages of ``ALLOWED``
+(docs/studies/material_laws.md, docs/studies/fracture_rules.md, docs/studies/large_deflection.md,
+docs/theory/large_deflections.md, docs/paraview.md, docs/stability.md,
+docs/studies/time_step_and_grid.md, docs/speed.md, docs/guides/ballistic_limit.md) every number
+outside their data blocks (which tests/test_study_tables.py holds to the studies' JSON), code and
+$...$ math is a grid's size (a label of the study's data, e.g. "41 points", "21 x 21"), one of the
+page's flag ``VALUES``, or a phrase of the allow-list below, each with the reason it is typed: a
+model input, a name, an equation number, a setting the page tells the reader to use, arithmetic of
+stated inputs (checked here), a number a named test of the suite asserts (the reason names the test
+and its bound), or a number the page itself says is history or from a log that the committed data
+does not keep. Anything else fails, so a reading typed into the prose instead of being generated
+from the JSON (scenarios/study_pages.py --write) is found.
+
+Not covered: docs/changelog.md, which is history by nature (each entry the numbers of its day);
+numbers inside $...$ math (on these pages some readings are typed there, e.g. an error
+$8.8 \times 10^{-4}$; the check does not read math); and the pages not yet listed in ``ALLOWED``
+(``NOT_CHECKED``, each with why; a new page that types numbers must join one of the two)."""
 import json
+import math
 import re
 from pathlib import Path
 
@@ -50,17 +60,219 @@ ALLOWED = {
         "at 2.4 ms of simulated time after 21 min": "log: an earlier attempt's progress",
         "about 1.5 h": "log: the wall time of the search's three invocations",
     },
+    "docs/studies/large_deflection.md": {
+        "Table 1": "the paper's table of inputs: a name",
+        "at 200 m/s": "the impact part's ball speed (scenarios/large_deflection_study.py): an input",
+        "At 160 us": "the time of the snapshot the JSON keeps (yielded_160us): a label of the data",
+        "at 320 us": "the impact part's end time: an input",
+        "+-1 m/s": "the bisection's tolerance: an input",
+        "on 21 and 41 points": "the limits part's grids, with their time step: labels of the data",
+        "s on 81)": "the limits part's finest grid, with its time step: a label of the data",
+        "229.6 / 201.0 / 203.1 m/s": "historical note (labelled: before a cracked joint broke as a whole)",
+        "to 0.5 % in peak deflection": "tests/test_von_mises_plate.py asserts the peak deflections within 5e-3",
+        "0.75 % → 0.16 % from 11 to 21 points": "tests/test_von_mises_plate.py asserts the gaps < 9e-3 and < 2e-3 "
+                                               "(and a fall by 0.35x at least) on 11 x 11 and 21 x 21",
+    },
+    "docs/theory/large_deflections.md": {
+        # model inputs, names, equation numbers, test set-ups
+        "for up to 0.49": "the largest Poisson's ratio tests/test_von_karman_static.py runs (parametrised): an input",
+        "at t = 0": "a time: the start",
+        "over 8000 steps": "the run length of the ledger test: an input",
+        "over 40 000 steps": "the run length of the drift test: an input",
+        "(41 points, h/L = 0.02)": "the tests' beam: inputs",
+        "safety 0.9": "the automatic step's safety factor: a model constant",
+        "up to about 0.45": "derived from the safety: 1/0.81 = 1 + w_x^2 + eps covers |w_x| up to about 0.45-0.48",
+        "multiplied by 2.1 (slopes up to 1": "the impact margin of the critical-step estimate: a model constant",
+        "step is 0.62 of": "0.9 / sqrt(2.1), the two constants before it (checked below)",
+        "rtol = 1e-10": "the static solve's default tolerance: an input",
+        "default 100": "the static solve's default iteration cap: an input",
+        "are 0)": "identically zero on a beam: not a reading",
+        "(0 where there is none": "zero by definition where there is no joint",
+        "16 elastic-perfectly plastic fibres": "the section's fibre count: a model constant",
+        "at 16 fibres": "the section's fibre count: a model constant",
+        "Poisson's ratio 0": "the resultant links' only ratio: a model restriction",
+        "(41 x 3,": "a test's grid: a label",
+        "and (41)": "the beam test's finer grid: a label",
+        "At and 0.02": "the second small amplitude w/h of tests/test_von_karman_static.py: an input",
+        "at 1, at 2": "amplitudes A/h of tests/test_von_karman.py: inputs",
+        "over 12 periods": "the A/h = 3 run's length: an input",
+        "aluminium 6061-T6": "an alloy's name",
+        "64-bit": "a word size: a name",
+        "impact at 800 m/s": "the stability test's ball speed: an input",
+        "(0.9 critical_dt,": "the automatic step's safety factor: a model constant",
+        "eq. 12": "the paper's equation number",
+        "eq. 14": "the paper's equation number",
+        "eqs. 8-12": "the paper's equation numbers",
+        "Table 1": "the paper's table of inputs: a name",
+        # arithmetic of the stated inputs (checked by test_the_theory_page_s_derived_numbers_hold)
+        "within 0.1 %, 1/2.2": "dt_crit = dx / c / sin(39 pi / 80) on 41 points (0.08 % above dx / c; the closed "
+                               "form tests/test_von_karman.py::test_critical_step_covers_the_axial_waves asserts to "
+                               "1e-6), and the bending / axial step ratio it asserts to 2.2 +- 3 %",
+        "doubles at 40 /s and is 2.9 times the static one at 1000 /s": "Cowper-Symonds with D = 40.4 /s, q = 5",
+        "15 % for the steel": "x_r of the speed page's steel (scenarios/material_cost.py: 310 MPa, 200 GPa, D = 100 /s, q = 10, 0.33 us)",
+        "0.6 % for an aluminium alloy": "x_r of the Table 1 alloy (505 MPa, 70 GPa, D = 6500 /s, q = 4, 0.1 us)",
+        # numbers a test asserts (the test, and its bound)
+        "about 1.9": "Ritz's w_c/h of the sliding plate, which "
+                     "tests/test_von_karman_static.py::test_simply_supported_sliding_plate_under_pressure_converges_to_ritz "
+                     "asserts within 0.05 of 1.9",
+        "the 0.15 % by which": "the same test asserts the sliding plate stiffer by 0.05-0.45 %",
+        "stiffer to 1.2 %": "the same test asserts the DEM's difference to Ritz's within 2 %",
+        "Newton takes 5 iterations on the plate": "tests/test_von_karman_static.py asserts <= 6",
+        "8-9 on the beam": "tests/test_von_karman_static.py asserts <= 10",
+        "(required: 0.5 %)": "tests/test_von_karman.py's bound itself",
+        "beats by up to 3 %": "tests/test_von_karman.py (A/h = 3) asserts the amplitude within 5 %",
+        "0.14 % off over four periods and 0.64 % over twelve": "the same test asserts < 0.3 % and < 0.8 %",
+        "to 0.57 % of": "tests/test_section.py asserts < 0.7 %",
+        "within 0.2 %": "tests/test_section.py asserts M/Mp + (N/Np)^2 = 1 within 3e-3",
+        "within 1 % of": "tests/test_hardening.py asserts the bilinear section's moment to 1 % of M0",
+        "within 2 and of them": "tests/test_hardening.py asserts the series log and exp within 2 and |t| + 2 units",
+        "6.9 → 6.2 → 5.5 mm": "tests/test_hardening.py asserts these peaks to 0.1 mm",
+        "residual speed 581 m/s": "tests/test_von_karman_sections.py asserts 581.4 +- 4 m/s (the page's 577-585)",
+        "(tested: 577-585 m/s,": "that test's bound itself",
+        # the compile-cost paragraph: labelled history of how the kernels were restructured (no data kept)
+        "over ten minutes on a 7 x 7 grid": "history: a setting tried and not used",
+        "took 49 s to compile": "history: the operator kernel before the row was bound to a local",
+        "first, 3 s)": "history: after that change",
+        "took 1.7-2x as long": "history: a second copy of the stages, not kept",
+        "made it 2x slower again": "history: a third copy, not kept",
+        "10-20 % shorter": "history: the first results after the start kernel was removed",
+    },
+    "docs/paraview.md": {
+        # times and settings of the scenes and of render_paraview.py: inputs
+        "0.00016 is 160 us": "the picture's time, as the time field shows it: an input of the rendering",
+        "at 160 us": "the picture's time: an input",
+        "t = 160 us": "the picture's time: an input",
+        "At 160 us": "the picture's time: an input",
+        "default 160e-6": "render_paraview.py's default time: an input",
+        "101 frames, every 4 us over 400 us": "ball_impact's defaults, frames = 100 over t_end = 400e-6 (checked below)",
+        "K + 1": "the frame count of frames = K: a formula",
+        "(ny-1)": "the cell index formula",
+        "y = ly/2": "the beam's line: a formula",
+        "Fig. 10": "the paper's figure number",
+        "eq. 14": "the paper's equation number",
+        "Table 1": "the paper's table of inputs: a name",
+        # the viewer's settings this page recommends: inputs a reader types into ParaView
+        "range 1e-4 to 0.3 rad": "a colour map range to set",
+        "the floor 1e-5": "a colour map floor to set",
+        "14 table values": "a colour map setting",
+        "between 0.5 and 2": "a threshold to set",
+        "between 0 and 0.5": "a threshold to set",
+        "( 0.5 to 1,": "a threshold to set",
+        "(1, 1, k)": "a scale vector to set",
+        "(0, 0, 1)": "a normal to set",
+        "k - 1": "the scale factor formula",
+        "(k = 10 helps)": "a scale to set",
+        "(k = 1e4 to 1e5)": "a scale to set",
+        # the scenes' sizes and loads: inputs
+        "on a 120 mm plate": "the Table 1 plate's size: an input",
+        "the 1 m beam": "the cantilever scene's length: an input",
+        "a 1 m plate": "the plate scene's size: an input",
+        "its 1 N load": "the plate scene's load: an input",
+        "ParaView 5.11": "a program's version: a name",
+    },
+    "docs/stability.md": {
+        "the automatic step is 0.9 of it": "the automatic step's safety factor: a model constant",
+        "Table 1": "the paper's table of inputs: a name",
+        # read from the page and asserted exactly by the tests named on it
+        "at 2 and 5 x its critical step": "the two steps of tests/test_interrupted_run.py's shattering test: inputs",
+        "run to 200 us": "that test's run length: an input",
+        "breaks 618 and 718 joints": "tests/test_interrupted_run.py (the shattering test) reads these from the page "
+                                     "and asserts them exactly",
+        "off by up to 35 % and 24 % of its energy": "the same test, exactly (to the percent)",
+        "off by more than 10 % of": "ensemble.RUNAWAY_ERROR, which the same test asserts equal to it",
+        "stop within 5 steps": "the same test asserts the stop at step <= 5",
+        "lower by 2.1 % and 5.2 %": "tests/test_impact.py::test_the_table1_impact_keeps_its_outcome_at_the_automatic_"
+                                    "step reads them from the page and asserts them to 0.1 %",
+        "(0.9 critical,": "the automatic step's safety factor: a model constant",
+        "at 200 and 400 m/s (to 400 us)": "that test's speeds and run length: inputs",
+        "(1e-7 s)": "Table 1's time step: an input",
+        "3 x 3 clamped plate (one free node, 3.5 steps per period) ratchets at 0.9, dissipating 19 times the "
+        "converged plastic work in 200 steps":
+            "tests/test_properties.py::test_the_stability_page_states_how_far_the_single_node_plate_ratchets reads "
+            "3.5 and 19 from the page and asserts them (to 0.1 and to the integer); 3 x 3, 0.9, 200: its inputs",
+        "safety = 0.3": "the remedy's safety factor: an input (tests/test_properties.py)",
+        "slopes up to 1 (its": "the impact margin's slope bound: a model constant",
+        "times 2.1,": "ensemble.VK_IMPACT_STIFFENING, which tests/test_von_karman_sections.py reads from the page",
+        "the default 0.9 is 0.62 of the step at rest. On 21 x 21 at 231 m/s, to 600 us, the largest ledger error is "
+        "0.46 % at 0.9 of the step at rest, 0.25 % at 0.7, 0.23 % at the default 0.62, 0.13 % at 0.5 and 0.044 % at "
+        "0.3, every run perforating with the same 34 broken joints and a plastic work of 164-174 J":
+            "tests/test_von_karman_sections.py::test_the_impact_with_membrane_action_against_the_step_at_rest reads "
+            "these from the page and asserts each to its digits (0.9 ... 0.3, 21 x 21, 231 m/s, 600 us: its inputs)",
+        "(residual speed 51 m/s)": "tests/test_von_karman_sections.py asserts 46-56 m/s for that steel run",
+        "(tested to 1 ms,": "that test's run length: an input",
+        # the labelled history of the punched-out plugs (before a cracked joint broke as a whole; not rerun)
+        "A run on 61 x 61 at 198 m/s once ran away": "history: a run on code before the fix",
+        "at 846 us": "history: when it ran away",
+        "at 267 m/s at 1.7 ms": "history: the steel run's stop on that code",
+        "at slopes of 3-4": "history: what was seen in that run",
+        "(the ledger's error, 0.5, is": "history: that run's ledger",
+        "the slopes up to 1 that the step covers": "the impact margin's slope bound: a model constant",
+        "period-2-step oscillation": "the oscillation's name (it alternates every step)",
+        "searches on 61 x 61": "a grid: a label",
+        "(a first-order gain of 4 % here, which this design removed)": "history: the naive release, not kept",
+        "a V50 set of 40": "the V50 set's size: an input",
+    },
+    "docs/studies/time_step_and_grid.md": {
+        "Table 1": "the paper's table of inputs: a name",
+        "at 200 and 400 m/s": "the study's two ball speeds (scenarios/impact_convergence.py): inputs",
+    },
+    "docs/speed.md": {
+        "a shared 2-core VM": "the machine: a name",
+        "Taichi 1.7.4": "a program's version: a name",
+        "Taichi 1.7": "a program's version: a name",
+        "Table 1": "the paper's table of inputs: a name",
+        "At 21 x 21 a run of the user's path is 20 000 steps of 441 nodes with 1001 samples":
+            "the benchmark's user-path scene (scenarios/benchmark.py): inputs (441 = 21 x 21)",
+        "11 to 161 points a side": "the accuracy study's grids: labels",
+        "at 200 samples": "the diagnostics' sample count: an input",
+    },
+    "docs/guides/ballistic_limit.md": {
+        "from 50 to 800 m/s": "the sweep's speeds: inputs",
+        "(0 when it is stopped)": "zero by definition",
+        "narrow each to 2 m/s": "the bisection's width, 2 x --tol 1: an input",
+    },
+}
+#: pages that type numbers in their prose and are not checked here, and why
+NOT_CHECKED = {
+    "docs/changelog.md": "history by nature: each entry gives the numbers of its day, never rerun",
+    # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
+    **{page: "not yet reviewed" for page in (
+        "docs/materials.md", "docs/model.md", "docs/common_errors.md", "docs/index.md", "docs/layout.md",
+        "docs/studies/ballistic.md", "docs/guides/scenes.md", "docs/guides/ensembles.md",
+        "docs/guides/getting_started.md", "docs/guides/gpu.md", "docs/guides/restart.md",
+        "docs/guides/sweeps.md", "docs/guides/using.md", "docs/theory/choices.md",
+        "docs/theory/paper_model.md", "docs/api/index.md", "docs/api/studies.md")},
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
 
+#: the grid sizes (points a side) a page names as labels, where they are not a study's "searches"
+GRIDS = {
+    "docs/studies/large_deflection.md": lambda: {v["grid"] for v in json.loads(
+        (REFERENCE / "large_deflection.json").read_text())["limits"].values()},
+    # the grids of the tests the page quotes (tests/test_von_karman*.py): labels of their set-ups
+    "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
+    "docs/paraview.md": lambda: {21},                # the Table 1 grid
+    "docs/stability.md": lambda: {21},
+    "docs/speed.md": lambda: {21},
+    "docs/guides/ballistic_limit.md": lambda: {21},
+    "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
+        (REFERENCE / "impact_convergence.json").read_text())[part]},               # the map's grid (stability_map.json keeps no grid list)
+}
+#: bare numbers a page may type anywhere, and why: on the ParaView page the values of the 0/1 flag
+#: arrays and of the broken-joints count (0, 1 or 2) its tables and recipes describe
+VALUES = {"docs/paraview.md": {"0", "1", "2"}}
+
+
 def grids(page: str) -> set:
     """The grid sizes of the study's data (points a side): on the page they are labels."""
+    if page in GRIDS:
+        return GRIDS[page]()
     name = Path(page).stem
     return {e["grid"] for e in json.loads((REFERENCE / f"{name}.json").read_text())["searches"]}
 
 
-def typed_numbers(text: str, block, allowed: dict, sizes: set):
+def typed_numbers(text: str, block, allowed: dict, sizes: set, values=frozenset()):
     """([(number, context)] the prose of ``text`` types, [allowed phrases not found]): the prose is
     the page outside its data blocks (``block``, the pattern of scenarios/study_pages.py), code
     fences, inline code, $...$ math, HTML comments and link targets."""
@@ -80,16 +292,31 @@ def typed_numbers(text: str, block, allowed: dict, sizes: set):
     ok = lambda m: " " if int(m.group(1)) in sizes else m.group()
     text = re.sub(r"\b(\d+) x \1\b", ok, text)
     text = re.sub(r"\b(\d+)(?= points?\b|-point\b)", ok, text)
-    return [(m.group(), text[max(0, m.start() - 40):m.end() + 20]) for m in NUMBER.finditer(text)], missing
+    return [(m.group(), text[max(0, m.start() - 40):m.end() + 20]) for m in NUMBER.finditer(text)
+            if m.group() not in values], missing
 
 
 def test_the_study_pages_type_no_measured_number_in_their_prose(study):
     block = study("study_pages").BLOCK
     for page, allowed in ALLOWED.items():
-        found, missing = typed_numbers((ROOT / page).read_text(encoding="utf-8"), block, allowed, grids(page))
+        found, missing = typed_numbers((ROOT / page).read_text(encoding="utf-8"), block, allowed, grids(page),
+                                      VALUES.get(page, ()))
         assert not found, f"{page}: numbers typed in the prose (generate them in a data block, or allow-list " \
                           f"them here with the reason):\n" + "\n".join(f"  {n!r} in ...{c}..." for n, c in found)
         assert not missing, f"{page}: allow-listed phrases no longer on the page (drop them here): {missing}"
+
+
+def test_every_page_that_types_numbers_is_checked_or_says_why_not(study):
+    """A docs page with numbers in its prose is either checked (``ALLOWED``) or listed in
+    ``NOT_CHECKED`` with the reason; a listed page that is gone, or that types no number any more,
+    is dropped from the list."""
+    block = study("study_pages").BLOCK
+    docs = ROOT / "docs"
+    typed = {p.relative_to(ROOT).as_posix() for p in docs.rglob("*.md") if "_build" not in p.parts
+             and typed_numbers(p.read_text(encoding="utf-8"), block, {}, set())[0]}
+    assert not set(ALLOWED) & set(NOT_CHECKED)
+    assert typed - set(ALLOWED) - set(NOT_CHECKED) == set(), "pages with typed numbers, neither checked nor listed"
+    assert set(NOT_CHECKED) <= typed, f"listed, but no longer typing numbers: {set(NOT_CHECKED) - typed}"
 
 
 def test_a_number_typed_into_the_prose_is_found(study, tmp_path):
@@ -98,11 +325,37 @@ def test_a_number_typed_into_the_prose_is_found(study, tmp_path):
     block = study("study_pages").BLOCK
     for page, allowed in ALLOWED.items():
         text = (ROOT / page).read_text(encoding="utf-8")
-        i = text.index("<!-- data:")
+        i = text.find("<!-- data:")
+        i = i if i >= 0 else text.index("\n\n") + 2          # a page without blocks: after its first paragraph
         forged = tmp_path / Path(page).name
-        forged.write_text(text[:i] + "The plate also rang at 123.4 m/s on 41 points.\n\n" + text[i:], encoding="utf-8")
-        found, missing = typed_numbers(forged.read_text(encoding="utf-8"), block, allowed, grids(page))
+        forged.write_text(text[:i] + f"The plate also rang at 123.4 m/s on {max(grids(page))} points.\n\n" + text[i:], encoding="utf-8")
+        found, missing = typed_numbers(forged.read_text(encoding="utf-8"), block, allowed, grids(page),
+                                        VALUES.get(page, ()))
         assert [n for n, _ in found] == ["123.4"] and not missing, (page, found, missing)
+
+
+def test_the_theory_page_s_derived_numbers_hold():
+    """The numbers docs/theory/large_deflections.md derives from the inputs it states are that
+    arithmetic (allow-listed above as derived)."""
+    assert round(0.9 / math.sqrt(2.1), 2) == 0.62
+    axial = 1 / math.sin(39 * math.pi / 80) - 1                  # 41 points: the axial chain's dt above dx / c
+    assert 0.0005 < axial < 0.001                                # "within 0.1 %"
+    cs = lambda r, d, q: 1 + (r / d) ** (1 / q)
+    assert round(cs(40.0, 40.4, 5.0), 1) == 2.0 and round(cs(1000.0, 40.4, 5.0), 1) == 2.9
+    x_r = lambda s0, e, dt, d, q: (1e-10 * s0 / (e * dt * d)) ** (1 / q)
+    assert round(100 * x_r(310e6, 200e9, 0.33e-6, 100.0, 10.0)) == 15     # scenarios/material_cost.py's STEEL
+    assert round(100 * x_r(505e6, 70e9, 0.1e-6, 6500.0, 4.0), 1) == 0.6
+
+
+def test_the_paraview_page_s_frames_are_the_scene_s_defaults():
+    """docs/paraview.md's "101 frames, every 4 us over 400 us" is ball_impact's defaults."""
+    import inspect
+
+    from taichi_dem.studies.scenes import ball_impact
+
+    p = inspect.signature(ball_impact.run).parameters
+    frames, t_end = p["frames"].default, p["t_end"].default
+    assert (frames + 1, round(1e6 * t_end / frames, 9), round(1e6 * t_end, 9)) == (101, 4.0, 400.0)
 
 
 def test_a_reading_whose_words_its_data_no_longer_bear_is_refused(study):

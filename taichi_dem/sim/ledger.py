@@ -5,7 +5,8 @@ KE, KE_MOD, ELASTIC, PLASTIC_WORK, FRACTURE, CONTACT_E, EXT_WORK, BALL_KE, BALL_
 # MEMBRANE: the membrane part of ELASTIC (von Karman kinematics; ELASTIC includes it)
 CUMULATIVE = (PLASTIC_WORK, FRACTURE, EXT_WORK)   # summed over the run; the others are recomputed
 
-# modes of the stages: a time step, the diagnostics at the current state (the state is not
-# advanced), the linear elastic operator (force = -K w)
-STEP, DIAGNOSE, OPERATOR = 1, 2, 3
+# modes of the passes (sim.terms): a time step, the diagnostics at the current state (the state is
+# not advanced), the linear elastic operator (force = -K w), the elastic moments of the state (the
+# joints' moments only, no node update: the start of a breakable plate)
+STEP, DIAGNOSE, OPERATOR, MOMENTS = 1, 2, 3, 4
 NO_BAD_STEP = 2**31 - 1

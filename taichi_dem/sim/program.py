@@ -31,7 +31,8 @@ from .geometry import Geometry
 from .forces.membrane import MembraneJoints
 from .forces.plane_section import RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
 from .forces.plate_points import HS as PLATE_HS, PlatePoints
-from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
+from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, MOMENTS, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
+from .terms import CASE, terms_of
 from .forces.shear import EquivalentShear
 from .forces.twisting import TwistingJoints
 from .forces.section import HARDENING, LAYERS, RANGE, fibre_values
@@ -117,6 +118,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         # diagnostics would commit a second return map at the same state (not idempotent to
         # round-off) and the moments it last applied; such passes run between hold and restore
         self.history = bool(S.plastic or S.breakable)
+        # the passes of a step, the diagnostics, the linear operator and the start's elastic moments:
+        # (term, its ti.func) in the order of a step (sim.terms), what both drivers loop over
+        self._passes = {mode: [(t, getattr(self, t.func)) for t in terms_of(S, mode)]
+                        for mode in (STEP, DIAGNOSE, OPERATOR, MOMENTS)}
         self._allocate()
         self._state_channels()
         self._compile_options()
@@ -708,171 +713,70 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
 
     # ------------------------------------------------------------------ one case, serially (fused)
     @ti.func
-    def _case_moments(self, c, prm: ti.template(), record, linear: ti.template(), inner: ti.template()):
-        nx = self._nx(prm)
-        if ti.static(self.breakable and not linear):
-            for i in range(nx):
-                self._mark_failed_row(c, prm, i)
-        for i in range(nx):
-            if ti.static(self.resultant and not linear):
-                # the links' strains one row ahead of the joints that read them (rows i - 1, i)
-                self._link_strains_row(c, prm, i)
-            self._bending_row(c, prm, i, record, linear, inner)
-        if ti.static(self.breakable):
-            if record:
-                for i in range(nx):
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam):
-            for i in range(nx - 1):
-                self._twisting_row(c, prm, i, record, linear)
-
-    @ti.func
-    def _case_sections(self, c, prm: ti.template(), record):
-        """The links' section points and the bending joints they make (Physics.sections)."""
-        nx = self._nx(prm)
-        if ti.static(self.breakable and not self.von_mises):   # (element mode: uniaxial sections only)
-            for i in range(nx):
-                self._mark_failed_sections_row(c, prm, i)
-        for i in range(nx):
-            self._section_row(c, prm, i, record)
-        for i in range(nx):
-            self._section_joints_row(c, prm, i, record)
-        if ti.static(self.breakable):
-            if record:
-                for i in range(nx):
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam and not self.von_mises):   # (von Mises points: the cells' forces too)
-            for i in range(nx - 1):
-                self._twisting_row(c, prm, i, record, False)
-
-    @ti.func
     def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
-        """All stages of case c in ``mode`` (STEP or OPERATOR, compile time); in STEP mode with the
-        run-time flags rec (the diagnostics of the state at t_n into the ledger) and adv (the
-        leapfrog update to t_n+1): the time step, the diagnostics and both at once are the same
-        compiled code (the start too: Program.start). Returns 1 if a new deflection is not
-        finite."""
-        lin = ti.static(mode == OPERATOR)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
-        # default run records every step up to 1000 samples: the general loop alone made its
-        # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
-        if ti.static(self.sections and not lin):
-            self._case_sections(c, prm, rec)
-        else:
-            self._case_moments(c, prm, rec, lin, inner)
-        if ti.static(self.von_karman and not lin and not self.von_mises):
-            for i in range(self._nx(prm)):
-                self._membrane_row(c, prm, i, rec)
-        if ti.static(self.with_ball and not lin):
-            self._ball_contact(c, prm, rec, adv)
-        k = self._load_row(c)
+        """The terms of a pass of ``mode`` (sim.terms: STEP, OPERATOR or MOMENTS, compile time) for
+        case c, serially, each over its rows before the next; in STEP mode with the run-time flags
+        rec (the diagnostics of the state at t_n into the ledger) and adv (the leapfrog update to
+        t_n+1): the time step, the diagnostics and both at once are the same compiled code (the
+        start too: Program.start). Returns 1 if a new deflection is not finite."""
+        passes = ti.static(self._passes[mode])
         bad = 0
-        for i in range(self._nx(prm)):
-            bad |= self._shear_row(c, prm, i, mode, k, rec, adv)
+        for m in ti.static(range(len(passes))):
+            term = ti.static(passes[m][0])
+            run = ti.static(passes[m][1])
+            if ti.static(term.over == CASE):
+                run(c, prm, 0, mode, rec, adv)
+            elif ti.static(term.updates_nodes):
+                for i in range(self._nx(prm)):
+                    bad |= run(c, prm, i, mode, rec, adv)
+            elif ti.static(term.recording):
+                if rec:
+                    for i in range(self._nx(prm) - term.less):
+                        run(c, prm, i, mode, rec, adv)
+            else:
+                for i in range(self._nx(prm) - term.less):
+                    run(c, prm, i, mode, rec, adv)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
     @ti.func
     def _parallel_stages(self, mode: ti.template()):
-        """All stages of the active cases with part[c] == 1, parallel over (case, row). The loops
-        run over the box's rows; a row past a case's grid does nothing. ``mode``: STEP, DIAGNOSE
-        (the STEP stages with rec and without adv) or OPERATOR."""
+        """The terms of a pass of ``mode`` (sim.terms) for the active cases with part[c] == 1, one
+        parallel loop over (case, row) per term. The loops run over the box's rows; a row past a
+        case's grid does nothing. ``mode``: STEP, DIAGNOSE (the STEP terms with rec and without
+        adv), OPERATOR or MOMENTS."""
         rec = ti.static(int(mode == DIAGNOSE))
         adv = ti.static(int(mode == STEP))
-        lin = ti.static(mode == OPERATOR)
-        stage = ti.static(mode)   # (DIAGNOSE: STEP's code, rec 1 and adv 0 constant)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
-        # default run records every step up to 1000 samples: the general loop alone made its
-        # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static((stage == STEP or stage == DIAGNOSE) and not (self.plastic or self.breakable))
+        passes = ti.static(self._passes[mode])
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     self._reset_diag(c)
-        if ti.static(self.breakable and not lin and not self.von_mises):   # (element mode)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    if ti.static(self.sections):
+        for m in ti.static(range(len(passes))):
+            term = ti.static(passes[m][0])
+            run = ti.static(passes[m][1])
+            if ti.static(term.over == CASE):
+                for q in range(self.capacity):
+                    c = self._slot(q)
+                    if c >= 0 and self.part[c] == 1:
                         prm = self._params(c)
-                        self._mark_failed_sections_row(c, prm, i)
-                    else:
-                        prm = self._params(c)
-                        self._mark_failed_row(c, prm, i)
-        if ti.static(self.sections and not lin):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._section_row(c, prm, i, rec)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._section_joints_row(c, prm, i, rec)
-        else:
-            if ti.static(self.resultant and not lin):
+                        run(c, prm, 0, mode, rec, adv)
+            elif ti.static(rec or not term.recording):
                 for q, i in ti.ndrange(self.capacity, self.NXB):
-                    c = self._row_case(q, i, 0, True)
+                    c = self._row_case(q, i, term.less, True)
                     if c >= 0:
                         prm = self._params(c)
-                        self._link_strains_row(c, prm, i)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._bending_row(c, prm, i, rec, lin, inner)
-        if ti.static(rec and self.breakable):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam and not (self.von_mises and not lin)):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 1, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._twisting_row(c, prm, i, rec, lin)
-        if ti.static(self.von_karman and not lin and not self.von_mises):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._membrane_row(c, prm, i, rec)
-        if ti.static(self.with_ball and not lin):
-            for q in range(self.capacity):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    prm = self._params(c)
-                    self._ball_contact(c, prm, rec, adv)
-        for q, i in ti.ndrange(self.capacity, self.NXB):
-            c = self._row_case(q, i, 0, True)
-            if c >= 0:
-                k = self._load_row(c)
-                prm = self._params(c)
-                bad = self._shear_row(c, prm, i, stage, k, rec, adv)
-                if bad != 0:
-                    # a plain min-store, not ti.atomic_min: every writer of one launch stores the
-                    # same value, and an i32 atomic next to the f64 atomic add above cuts this
-                    # loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
-                    self.bad_step[c] = ti.min(self.bad_step[c], self.step_n[c])
-
-    @ti.func
-    def _parallel_moments(self, linear: ti.template()):
-        for q, i in ti.ndrange(self.capacity, self.NXB):
-            c = self._row_case(q, i, 0, False)
-            if c >= 0:
-                prm = self._params(c)
-                self._bending_row(c, prm, i, False, linear, False)
-        if ti.static(not self.beam):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 1, False)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._twisting_row(c, prm, i, False, linear)
+                        if ti.static(term.updates_nodes):
+                            bad = run(c, prm, i, mode, rec, adv)
+                            if bad != 0:
+                                # a plain min-store, not ti.atomic_min: every writer of one launch
+                                # stores the same value, and an i32 atomic next to the f64 atomic
+                                # add above cuts this loop short on Vulkan (Taichi 1.7.4 + Mesa
+                                # lavapipe; test_gpu_parity)
+                                self.bad_step[c] = ti.min(self.bad_step[c], self.step_n[c])
+                        else:
+                            run(c, prm, i, mode, rec, adv)
 
     @ti.func
     def _row_case(self, q, i, less, parts: ti.template()):
@@ -925,10 +829,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 if qq % BLOCK == 0:
                     c = self.act[qq // BLOCK]
                     prm = self._params(c)
-                    self._case_moments(c, prm, 0, True, False)
+                    self._case_stages(c, prm, MOMENTS, 0, 0)
         else:
             self._all_take_part()
-            self._parallel_moments(True)
+            self._parallel_stages(MOMENTS)
 
     @ti.kernel
     def _kick(self):

@@ -4,7 +4,7 @@ import taichi as ti
 from .plasticity import return_map, return_map_softening
 from ...model.structure import (D_DX, D_DY, DSX, DSY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X,
                                 TH0Y, THDX, THDY, THICK, THIX, THIY)
-from ..ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
+from ..ledger import BROKEN, DIAGNOSE, ELASTIC, FRACTURE, MOMENTS, OPERATOR, PLASTIC_WORK, STEP, YIELDED
 
 
 class BendingJoints:
@@ -195,6 +195,25 @@ class BendingJoints:
                     if self.thb_y[c, i, j] > prm[TH0Y]:
                         n_y += 1.0
         return ti.Vector([e_el, w_p, n_y])
+
+    # ------------------------------------------------------------------ terms (sim.terms)
+    @ti.func
+    def bending_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "bending joints": the x and y joints of row i; linear (their elastic moments,
+        whatever the joint law) in the passes OPERATOR and MOMENTS."""
+        linear = ti.static(mode == OPERATOR or mode == MOMENTS)
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
+        self._bending_row(c, prm, i, rec, linear, inner)
+
+    @ti.func
+    def broken_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "broken joints": the broken bending joints of row i counted (passes that record)."""
+        self._count_broken_row(c, prm, i)
+
+    @ti.func
+    def failed_elements(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "failed elements" (fracture_mode="element", small mode's joints)."""
+        self._mark_failed_row(c, prm, i)
 
     @ti.func
     def _bending_row(self, c, prm: ti.template(), i, record, linear: ti.template(), inner: ti.template()):

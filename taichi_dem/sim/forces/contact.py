@@ -88,6 +88,11 @@ class BallContact:
         return hit, f, n, e
 
     @ti.func
+    def ball_contact(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "ball contact" (over the case: i is not read)."""
+        self._ball_contact(c, prm, rec, adv)
+
+    @ti.func
     def _ball_contact(self, c, prm: ti.template(), rec, adv):
         """Contact forces of case c: fc on the nodes, ball_f on the ball; the energies when rec (run
         time); then the ball's leapfrog when adv (run time)."""

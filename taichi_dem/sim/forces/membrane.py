@@ -56,6 +56,33 @@ BROKEN_BIT, PLASTIC_BIT, DOOMED_BIT, JOINT_BIT = 1, 2, 4, 8
 
 
 class MembraneJoints:
+    # ------------------------------------------------------------------ terms (sim.terms)
+    @ti.func
+    def membrane_links(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "membrane links": the elastic or resultant links and shear cells of row i."""
+        self._membrane_row(c, prm, i, rec)
+
+    @ti.func
+    def link_strains(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "link strains" (section="resultant"): the strains of the links of row i at t_n."""
+        self._link_strains_row(c, prm, i)
+
+    @ti.func
+    def section_points(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "section points": the links of row i through their layered sections (or von Mises
+        points)."""
+        self._section_row(c, prm, i, rec)
+
+    @ti.func
+    def section_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "section joints": the bending joints of row i from their section points."""
+        self._section_joints_row(c, prm, i, rec)
+
+    @ti.func
+    def failed_section_elements(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "failed elements of the sections" (fracture_mode="element", layered sections)."""
+        self._mark_failed_sections_row(c, prm, i)
+
     @ti.func
     def _membrane_row(self, c, prm: ti.template(), i, record):
         """The membrane joints of row i: axial x joints (i, j)-(i+1, j), axial y joints

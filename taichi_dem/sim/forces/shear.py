@@ -172,6 +172,12 @@ class EquivalentShear:
         return acc
 
     @ti.func
+    def equivalent_shear(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "equivalent shear": the nodes of row i updated (eqs. 5-7, the leapfrog step), their
+        loads from the case's load table at its step. Returns 1 if a new deflection is not finite."""
+        return self._shear_row(c, prm, i, mode, self._load_row(c), rec, adv)
+
+    @ti.func
     def _shear_row(self, c, prm: ti.template(), i, mode: ti.template(), k, rec, adv):
         """Eqs. (5)-(7) for the nodes of row i. Returns 1 if a new deflection is not finite.
 

@@ -13,7 +13,7 @@ import taichi as ti
 
 from .plasticity import return_map
 from ...model.structure import ELEMENT_MODE, KT, M0W, TH0T
-from ..ledger import ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
+from ..ledger import ELASTIC, FRACTURE, MOMENTS, OPERATOR, PLASTIC_WORK, YIELDED
 
 
 class TwistingJoints:
@@ -93,6 +93,12 @@ class TwistingJoints:
         for j in range(1, self._ny(prm) - 1):
             e += self._twisting_joint_at(c, prm, i, j, self._twist(c, i, j), record, linear)
         return e
+
+    @ti.func
+    def twisting_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "twisting joints": the twist cells of row i (i < nx - 1); linear in the passes
+        OPERATOR and MOMENTS."""
+        self._twisting_row(c, prm, i, rec, ti.static(mode == OPERATOR or mode == MOMENTS))
 
     @ti.func
     def _twisting_row(self, c, prm: ti.template(), i, record, linear: ti.template()):

@@ -164,6 +164,27 @@ class Physics:
         beside axial links that yield in N and lose half their force per broken end joint."""
         return self.von_karman and (self.plastic or self.breakable) and self.section == "resultant"
 
+    @property
+    def plastic_joints(self) -> bool:
+        """Small mode's moment-angle joints with plasticity (not the layered sections)."""
+        return self.plastic and not self.sections
+
+    @property
+    def axial_yield(self) -> bool:
+        """section="resultant" links that yield in N (their plastic strains)."""
+        return self.resultant and self.plastic
+
+    @property
+    def axial_cuts(self) -> bool:
+        """section="resultant" links cut an end at a time by the broken joints there."""
+        return self.resultant and self.breakable
+
+    @property
+    def gathered(self) -> bool:
+        """von Karman links and cells that sum their forces on the nodes in their own row's pass
+        (the elastic joints and the resultant links; not the section points, not Poisson's cells)."""
+        return self.von_karman and not self.sections and not self.poisson
+
 
 @dataclass(frozen=True)
 class Structure:

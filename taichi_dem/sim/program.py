@@ -32,11 +32,12 @@ from .forces.membrane import MembraneJoints
 from .forces.plane_section import RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
 from .forces.plate_points import HS as PLATE_HS, PlatePoints
 from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, MOMENTS, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
-from .terms import CASE, terms_of
+from .field import I32
+from .terms import CASE, fields_of, terms_of
 from .forces.shear import EquivalentShear
 from .forces.twisting import TwistingJoints
 from .forces.section import HARDENING, LAYERS, RANGE, fibre_values
-from ..model.structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
+from ..model.structure import BALL_M, COLUMN, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -75,18 +76,18 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.beam = S.beam
         self.plastic, self.breakable = S.plastic, S.breakable
         self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
-        self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
+        self.plastic_joints = S.plastic_joints   # small mode's moment-angle joints
         # von Karman, section="resultant": axial links that yield in N (their plastic strains) and
         # are cut an end at a time by the broken joints there (their cut ends)
         self.resultant = S.resultant
-        self.axial_yield = S.resultant and S.plastic
-        self.axial_cuts = S.resultant and S.breakable
+        self.axial_yield = S.axial_yield
+        self.axial_cuts = S.axial_cuts
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
         # von Karman links and cells that sum their forces on the nodes in their own row's pass
         # (the elastic joints and the resultant links; not the section points, not Poisson's cells)
-        self.gathered = S.von_karman and not S.sections and not S.poisson
+        self.gathered = S.gathered
         # the fibres' law (forces.section): hardening code 0 none, 1 linear, 2 power; a rate law;
         # values per fibre (its plastic strain, and its accumulated plastic strain if it hardens)
         self.hard = HARDENING[S.hardening]
@@ -191,101 +192,25 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             (fbi if dtype == ti.i32 else fb).dense(ti.axes(*range(1 + len(shape))), (C,) + shape).place(f)
             return f
 
-        self.w = node_field()        # deflection w_ij [m] at t_n
-        self.v = node_field()        # velocity [m/s] at t_{n-1/2} (leapfrog)
-        self.force = node_field()    # total nodal force [N] written by the diagnostics/operator passes
-        self.mx = node_field()       # x-bending joint moment, weight included [N m]
-        if self.masked:
-            self.support = node_field(ti.i32)   # 1 at a point held at w = 0 (and in-plane), Plate.supports
-        if not self.beam:
-            self.my = node_field()   # y-bending joint moment [N m]
-            self.mt = node_field()   # twist cell (i..i+1, j..j+1) generalised force T = dU/dc [N]
-        if self.plastic_joints:
-            self.thp_x = node_field()  # plastic angle of the x joint [rad]
-            self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
-            if not self.beam:
-                self.thp_y = node_field()
-                self.thb_y = node_field()
-        if self.plastic_twist:
-            self.thp_t = node_field()   # plastic cross difference c_p of the twist cell [m]
-            self.thb_t = node_field()   # furthest backbone cross difference reached [m]
-        if self.breakable:
-            self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
-            if not self.beam:
-                self.intact_y = node_field(ti.i32)
-                self.intact_t = node_field(ti.i32)   # 1 while the twist cell carries its moment
-            self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
+        def link_field(dtype, k):
+            f = ti.field(dtype)
+            case_block(dtype).dense(ti.jkl, (nx, ny, k)).place(f)
+            return f
+
+        # the per-node state of the terms (sim.terms; each declared in its force module): node
+        # fields, and link fields of several values per node; a fresh case starts from their resets
+        self._fields = fields_of(self.physics)
+        for spec in self._fields:
+            dtype = ti.i32 if spec.dtype == I32 else real
+            setattr(self, spec.name, node_field(dtype) if spec.width == 1 else link_field(dtype, spec.width))
+        # (field, parameter column or -1, value) of a fresh case, the fields set otherwise left out
+        self._resets = [(getattr(self, f.name), COLUMN[f.reset] if isinstance(f.reset, str) else -1,
+                         0 if isinstance(f.reset, str) else f.reset) for f in self._fields if f.reset is not None]
         if self.with_ball:
-            if not self.gathered:   # (gathered: the contact adds its forces to fmw, fmu, fmv)
-                self.fc = node_field()                   # contact force on the node [N] (z)
             self.ball_x = ti.Vector.field(3, real)       # ball centre [m]
             self.ball_v = ti.Vector.field(3, real)       # ball velocity [m/s] at t_{n-1/2}
             self.ball_f = ti.Vector.field(3, real)       # contact force on the ball [N]
             fb.dense(ti.i, C).place(self.ball_x, self.ball_v, self.ball_f)
-        if self.von_karman:
-            self.ux = node_field()    # in-plane displacement u [m] at t_n
-            self.vux = node_field()   # its velocity [m/s] at t_{n-1/2}
-            self.fux = node_field()   # in-plane force [N] (diagnostics)
-            self.nax = node_field()   # axial force of the x joint (i, j)-(i+1, j) [N]
-            if not self.gathered:
-                self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
-            else:
-                # the membrane forces on node (i, j) from the links and cells of row i (fm*) and on
-                # node (i + 1, j) (fd*), [N] (sim.forces.membrane._membrane_joints_at)
-                self.fmu, self.fmw, self.fdu, self.fdw = node_field(), node_field(), node_field(), node_field()
-                if not self.beam:
-                    self.fmv, self.fdv = node_field(), node_field()
-            if self.resultant:
-                self.lex = node_field()   # strain of the x link (i, j)-(i+1, j) at t_n (section="resultant")
-            if self.axial_yield:
-                self.epx = node_field()   # plastic strain of the x link (i, j)-(i+1, j) (section="resultant")
-            if self.axial_cuts:
-                self.cut_x = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at i, bit 1: at i+1)
-            if not self.beam:
-                self.uy = node_field()    # in-plane displacement v [m]
-                self.vuy = node_field()
-                self.fuy = node_field()
-                self.nay = node_field()   # axial force of the y joint (i, j)-(i, j+1) [N]
-                # shear cell: T = G h dx dy gamma [N m] (and T w_x, T w_y)
-                self.tsh = node_field()
-                if not self.gathered:
-                    self.qay = node_field()
-                    self.pwx, self.pwy = node_field(), node_field()
-                if self.resultant:
-                    self.ley = node_field()   # strain of the y link (i, j)-(i, j+1) at t_n
-                if self.axial_yield:
-                    self.epy = node_field()   # plastic strain of the y link (i, j)-(i, j+1)
-                if self.axial_cuts:
-                    self.cut_y = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at j, bit 1: at j+1)
-                if self.poisson:
-                    # the cell's Poisson coupling: the axial force it adds to each of its x links
-                    # (1/2 nu E h dy eps_y,cell / (1 - nu^2)) and y links [N]
-                    self.ncx, self.ncy = node_field(), node_field()
-                    # ... times the slopes of its bottom, top x links and left, right y links [N]
-                    self.qcb, self.qct, self.qcl, self.qcr = node_field(), node_field(), node_field(), node_field()
-        if self.sections:
-            # per link (stored at its first node) and end: [N, M, eps, kappa] of the last update,
-            # flags (sim.forces.membrane BROKEN_BIT, PLASTIC_BIT), the fibres' plastic strains
-            def link_field(dtype, k):
-                f = ti.field(dtype)
-                case_block(dtype).dense(ti.jkl, (nx, ny, k)).place(f)
-                return f
-
-            nd = 1 if self.beam else 2
-            # point q = 2 direction + end: [N, M, eps, kappa] at 4 q (von Mises: r, s, u at PLATE_HS q)
-            self.hs = link_field(real, PLATE_HS * 4 if self.von_mises else 8 * nd)
-            self.hf = link_field(ti.i32, 2 * nd)    # flags of point q
-            self._section_fields = [self.hs, self.hf]
-            if self.plastic:
-                # the fibres of point q at self.fibre q: plastic strains (then accumulated plastic strains and hardening where kept)
-                self.ep = link_field(real, 2 * nd * self.fibre)
-                # the elastic range of point q at RANGE q (forces.section; von Mises: forces.plane_section)
-                self.er = link_field(real, 2 * nd * (PLANE_RANGE if self.von_mises else RANGE))
-                self._section_fields += [self.ep, self.er]
-        if self.von_karman and self.with_ball and not self.gathered:
-            self.fcu = node_field()
-            if not self.beam:
-                self.fcv = node_field()
         if self.axial_cuts:
             self.row_cut = case_field(ti.i32, nx)   # 1 where a bending joint of row i has broken
         if self.n_cols:
@@ -392,6 +317,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         """Fresh state of the cases ``slots[q]``: w0, v0 [m, m/s] (nx, ny), parameters, ball centre
         and velocity (6,), load nodes (load_slots, 2), in-plane displacements uv0[q, 0 or 1] (von
         Karman; at rest). The whole box of each slot is reset; outside the grid it stays at rest."""
+        resets = ti.static(self._resets)
         for q, i, j in ti.ndrange(slots.shape[0], self.NXB, self.NYB):
             c = slots[q]
             inside = i < w0.shape[1] and j < w0.shape[2]
@@ -407,56 +333,22 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             self.v[c, i, j] = v_
             if ti.static(self.von_karman):
                 self.ux[c, i, j] = u_[0]
-                self.vux[c, i, j] = 0.0
-                self.fux[c, i, j] = 0.0
                 if ti.static(not self.beam):
                     self.uy[c, i, j] = u_[1]
-                    self.vuy[c, i, j] = 0.0
-                    self.fuy[c, i, j] = 0.0
-            self.force[c, i, j] = 0.0
-            self.mx[c, i, j] = 0.0
-            if ti.static(not self.beam):
-                self.my[c, i, j] = 0.0
-                self.mt[c, i, j] = 0.0
-                if ti.static(self.breakable):
-                    self.intact_t[c, i, j] = 1
-                if ti.static(self.plastic_twist):
-                    self.thp_t[c, i, j] = 0.0
-                    self.thb_t[c, i, j] = prm[q, TH0T]
-            if ti.static(self.plastic_joints):
-                self.thp_x[c, i, j] = 0.0
-                self.thb_x[c, i, j] = prm[q, TH0X]
-                if ti.static(not self.beam):
-                    self.thp_y[c, i, j] = 0.0
-                    self.thb_y[c, i, j] = prm[q, TH0Y]
-            if ti.static(self.breakable):
-                self.intact_x[c, i, j] = 1
-                if ti.static(not self.beam):
-                    self.intact_y[c, i, j] = 1
-                self.failed[c, i, j] = 0
+            for m in ti.static(range(len(resets))):   # every other field of the terms (sim.terms)
+                f = ti.static(resets[m][0])
+                column = ti.static(resets[m][1])
+                value = ti.static(resets[m][2])
+                if ti.static(column >= 0):   # a parameter column: the case's own value
+                    f[c, i, j] = prm[q, column]
+                elif ti.static(len(f.shape) == 3):
+                    f[c, i, j] = value
+                else:
+                    for k in range(f.shape[3]):
+                        f[c, i, j, k] = value
             if ti.static(self.axial_cuts):
                 if j == 0:
                     self.row_cut[c, i] = 0   # no joint of the row broken yet
-            if ti.static(self.with_ball and not self.gathered):
-                self.fc[c, i, j] = 0.0
-                if ti.static(self.von_karman):
-                    self.fcu[c, i, j] = 0.0
-                    if ti.static(not self.beam):
-                        self.fcv[c, i, j] = 0.0
-            if ti.static(self.von_karman and not self.beam):
-                self.tsh[c, i, j] = 0.0
-            if ti.static(self.axial_yield):
-                self.epx[c, i, j] = 0.0
-                if ti.static(not self.beam):
-                    self.epy[c, i, j] = 0.0
-            if ti.static(self.axial_cuts):
-                self.cut_x[c, i, j] = 0
-                if ti.static(not self.beam):
-                    self.cut_y[c, i, j] = 0
-            if ti.static(self.sections):
-                for f in ti.static(self._section_fields):
-                    for k in range(f.shape[3]):
-                        f[c, i, j, k] = 0
         for q in range(slots.shape[0]):
             c = slots[q]
             for k in range(N_PARAMS):

@@ -21,16 +21,26 @@ here. A term says which physics needs it, in which passes it runs, and over what
 - ``over``: ``ROWS`` (rows 0 .. nx - 1), ``CELLS`` (rows 0 .. nx - 2: the twist cells) or ``CASE``;
 - ``recording``: only in a pass that records (its result is a diagnostic, not a force);
 - ``updates_nodes``: the node update (equivalent shear and the leapfrog step): returns 1 where a new
-  deflection is not finite.
+  deflection is not finite;
+- ``fields(physics)``: the per-node state it owns (:class:`~taichi_dem.sim.field.Field`: name, type,
+  width, a fresh case's value), declared in its force module; the Program allocates the fields of
+  every term for the physics (a term that reads another's fields does not declare them), resets them
+  for a fresh case, and a checkpoint holds those of them that are state
+  (sim.program.STATE_NODE_FIELDS).
 
-A new force is one entry here and its ``ti.func`` in its force module (plus its fields and its
-parameters: docs/layout.md says where each goes).
+A new force is one entry here and its ``ti.func`` and fields in its force module (plus its inputs
+and parameters in model/: docs/layout.md says where each goes).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Callable
 
+from .forces.bending import bending_fields, failed_fields
+from .forces.contact import contact_fields
+from .forces.membrane import link_strain_fields, membrane_fields, section_fields
+from .forces.shear import node_fields
+from .forces.twisting import twisting_fields
 from .ledger import DIAGNOSE, MOMENTS, OPERATOR, STEP
 
 ROWS, CELLS, CASE = "rows", "cells", "case"
@@ -38,6 +48,10 @@ ROWS, CELLS, CASE = "rows", "cells", "case"
 
 def _never(physics) -> bool:
     return False
+
+
+def _none(physics) -> list:
+    return []
 
 
 @dataclass(frozen=True)
@@ -52,6 +66,7 @@ class Term:
     over: str = ROWS                 # ROWS, CELLS or CASE
     recording: bool = False          # only in passes that record the diagnostics
     updates_nodes: bool = False      # the node update: returns 1 where a deflection is not finite
+    fields: Callable = _none         # physics -> [Field]: the per-node state it owns
 
     @property
     def less(self) -> int:
@@ -71,26 +86,43 @@ class Term:
 
 TERMS = (
     # elements that fail as a whole (fracture_mode="element"): every joint of a failed node breaks
-    Term("failed elements", "failed_elements", needs=lambda S: S.breakable and not S.sections),
+    Term("failed elements", "failed_elements", needs=lambda S: S.breakable and not S.sections,
+         fields=failed_fields),
     Term("failed elements of the sections", "failed_section_elements",
          needs=lambda S: S.breakable and S.sections and not S.von_mises),
     # von Karman with plasticity or fracture (layered sections, von Mises points): the links'
     # section points, then the bending joints their moments make
-    Term("section points", "section_points", needs=lambda S: S.sections),
+    Term("section points", "section_points", needs=lambda S: S.sections, fields=section_fields),
     Term("section joints", "section_joints", needs=lambda S: S.sections),
     # section="resultant": the links' strains, a pass ahead of the joints that read them
-    Term("link strains", "link_strains", needs=lambda S: S.resultant),
-    Term("bending joints", "bending_joints", needs=lambda S: not S.sections, linear=lambda S: True, moment=True),
+    Term("link strains", "link_strains", needs=lambda S: S.resultant, fields=link_strain_fields),
+    Term("bending joints", "bending_joints", needs=lambda S: not S.sections, linear=lambda S: True, moment=True,
+         fields=bending_fields),
     Term("broken joints", "broken_joints", needs=lambda S: S.breakable, recording=True),
     # (von Mises points carry the cells' twisting moments themselves)
     Term("twisting joints", "twisting_joints", needs=lambda S: not S.beam and not S.von_mises,
-         linear=lambda S: not S.beam, moment=True, over=CELLS),
-    Term("membrane links", "membrane_links", needs=lambda S: S.von_karman and not S.von_mises),
-    Term("ball contact", "ball_contact", needs=lambda S: S.ball, over=CASE),
-    Term("equivalent shear", "equivalent_shear", needs=lambda S: True, linear=lambda S: True, updates_nodes=True),
+         linear=lambda S: not S.beam, moment=True, over=CELLS, fields=twisting_fields),
+    Term("membrane links", "membrane_links", needs=lambda S: S.von_karman and not S.von_mises,
+         fields=membrane_fields),
+    Term("ball contact", "ball_contact", needs=lambda S: S.ball, over=CASE, fields=contact_fields),
+    Term("equivalent shear", "equivalent_shear", needs=lambda S: True, linear=lambda S: True, updates_nodes=True,
+         fields=node_fields),
 )
 
 
 def terms_of(physics, mode) -> list:
     """The terms of a pass of ``mode`` of ``physics``, in the order of a step."""
     return [t for t in TERMS if t.runs(physics, mode)]
+
+
+def fields_of(physics) -> list:
+    """The per-node fields of ``physics``: the node update's (the motion) first, then the other
+    terms' in the order of a step. A name declared twice is an error."""
+    out, seen = [], {}
+    for t in sorted(TERMS, key=lambda t: not t.updates_nodes):
+        for f in t.fields(physics):
+            if f.name in seen:
+                raise ValueError(f"field {f.name!r} declared by the terms {seen[f.name]!r} and {t.name!r}")
+            seen[f.name] = t.name
+            out.append(f)
+    return out

@@ -2,9 +2,34 @@
 import taichi as ti
 
 from .plasticity import return_map, return_map_softening
+from ..field import Field, I32
 from ...model.structure import (D_DX, D_DY, DSX, DSY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X,
                                 TH0Y, THDX, THDY, THICK, THIX, THIY)
 from ..ledger import BROKEN, DIAGNOSE, ELASTIC, FRACTURE, MOMENTS, OPERATOR, PLASTIC_WORK, STEP, YIELDED
+
+
+def bending_fields(S) -> list:
+    """The bending joints' moments last applied, plastic state and fracture state (term "bending
+    joints")."""
+    f = [Field("mx", meaning="x-bending joint moment last applied, weight included [N m]")]
+    if not S.beam:
+        f.append(Field("my", meaning="y-bending joint moment [N m]"))
+    if S.plastic_joints:
+        f += [Field("thp_x", meaning="plastic angle of the x joint [rad]"),
+              Field("thb_x", reset="TH0X", meaning="furthest backbone angle reached, x joint [rad]")]
+        if not S.beam:
+            f += [Field("thp_y", meaning="plastic angle of the y joint [rad]"),
+                  Field("thb_y", reset="TH0Y", meaning="furthest backbone angle reached, y joint [rad]")]
+    if S.breakable:
+        f.append(Field("intact_x", I32, reset=1, meaning="1 while the x joint carries moment"))
+        if not S.beam:
+            f.append(Field("intact_y", I32, reset=1, meaning="1 while the y joint carries moment"))
+    return f
+
+
+def failed_fields(S) -> list:
+    """Term "failed elements": whether a node's element has failed (fracture_mode="element")."""
+    return [Field("failed", I32, meaning="element mode: the node has failed, all its joints break")] if S.breakable else []
 
 
 class BendingJoints:

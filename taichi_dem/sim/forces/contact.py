@@ -12,7 +12,22 @@ held when it failed is released into the fracture energy (:meth:`BallContact._re
 import taichi as ti
 
 from ...model.structure import BALL_M, BALL_R, DT, DX, DY, HERTZ, K_C, LY, R_E, VANISH, WIN, WIN_Y
+from ..field import Field
 from ..ledger import BALL_KE, BALL_KE_MOD, CONTACT_E, CONTACT_FORCE
+
+
+def contact_fields(S) -> list:
+    """The contact forces on the nodes (term "ball contact"; where the links gather their forces
+    on the nodes themselves, Physics.gathered, the contact adds its own to theirs). The ball's
+    centre, velocity and force are per case (Program._allocate)."""
+    if not S.ball or S.gathered:
+        return []
+    f = [Field("fc", meaning="contact force on the node [N] (z)")]
+    if S.von_karman:
+        f.append(Field("fcu", meaning="its x component [N]"))
+        if not S.beam:
+            f.append(Field("fcv", meaning="its y component [N]"))
+    return f
 
 
 class BallContact:

@@ -43,7 +43,9 @@ breaks (so the links next to it carry nothing).
 """
 import taichi as ti
 
-from .section import RANGE, section_energy, section_update
+from .plane_section import HS as PLATE_HS, RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
+from .section import LAYERS, RANGE, fibre_values, section_energy, section_update
+from ..field import Field, I32
 from ...model.structure import (DT, DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HARD_K, HARD_N, HELD, INV_DX, INV_DY,
                                 EPS_PF, NUEH, RATE_D, RATE_Q, SIG0, THDX, THDY, THICK)
 from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
@@ -54,6 +56,69 @@ from ..ledger import BROKEN, ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
 # update too (a joint breaks as a whole, so no point goes on carrying axial force across a cracked joint)
 BROKEN_BIT, PLASTIC_BIT, DOOMED_BIT, JOINT_BIT = 1, 2, 4, 8
 
+
+
+def membrane_fields(S) -> list:
+    """The links' axial forces, the shear cells and what the links and cells add to the nodes
+    (term "membrane links"; von Karman kinematics, also read by the section points)."""
+    if not S.von_karman:
+        return []
+    f = [Field("nax", meaning="axial force of the x link (i, j)-(i+1, j) [N]")]
+    if not S.gathered:
+        f.append(Field("qax", meaning="... times its slope (w[i+1,j] - w[i,j]) / dx [N]"))
+    else:
+        # the membrane forces on node (i, j) from the links and cells of row i (fm*) and on node
+        # (i + 1, j) (fd*), [N] (_membrane_joints_at)
+        f += [Field(n, meaning="membrane force gathered on the node [N]") for n in ("fmu", "fmw", "fdu", "fdw")]
+        if not S.beam:
+            f += [Field(n, meaning="membrane force gathered on the node [N]") for n in ("fmv", "fdv")]
+    if S.axial_yield:
+        f.append(Field("epx", meaning="plastic strain of the x link (section=\"resultant\")"))
+    if S.axial_cuts:
+        f.append(Field("cut_x", I32, meaning="its ends cut by broken joints (bit 0: at i, bit 1: at i+1)"))
+    if not S.beam:
+        f += [Field("nay", meaning="axial force of the y joint (i, j)-(i, j+1) [N]"),
+              Field("tsh", meaning="shear cell: T = G h dx dy gamma [N m]")]
+        if not S.gathered:
+            f += [Field("qay", meaning="... times its slope [N]"),
+                  Field("pwx", meaning="the shear cell's T w_x"), Field("pwy", meaning="the shear cell's T w_y")]
+        if S.axial_yield:
+            f.append(Field("epy", meaning="plastic strain of the y link"))
+        if S.axial_cuts:
+            f.append(Field("cut_y", I32, meaning="its ends cut by broken joints (bit 0: at j, bit 1: at j+1)"))
+        if S.poisson:
+            # the cell's Poisson coupling: the axial force it adds to each of its x links
+            # (1/2 nu E h dy eps_y,cell / (1 - nu^2)) and y links, and those times the slopes of its
+            # bottom, top x links and left, right y links [N]
+            f += [Field(n, meaning="a cell's Poisson coupling [N]") for n in ("ncx", "ncy", "qcb", "qct", "qcl", "qcr")]
+    return f
+
+
+def link_strain_fields(S) -> list:
+    """Term "link strains" (section="resultant"): the links' strains at t_n."""
+    if not S.resultant:
+        return []
+    f = [Field("lex", meaning="strain of the x link (i, j)-(i+1, j) at t_n")]
+    if not S.beam:
+        f.append(Field("ley", meaning="strain of the y link (i, j)-(i, j+1) at t_n"))
+    return f
+
+
+def section_fields(S) -> list:
+    """Term "section points": per link (stored at its first node) and end, point q = 2 direction +
+    end: [N, M, eps, kappa] of its last update at 4 q (von Mises points: r, s, u at PLATE_HS q), its
+    flags (BROKEN_BIT, PLASTIC_BIT, ...), the fibres' plastic strains (then accumulated plastic
+    strains and hardening where kept), the elastic range."""
+    if not S.sections:
+        return []
+    nd = 1 if S.beam else 2
+    f = [Field("hs", width=PLATE_HS * 4 if S.von_mises else 8 * nd, meaning="section point values"),
+         Field("hf", I32, width=2 * nd, meaning="section point flags")]
+    if S.plastic:
+        per_fibre = plane_fibre_values(S.hardening) if S.von_mises else fibre_values(S.hardening, S.plastic_fracture)
+        f += [Field("ep", width=2 * nd * LAYERS * per_fibre, meaning="the fibres' plastic state"),
+              Field("er", width=2 * nd * (PLANE_RANGE if S.von_mises else RANGE), meaning="the points' elastic range")]
+    return f
 
 class MembraneJoints:
     # ------------------------------------------------------------------ terms (sim.terms)

@@ -56,6 +56,7 @@ def fibre_values(hardening: str) -> int:
 STRIDE = {code: fibre_values(kind) for kind, code in HARDENING.items()}   # hardening code -> values per fibre
 OUT = 12     # plane_section_update's result: 6 resultants, plastic work, energy, yielded, largest a, way, iterations
 RANGE = 14   # the elastic range of a point: P0 (3), P1 (3), Q, the state s_r (6), the margin
+HS = 13      # values per point in the link field hs (plate_points): r (6, per unit width), s (6), stored energy per unit area
 
 
 @ti.func

@@ -36,12 +36,10 @@ from then on carries nothing; a joint is intact while the points of its directio
 import taichi as ti
 
 from .membrane import BROKEN_BIT, DOOMED_BIT, JOINT_BIT, PLASTIC_BIT
-from .plane_section import RANGE as PLANE_RANGE, plane_section_update
+from .plane_section import HS, RANGE as PLANE_RANGE, plane_section_update
 from ...model.structure import DT, DX, DY, EH, EPS_D, EPS_DY, EPS_PF, HARD_K, HARD_N, INV_DX, INV_DY, NUEH, RATE_D, \
     RATE_Q, SIG0, THICK
 from ..ledger import ELASTIC, FRACTURE, MEMBRANE, PLASTIC_WORK, YIELDED
-
-HS = 13   # values per point in hs: r (6, per unit width), s (6), stored energy per unit area
 
 
 class PlatePoints:

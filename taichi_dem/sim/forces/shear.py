@@ -3,8 +3,28 @@ to the leapfrog (taichi_dem.sim.integrate) of w and, in von Karman mode, of u an
 import taichi as ti
 
 from ...model.structure import CLAMP, DT, DX, DY, INV_DX, INV_DY
+from ..field import Field, I32
 from ..integrate import leapfrog
 from ..ledger import DIAGNOSE, EXT_WORK, KE, KE_MOD, OPERATOR, STEP
+
+
+def node_fields(S) -> list:
+    """The motion the node update advances and the forces it reads them from (term "equivalent
+    shear")."""
+    f = [Field("w", reset=None, meaning="deflection w_ij [m] at t_n (the initial state)"),
+         Field("v", reset=None, meaning="velocity [m/s] at t_{n-1/2} (leapfrog; the initial state)"),
+         Field("force", meaning="total nodal force [N], written by the diagnostics and operator passes")]
+    if S.supports:
+        f.append(Field("support", I32, reset=None, meaning="1 at a point held at w = 0 and in-plane (Plate.supports; set_supports)"))
+    if S.von_karman:
+        f += [Field("ux", reset=None, meaning="in-plane displacement u [m] at t_n (the initial state)"),
+              Field("vux", meaning="its velocity [m/s] at t_{n-1/2}"),
+              Field("fux", meaning="in-plane force [N] (diagnostics)")]
+        if not S.beam:
+            f += [Field("uy", reset=None, meaning="in-plane displacement v [m] at t_n"),
+                  Field("vuy", meaning="its velocity [m/s]"),
+                  Field("fuy", meaning="in-plane force [N] (diagnostics)")]
+    return f
 
 
 class EquivalentShear:

@@ -12,8 +12,22 @@ plastic work. Its elastic energy is then 1/2 T^2 / kt.
 import taichi as ti
 
 from .plasticity import return_map
+from ..field import Field, I32
 from ...model.structure import ELEMENT_MODE, KT, M0W, TH0T
 from ..ledger import ELASTIC, FRACTURE, MOMENTS, OPERATOR, PLASTIC_WORK, YIELDED
+
+
+def twisting_fields(S) -> list:
+    """The twist cells' generalised forces, plastic and fracture state (term "twisting joints")."""
+    if S.beam:
+        return []
+    f = [Field("mt", meaning="twist cell (i..i+1, j..j+1) generalised force T = dU/dc [N]")]
+    if S.plastic_twist:
+        f += [Field("thp_t", meaning="plastic cross difference c_p of the twist cell [m]"),
+              Field("thb_t", reset="TH0T", meaning="furthest backbone cross difference reached [m]")]
+    if S.breakable:
+        f.append(Field("intact_t", I32, reset=1, meaning="1 while the twist cell carries its moment"))
+    return f
 
 
 class TwistingJoints:

@@ -120,8 +120,9 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.history = bool(S.plastic or S.breakable)
         # the passes of a step, the diagnostics, the linear operator and the start's elastic moments:
         # (term, its ti.func) in the order of a step (sim.terms), what both drivers loop over
-        self._passes = {mode: [(t, getattr(self, t.func)) for t in terms_of(S, mode)]
-                        for mode in (STEP, DIAGNOSE, OPERATOR, MOMENTS)}
+        # (as what ti.static takes: its ti.func, over the case, recording only, the node update, rows left out)
+        self._passes = {mode: [(getattr(self, t.func), t.over == CASE, t.recording, t.updates_nodes, t.less)
+                               for t in terms_of(S, mode)] for mode in (STEP, DIAGNOSE, OPERATOR, MOMENTS)}
         self._allocate()
         self._state_channels()
         self._compile_options()
@@ -722,19 +723,18 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         passes = ti.static(self._passes[mode])
         bad = 0
         for m in ti.static(range(len(passes))):
-            term = ti.static(passes[m][0])
-            run = ti.static(passes[m][1])
-            if ti.static(term.over == CASE):
+            run = ti.static(passes[m][0])
+            if ti.static(passes[m][1]):   # over the case
                 run(c, prm, 0, mode, rec, adv)
-            elif ti.static(term.updates_nodes):
+            elif ti.static(passes[m][3]):   # the node update
                 for i in range(self._nx(prm)):
                     bad |= run(c, prm, i, mode, rec, adv)
-            elif ti.static(term.recording):
+            elif ti.static(passes[m][2]):   # only in a pass that records
                 if rec:
-                    for i in range(self._nx(prm) - term.less):
+                    for i in range(self._nx(prm) - passes[m][4]):
                         run(c, prm, i, mode, rec, adv)
             else:
-                for i in range(self._nx(prm) - term.less):
+                for i in range(self._nx(prm) - passes[m][4]):
                     run(c, prm, i, mode, rec, adv)
         return bad
 
@@ -754,20 +754,19 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 if c >= 0 and self.part[c] == 1:
                     self._reset_diag(c)
         for m in ti.static(range(len(passes))):
-            term = ti.static(passes[m][0])
-            run = ti.static(passes[m][1])
-            if ti.static(term.over == CASE):
+            run = ti.static(passes[m][0])
+            if ti.static(passes[m][1]):   # over the case
                 for q in range(self.capacity):
                     c = self._slot(q)
                     if c >= 0 and self.part[c] == 1:
                         prm = self._params(c)
                         run(c, prm, 0, mode, rec, adv)
-            elif ti.static(rec or not term.recording):
+            elif ti.static(rec or not passes[m][2]):
                 for q, i in ti.ndrange(self.capacity, self.NXB):
-                    c = self._row_case(q, i, term.less, True)
+                    c = self._row_case(q, i, passes[m][4], True)
                     if c >= 0:
                         prm = self._params(c)
-                        if ti.static(term.updates_nodes):
+                        if ti.static(passes[m][3]):   # the node update
                             bad = run(c, prm, i, mode, rec, adv)
                             if bad != 0:
                                 # a plain min-store, not ti.atomic_min: every writer of one launch

@@ -4,8 +4,10 @@ A :class:`Field` is a name the Program gives the field (``prog.<name>``), its ty
 one value per node, the node fields, cut to a case's grid; k > 1: k values per node, the link
 fields of the layered sections) and the value of a fresh case (``reset``): a number, the name of a
 parameter column (structure.PARAMETERS) whose value the case starts from, or None where the field
-is set otherwise (the initial state, the supports' own kernel). Every field has a leading case axis
-and the Program's box of nodes (sim.program).
+is set otherwise (the initial state, the supports' own kernel), and whether it is *state*: what a
+checkpoint holds and a run continues from (a field each step recomputes before it reads it, or
+one the case's set-up writes, is not). Every field has a leading case axis and the Program's box
+of nodes (sim.program).
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ class Field:
     reset: Optional[Union[float, int, str]] = 0   # a fresh case's value, a parameter column, or None
     width: int = 1                             # values per node (1: a node field)
     meaning: str = ""
+    state: bool = True                         # held by a checkpoint
 
     def __post_init__(self):
         if self.dtype not in (REAL, I32):

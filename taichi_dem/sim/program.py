@@ -47,18 +47,9 @@ REC_PROBES = N_DIAG + 6
 REC_WIDTH = REC_PROBES + MAX_PROBES
 REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x REC_WIDTH)
 
-# The state of a case, field by field (those its physics allocates): what a checkpoint holds and
-# what a run continues from. Node fields first (cell fields use their first (nx - 1, ny - 1)
-# entries), then the section fields of the links (several values per node).
-STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displacements, leapfrog velocities
-                     "force", "fux", "fuy",                 # the last diagnostics' nodal forces (output)
-                     "mx", "my", "mt",                      # joint moments last applied (fracture energy)
-                     "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
-                     "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
-                     "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy", "ncx", "ncy",
-                     "qcb", "qct", "qcl", "qcr",
-                     "epx", "epy", "cut_x", "cut_y")                        # section="resultant" links
-STATE_LINK_FIELDS = ("hs", "hf", "ep", "er")
+# The state of a case (what a checkpoint holds and a run continues from) is the fields its terms
+# declare as state (sim.field.Field.state), in their order (sim.terms.fields_of). Of those, what a
+# diagnostics-only pass does not change: the motion and the nodal forces it outputs.
 MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
 OUTPUTS = ("force", "fux", "fuy")
 
@@ -432,9 +423,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
 
     # ------------------------------------------------------------------ the state of a case
     def _state_fields(self) -> list:
-        """(name, field) of the state fields this physics allocates, in STATE_*_FIELDS order."""
-        names = STATE_NODE_FIELDS + STATE_LINK_FIELDS
-        return [(name, getattr(self, name)) for name in names if getattr(self, name, None) is not None]
+        """(name, field) of the state fields of this physics (its terms' fields declared as state)."""
+        return [(f.name, getattr(self, f.name)) for f in self._fields if f.state]
 
     def _state_channels(self):
         """Channels of the packed state (a checkpoint): (field name, field, first channel, values

@@ -26,7 +26,7 @@ here. A term says which physics needs it, in which passes it runs, and over what
   width, a fresh case's value), declared in its force module; the Program allocates the fields of
   every term for the physics (a term that reads another's fields does not declare them), resets them
   for a fresh case, and a checkpoint holds those of them that are state
-  (sim.program.STATE_NODE_FIELDS).
+  (Field.state).
 
 A new force is one entry here and its ``ti.func`` and fields in its force module (plus its inputs
 and parameters in model/: docs/layout.md says where each goes).

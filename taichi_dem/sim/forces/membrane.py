@@ -69,9 +69,9 @@ def membrane_fields(S) -> list:
     else:
         # the membrane forces on node (i, j) from the links and cells of row i (fm*) and on node
         # (i + 1, j) (fd*), [N] (_membrane_joints_at)
-        f += [Field(n, meaning="membrane force gathered on the node [N]") for n in ("fmu", "fmw", "fdu", "fdw")]
+        f += [Field(n, meaning="membrane force gathered on the node [N]", state=False) for n in ("fmu", "fmw", "fdu", "fdw")]
         if not S.beam:
-            f += [Field(n, meaning="membrane force gathered on the node [N]") for n in ("fmv", "fdv")]
+            f += [Field(n, meaning="membrane force gathered on the node [N]", state=False) for n in ("fmv", "fdv")]
     if S.axial_yield:
         f.append(Field("epx", meaning="plastic strain of the x link (section=\"resultant\")"))
     if S.axial_cuts:
@@ -98,9 +98,9 @@ def link_strain_fields(S) -> list:
     """Term "link strains" (section="resultant"): the links' strains at t_n."""
     if not S.resultant:
         return []
-    f = [Field("lex", meaning="strain of the x link (i, j)-(i+1, j) at t_n")]
+    f = [Field("lex", meaning="strain of the x link (i, j)-(i+1, j) at t_n", state=False)]
     if not S.beam:
-        f.append(Field("ley", meaning="strain of the y link (i, j)-(i, j+1) at t_n"))
+        f.append(Field("ley", meaning="strain of the y link (i, j)-(i, j+1) at t_n", state=False))
     return f
 
 

@@ -15,7 +15,7 @@ def node_fields(S) -> list:
          Field("v", reset=None, meaning="velocity [m/s] at t_{n-1/2} (leapfrog; the initial state)"),
          Field("force", meaning="total nodal force [N], written by the diagnostics and operator passes")]
     if S.supports:
-        f.append(Field("support", I32, reset=None, meaning="1 at a point held at w = 0 and in-plane (Plate.supports; set_supports)"))
+        f.append(Field("support", I32, reset=None, state=False, meaning="1 at a point held at w = 0 and in-plane (Plate.supports; set_supports)"))
     if S.von_karman:
         f += [Field("ux", reset=None, meaning="in-plane displacement u [m] at t_n (the initial state)"),
               Field("vux", meaning="its velocity [m/s] at t_{n-1/2}"),

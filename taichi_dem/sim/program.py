@@ -31,11 +31,13 @@ from .geometry import Geometry
 from .forces.membrane import MembraneJoints
 from .forces.plane_section import RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
 from .forces.plate_points import HS as PLATE_HS, PlatePoints
-from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
+from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, MOMENTS, N_DIAG, NO_BAD_STEP, OPERATOR, STEP)
+from .field import I32
+from .terms import CASE, fields_of, terms_of
 from .forces.shear import EquivalentShear
 from .forces.twisting import TwistingJoints
 from .forces.section import HARDENING, LAYERS, RANGE, fibre_values
-from ..model.structure import BALL_M, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY, TH0T, TH0X, TH0Y
+from ..model.structure import BALL_M, COLUMN, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY
 
 BLOCK = 512           # Taichi's CPU backend hands a top-level loop to threads in blocks of 512
 # columns of a recorded sample: the diagnostics vector, the ball's centre and (synchronous)
@@ -45,18 +47,9 @@ REC_PROBES = N_DIAG + 6
 REC_WIDTH = REC_PROBES + MAX_PROBES
 REC_BUDGET = 4_000_000   # entries of the sample buffer (capacity x samples x REC_WIDTH)
 
-# The state of a case, field by field (those its physics allocates): what a checkpoint holds and
-# what a run continues from. Node fields first (cell fields use their first (nx - 1, ny - 1)
-# entries), then the section fields of the links (several values per node).
-STATE_NODE_FIELDS = ("w", "v", "ux", "vux", "uy", "vuy",   # the motion: displacements, leapfrog velocities
-                     "force", "fux", "fuy",                 # the last diagnostics' nodal forces (output)
-                     "mx", "my", "mt",                      # joint moments last applied (fracture energy)
-                     "thp_x", "thb_x", "thp_y", "thb_y", "thp_t", "thb_t",   # plastic state of the joints
-                     "intact_x", "intact_y", "intact_t", "failed",           # fracture state (i32)
-                     "fc", "fcu", "fcv", "nax", "qax", "nay", "qay", "tsh", "pwx", "pwy", "ncx", "ncy",
-                     "qcb", "qct", "qcl", "qcr",
-                     "epx", "epy", "cut_x", "cut_y")                        # section="resultant" links
-STATE_LINK_FIELDS = ("hs", "hf", "ep", "er")
+# The state of a case (what a checkpoint holds and a run continues from) is the fields its terms
+# declare as state (sim.field.Field.state), in their order (sim.terms.fields_of). Of those, what a
+# diagnostics-only pass does not change: the motion and the nodal forces it outputs.
 MOTION = ("w", "v", "ux", "vux", "uy", "vuy")
 OUTPUTS = ("force", "fux", "fuy")
 
@@ -74,18 +67,18 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.beam = S.beam
         self.plastic, self.breakable = S.plastic, S.breakable
         self.sections = S.sections   # von Karman with plasticity or fracture: layered section points
-        self.plastic_joints = S.plastic and not S.sections   # small mode's moment-angle joints
+        self.plastic_joints = S.plastic_joints   # small mode's moment-angle joints
         # von Karman, section="resultant": axial links that yield in N (their plastic strains) and
         # are cut an end at a time by the broken joints there (their cut ends)
         self.resultant = S.resultant
-        self.axial_yield = S.resultant and S.plastic
-        self.axial_cuts = S.resultant and S.breakable
+        self.axial_yield = S.axial_yield
+        self.axial_cuts = S.axial_cuts
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
         self.poisson = S.poisson
         # von Karman links and cells that sum their forces on the nodes in their own row's pass
         # (the elastic joints and the resultant links; not the section points, not Poisson's cells)
-        self.gathered = S.von_karman and not S.sections and not S.poisson
+        self.gathered = S.gathered
         # the fibres' law (forces.section): hardening code 0 none, 1 linear, 2 power; a rate law;
         # values per fibre (its plastic strain, and its accumulated plastic strain if it hardens)
         self.hard = HARDENING[S.hardening]
@@ -117,6 +110,11 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         # diagnostics would commit a second return map at the same state (not idempotent to
         # round-off) and the moments it last applied; such passes run between hold and restore
         self.history = bool(S.plastic or S.breakable)
+        # the passes of a step, the diagnostics, the linear operator and the start's elastic moments:
+        # (term, its ti.func) in the order of a step (sim.terms), what both drivers loop over
+        # (as what ti.static takes: its ti.func, over the case, recording only, the node update, rows left out)
+        self._passes = {mode: [(getattr(self, t.func), t.over == CASE, t.recording, t.updates_nodes, t.less)
+                               for t in terms_of(S, mode)] for mode in (STEP, DIAGNOSE, OPERATOR, MOMENTS)}
         self._allocate()
         self._state_channels()
         self._compile_options()
@@ -186,101 +184,25 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             (fbi if dtype == ti.i32 else fb).dense(ti.axes(*range(1 + len(shape))), (C,) + shape).place(f)
             return f
 
-        self.w = node_field()        # deflection w_ij [m] at t_n
-        self.v = node_field()        # velocity [m/s] at t_{n-1/2} (leapfrog)
-        self.force = node_field()    # total nodal force [N] written by the diagnostics/operator passes
-        self.mx = node_field()       # x-bending joint moment, weight included [N m]
-        if self.masked:
-            self.support = node_field(ti.i32)   # 1 at a point held at w = 0 (and in-plane), Plate.supports
-        if not self.beam:
-            self.my = node_field()   # y-bending joint moment [N m]
-            self.mt = node_field()   # twist cell (i..i+1, j..j+1) generalised force T = dU/dc [N]
-        if self.plastic_joints:
-            self.thp_x = node_field()  # plastic angle of the x joint [rad]
-            self.thb_x = node_field()  # furthest backbone angle reached, x joint [rad]
-            if not self.beam:
-                self.thp_y = node_field()
-                self.thb_y = node_field()
-        if self.plastic_twist:
-            self.thp_t = node_field()   # plastic cross difference c_p of the twist cell [m]
-            self.thb_t = node_field()   # furthest backbone cross difference reached [m]
-        if self.breakable:
-            self.intact_x = node_field(ti.i32)  # 1 while the x joint carries moment
-            if not self.beam:
-                self.intact_y = node_field(ti.i32)
-                self.intact_t = node_field(ti.i32)   # 1 while the twist cell carries its moment
-            self.failed = node_field(ti.i32)  # element mode: the node has failed, all its joints break
+        def link_field(dtype, k):
+            f = ti.field(dtype)
+            case_block(dtype).dense(ti.jkl, (nx, ny, k)).place(f)
+            return f
+
+        # the per-node state of the terms (sim.terms; each declared in its force module): node
+        # fields, and link fields of several values per node; a fresh case starts from their resets
+        self._fields = fields_of(self.physics)
+        for spec in self._fields:
+            dtype = ti.i32 if spec.dtype == I32 else real
+            setattr(self, spec.name, node_field(dtype) if spec.width == 1 else link_field(dtype, spec.width))
+        # (field, parameter column or -1, value) of a fresh case, the fields set otherwise left out
+        self._resets = [(getattr(self, f.name), COLUMN[f.reset] if isinstance(f.reset, str) else -1,
+                         0 if isinstance(f.reset, str) else f.reset) for f in self._fields if f.reset is not None]
         if self.with_ball:
-            if not self.gathered:   # (gathered: the contact adds its forces to fmw, fmu, fmv)
-                self.fc = node_field()                   # contact force on the node [N] (z)
             self.ball_x = ti.Vector.field(3, real)       # ball centre [m]
             self.ball_v = ti.Vector.field(3, real)       # ball velocity [m/s] at t_{n-1/2}
             self.ball_f = ti.Vector.field(3, real)       # contact force on the ball [N]
             fb.dense(ti.i, C).place(self.ball_x, self.ball_v, self.ball_f)
-        if self.von_karman:
-            self.ux = node_field()    # in-plane displacement u [m] at t_n
-            self.vux = node_field()   # its velocity [m/s] at t_{n-1/2}
-            self.fux = node_field()   # in-plane force [N] (diagnostics)
-            self.nax = node_field()   # axial force of the x joint (i, j)-(i+1, j) [N]
-            if not self.gathered:
-                self.qax = node_field()   # ... times its slope (w[i+1,j] - w[i,j]) / dx [N]
-            else:
-                # the membrane forces on node (i, j) from the links and cells of row i (fm*) and on
-                # node (i + 1, j) (fd*), [N] (sim.forces.membrane._membrane_joints_at)
-                self.fmu, self.fmw, self.fdu, self.fdw = node_field(), node_field(), node_field(), node_field()
-                if not self.beam:
-                    self.fmv, self.fdv = node_field(), node_field()
-            if self.resultant:
-                self.lex = node_field()   # strain of the x link (i, j)-(i+1, j) at t_n (section="resultant")
-            if self.axial_yield:
-                self.epx = node_field()   # plastic strain of the x link (i, j)-(i+1, j) (section="resultant")
-            if self.axial_cuts:
-                self.cut_x = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at i, bit 1: at i+1)
-            if not self.beam:
-                self.uy = node_field()    # in-plane displacement v [m]
-                self.vuy = node_field()
-                self.fuy = node_field()
-                self.nay = node_field()   # axial force of the y joint (i, j)-(i, j+1) [N]
-                # shear cell: T = G h dx dy gamma [N m] (and T w_x, T w_y)
-                self.tsh = node_field()
-                if not self.gathered:
-                    self.qay = node_field()
-                    self.pwx, self.pwy = node_field(), node_field()
-                if self.resultant:
-                    self.ley = node_field()   # strain of the y link (i, j)-(i, j+1) at t_n
-                if self.axial_yield:
-                    self.epy = node_field()   # plastic strain of the y link (i, j)-(i, j+1)
-                if self.axial_cuts:
-                    self.cut_y = node_field(ti.i32)   # its ends cut by broken joints (bit 0: at j, bit 1: at j+1)
-                if self.poisson:
-                    # the cell's Poisson coupling: the axial force it adds to each of its x links
-                    # (1/2 nu E h dy eps_y,cell / (1 - nu^2)) and y links [N]
-                    self.ncx, self.ncy = node_field(), node_field()
-                    # ... times the slopes of its bottom, top x links and left, right y links [N]
-                    self.qcb, self.qct, self.qcl, self.qcr = node_field(), node_field(), node_field(), node_field()
-        if self.sections:
-            # per link (stored at its first node) and end: [N, M, eps, kappa] of the last update,
-            # flags (sim.forces.membrane BROKEN_BIT, PLASTIC_BIT), the fibres' plastic strains
-            def link_field(dtype, k):
-                f = ti.field(dtype)
-                case_block(dtype).dense(ti.jkl, (nx, ny, k)).place(f)
-                return f
-
-            nd = 1 if self.beam else 2
-            # point q = 2 direction + end: [N, M, eps, kappa] at 4 q (von Mises: r, s, u at PLATE_HS q)
-            self.hs = link_field(real, PLATE_HS * 4 if self.von_mises else 8 * nd)
-            self.hf = link_field(ti.i32, 2 * nd)    # flags of point q
-            self._section_fields = [self.hs, self.hf]
-            if self.plastic:
-                # the fibres of point q at self.fibre q: plastic strains (then accumulated plastic strains and hardening where kept)
-                self.ep = link_field(real, 2 * nd * self.fibre)
-                # the elastic range of point q at RANGE q (forces.section; von Mises: forces.plane_section)
-                self.er = link_field(real, 2 * nd * (PLANE_RANGE if self.von_mises else RANGE))
-                self._section_fields += [self.ep, self.er]
-        if self.von_karman and self.with_ball and not self.gathered:
-            self.fcu = node_field()
-            if not self.beam:
-                self.fcv = node_field()
         if self.axial_cuts:
             self.row_cut = case_field(ti.i32, nx)   # 1 where a bending joint of row i has broken
         if self.n_cols:
@@ -387,6 +309,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         """Fresh state of the cases ``slots[q]``: w0, v0 [m, m/s] (nx, ny), parameters, ball centre
         and velocity (6,), load nodes (load_slots, 2), in-plane displacements uv0[q, 0 or 1] (von
         Karman; at rest). The whole box of each slot is reset; outside the grid it stays at rest."""
+        resets = ti.static(self._resets)
         for q, i, j in ti.ndrange(slots.shape[0], self.NXB, self.NYB):
             c = slots[q]
             inside = i < w0.shape[1] and j < w0.shape[2]
@@ -402,56 +325,22 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             self.v[c, i, j] = v_
             if ti.static(self.von_karman):
                 self.ux[c, i, j] = u_[0]
-                self.vux[c, i, j] = 0.0
-                self.fux[c, i, j] = 0.0
                 if ti.static(not self.beam):
                     self.uy[c, i, j] = u_[1]
-                    self.vuy[c, i, j] = 0.0
-                    self.fuy[c, i, j] = 0.0
-            self.force[c, i, j] = 0.0
-            self.mx[c, i, j] = 0.0
-            if ti.static(not self.beam):
-                self.my[c, i, j] = 0.0
-                self.mt[c, i, j] = 0.0
-                if ti.static(self.breakable):
-                    self.intact_t[c, i, j] = 1
-                if ti.static(self.plastic_twist):
-                    self.thp_t[c, i, j] = 0.0
-                    self.thb_t[c, i, j] = prm[q, TH0T]
-            if ti.static(self.plastic_joints):
-                self.thp_x[c, i, j] = 0.0
-                self.thb_x[c, i, j] = prm[q, TH0X]
-                if ti.static(not self.beam):
-                    self.thp_y[c, i, j] = 0.0
-                    self.thb_y[c, i, j] = prm[q, TH0Y]
-            if ti.static(self.breakable):
-                self.intact_x[c, i, j] = 1
-                if ti.static(not self.beam):
-                    self.intact_y[c, i, j] = 1
-                self.failed[c, i, j] = 0
+            for m in ti.static(range(len(resets))):   # every other field of the terms (sim.terms)
+                f = ti.static(resets[m][0])
+                column = ti.static(resets[m][1])
+                value = ti.static(resets[m][2])
+                if ti.static(column >= 0):   # a parameter column: the case's own value
+                    f[c, i, j] = prm[q, column]
+                elif ti.static(len(f.shape) == 3):
+                    f[c, i, j] = value
+                else:
+                    for k in range(f.shape[3]):
+                        f[c, i, j, k] = value
             if ti.static(self.axial_cuts):
                 if j == 0:
                     self.row_cut[c, i] = 0   # no joint of the row broken yet
-            if ti.static(self.with_ball and not self.gathered):
-                self.fc[c, i, j] = 0.0
-                if ti.static(self.von_karman):
-                    self.fcu[c, i, j] = 0.0
-                    if ti.static(not self.beam):
-                        self.fcv[c, i, j] = 0.0
-            if ti.static(self.von_karman and not self.beam):
-                self.tsh[c, i, j] = 0.0
-            if ti.static(self.axial_yield):
-                self.epx[c, i, j] = 0.0
-                if ti.static(not self.beam):
-                    self.epy[c, i, j] = 0.0
-            if ti.static(self.axial_cuts):
-                self.cut_x[c, i, j] = 0
-                if ti.static(not self.beam):
-                    self.cut_y[c, i, j] = 0
-            if ti.static(self.sections):
-                for f in ti.static(self._section_fields):
-                    for k in range(f.shape[3]):
-                        f[c, i, j, k] = 0
         for q in range(slots.shape[0]):
             c = slots[q]
             for k in range(N_PARAMS):
@@ -534,9 +423,8 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
 
     # ------------------------------------------------------------------ the state of a case
     def _state_fields(self) -> list:
-        """(name, field) of the state fields this physics allocates, in STATE_*_FIELDS order."""
-        names = STATE_NODE_FIELDS + STATE_LINK_FIELDS
-        return [(name, getattr(self, name)) for name in names if getattr(self, name, None) is not None]
+        """(name, field) of the state fields of this physics (its terms' fields declared as state)."""
+        return [(f.name, getattr(self, f.name)) for f in self._fields if f.state]
 
     def _state_channels(self):
         """Channels of the packed state (a checkpoint): (field name, field, first channel, values
@@ -708,171 +596,68 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
 
     # ------------------------------------------------------------------ one case, serially (fused)
     @ti.func
-    def _case_moments(self, c, prm: ti.template(), record, linear: ti.template(), inner: ti.template()):
-        nx = self._nx(prm)
-        if ti.static(self.breakable and not linear):
-            for i in range(nx):
-                self._mark_failed_row(c, prm, i)
-        for i in range(nx):
-            if ti.static(self.resultant and not linear):
-                # the links' strains one row ahead of the joints that read them (rows i - 1, i)
-                self._link_strains_row(c, prm, i)
-            self._bending_row(c, prm, i, record, linear, inner)
-        if ti.static(self.breakable):
-            if record:
-                for i in range(nx):
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam):
-            for i in range(nx - 1):
-                self._twisting_row(c, prm, i, record, linear)
-
-    @ti.func
-    def _case_sections(self, c, prm: ti.template(), record):
-        """The links' section points and the bending joints they make (Physics.sections)."""
-        nx = self._nx(prm)
-        if ti.static(self.breakable and not self.von_mises):   # (element mode: uniaxial sections only)
-            for i in range(nx):
-                self._mark_failed_sections_row(c, prm, i)
-        for i in range(nx):
-            self._section_row(c, prm, i, record)
-        for i in range(nx):
-            self._section_joints_row(c, prm, i, record)
-        if ti.static(self.breakable):
-            if record:
-                for i in range(nx):
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam and not self.von_mises):   # (von Mises points: the cells' forces too)
-            for i in range(nx - 1):
-                self._twisting_row(c, prm, i, record, False)
-
-    @ti.func
     def _case_stages(self, c, prm: ti.template(), mode: ti.template(), rec, adv):
-        """All stages of case c in ``mode`` (STEP or OPERATOR, compile time); in STEP mode with the
-        run-time flags rec (the diagnostics of the state at t_n into the ledger) and adv (the
-        leapfrog update to t_n+1): the time step, the diagnostics and both at once are the same
-        compiled code (the start too: Program.start). Returns 1 if a new deflection is not
-        finite."""
-        lin = ti.static(mode == OPERATOR)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
-        # default run records every step up to 1000 samples: the general loop alone made its
-        # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static(mode == STEP and not (self.plastic or self.breakable))
-        if ti.static(self.sections and not lin):
-            self._case_sections(c, prm, rec)
-        else:
-            self._case_moments(c, prm, rec, lin, inner)
-        if ti.static(self.von_karman and not lin and not self.von_mises):
-            for i in range(self._nx(prm)):
-                self._membrane_row(c, prm, i, rec)
-        if ti.static(self.with_ball and not lin):
-            self._ball_contact(c, prm, rec, adv)
-        k = self._load_row(c)
+        """The terms of a pass of ``mode`` (sim.terms: STEP, OPERATOR or MOMENTS, compile time) for
+        case c, serially, each over its rows before the next; in STEP mode with the run-time flags
+        rec (the diagnostics of the state at t_n into the ledger) and adv (the leapfrog update to
+        t_n+1): the time step, the diagnostics and both at once are the same compiled code (the
+        start too: Program.start). Returns 1 if a new deflection is not finite."""
+        passes = ti.static(self._passes[mode])
         bad = 0
-        for i in range(self._nx(prm)):
-            bad |= self._shear_row(c, prm, i, mode, k, rec, adv)
+        for m in ti.static(range(len(passes))):
+            run = ti.static(passes[m][0])
+            if ti.static(passes[m][1]):   # over the case
+                run(c, prm, 0, mode, rec, adv)
+            elif ti.static(passes[m][3]):   # the node update
+                for i in range(self._nx(prm)):
+                    bad |= run(c, prm, i, mode, rec, adv)
+            elif ti.static(passes[m][2]):   # only in a pass that records
+                if rec:
+                    for i in range(self._nx(prm) - passes[m][4]):
+                        run(c, prm, i, mode, rec, adv)
+            else:
+                for i in range(self._nx(prm) - passes[m][4]):
+                    run(c, prm, i, mode, rec, adv)
         return bad
 
     # ------------------------------------------------------------------ all active cases, in parallel
     @ti.func
     def _parallel_stages(self, mode: ti.template()):
-        """All stages of the active cases with part[c] == 1, parallel over (case, row). The loops
-        run over the box's rows; a row past a case's grid does nothing. ``mode``: STEP, DIAGNOSE
-        (the STEP stages with rec and without adv) or OPERATOR."""
+        """The terms of a pass of ``mode`` (sim.terms) for the active cases with part[c] == 1, one
+        parallel loop over (case, row) per term. The loops run over the box's rows; a row past a
+        case's grid does nothing. ``mode``: STEP, DIAGNOSE (the STEP terms with rec and without
+        adv), OPERATOR or MOMENTS."""
         rec = ti.static(int(mode == DIAGNOSE))
         adv = ti.static(int(mode == STEP))
-        lin = ti.static(mode == OPERATOR)
-        stage = ti.static(mode)   # (DIAGNOSE: STEP's code, rec 1 and adv 0 constant)
-        # the time step and the diagnostics of an elastic plate take the edge-free inner loops (the
-        # default run records every step up to 1000 samples: the general loop alone made its
-        # diagnostics 8x slower than a step at 321 x 321)
-        inner = ti.static((stage == STEP or stage == DIAGNOSE) and not (self.plastic or self.breakable))
+        passes = ti.static(self._passes[mode])
         if ti.static(rec):
             for q in range(self.capacity):
                 c = self._slot(q)
                 if c >= 0 and self.part[c] == 1:
                     self._reset_diag(c)
-        if ti.static(self.breakable and not lin and not self.von_mises):   # (element mode)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    if ti.static(self.sections):
+        for m in ti.static(range(len(passes))):
+            run = ti.static(passes[m][0])
+            if ti.static(passes[m][1]):   # over the case
+                for q in range(self.capacity):
+                    c = self._slot(q)
+                    if c >= 0 and self.part[c] == 1:
                         prm = self._params(c)
-                        self._mark_failed_sections_row(c, prm, i)
-                    else:
-                        prm = self._params(c)
-                        self._mark_failed_row(c, prm, i)
-        if ti.static(self.sections and not lin):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._section_row(c, prm, i, rec)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._section_joints_row(c, prm, i, rec)
-        else:
-            if ti.static(self.resultant and not lin):
+                        run(c, prm, 0, mode, rec, adv)
+            elif ti.static(rec or not passes[m][2]):
                 for q, i in ti.ndrange(self.capacity, self.NXB):
-                    c = self._row_case(q, i, 0, True)
+                    c = self._row_case(q, i, passes[m][4], True)
                     if c >= 0:
                         prm = self._params(c)
-                        self._link_strains_row(c, prm, i)
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._bending_row(c, prm, i, rec, lin, inner)
-        if ti.static(rec and self.breakable):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._count_broken_row(c, prm, i)
-        if ti.static(not self.beam and not (self.von_mises and not lin)):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 1, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._twisting_row(c, prm, i, rec, lin)
-        if ti.static(self.von_karman and not lin and not self.von_mises):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 0, True)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._membrane_row(c, prm, i, rec)
-        if ti.static(self.with_ball and not lin):
-            for q in range(self.capacity):
-                c = self._slot(q)
-                if c >= 0 and self.part[c] == 1:
-                    prm = self._params(c)
-                    self._ball_contact(c, prm, rec, adv)
-        for q, i in ti.ndrange(self.capacity, self.NXB):
-            c = self._row_case(q, i, 0, True)
-            if c >= 0:
-                k = self._load_row(c)
-                prm = self._params(c)
-                bad = self._shear_row(c, prm, i, stage, k, rec, adv)
-                if bad != 0:
-                    # a plain min-store, not ti.atomic_min: every writer of one launch stores the
-                    # same value, and an i32 atomic next to the f64 atomic add above cuts this
-                    # loop short on Vulkan (Taichi 1.7.4 + Mesa lavapipe; test_gpu_parity)
-                    self.bad_step[c] = ti.min(self.bad_step[c], self.step_n[c])
-
-    @ti.func
-    def _parallel_moments(self, linear: ti.template()):
-        for q, i in ti.ndrange(self.capacity, self.NXB):
-            c = self._row_case(q, i, 0, False)
-            if c >= 0:
-                prm = self._params(c)
-                self._bending_row(c, prm, i, False, linear, False)
-        if ti.static(not self.beam):
-            for q, i in ti.ndrange(self.capacity, self.NXB):
-                c = self._row_case(q, i, 1, False)
-                if c >= 0:
-                    prm = self._params(c)
-                    self._twisting_row(c, prm, i, False, linear)
+                        if ti.static(passes[m][3]):   # the node update
+                            bad = run(c, prm, i, mode, rec, adv)
+                            if bad != 0:
+                                # a plain min-store, not ti.atomic_min: every writer of one launch
+                                # stores the same value, and an i32 atomic next to the f64 atomic
+                                # add above cuts this loop short on Vulkan (Taichi 1.7.4 + Mesa
+                                # lavapipe; test_gpu_parity)
+                                self.bad_step[c] = ti.min(self.bad_step[c], self.step_n[c])
+                        else:
+                            run(c, prm, i, mode, rec, adv)
 
     @ti.func
     def _row_case(self, q, i, less, parts: ti.template()):
@@ -925,10 +710,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
                 if qq % BLOCK == 0:
                     c = self.act[qq // BLOCK]
                     prm = self._params(c)
-                    self._case_moments(c, prm, 0, True, False)
+                    self._case_stages(c, prm, MOMENTS, 0, 0)
         else:
             self._all_take_part()
-            self._parallel_moments(True)
+            self._parallel_stages(MOMENTS)
 
     @ti.kernel
     def _kick(self):

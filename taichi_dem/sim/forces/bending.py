@@ -2,9 +2,34 @@
 import taichi as ti
 
 from .plasticity import return_map, return_map_softening
+from ..field import Field, I32
 from ...model.structure import (D_DX, D_DY, DSX, DSY, DX, DY, ELEMENT_MODE, INV_DX, INV_DY, M0W, NU_D_DXDY, TH0X,
                                 TH0Y, THDX, THDY, THICK, THIX, THIY)
-from ..ledger import BROKEN, ELASTIC, FRACTURE, PLASTIC_WORK, YIELDED
+from ..ledger import BROKEN, DIAGNOSE, ELASTIC, FRACTURE, MOMENTS, OPERATOR, PLASTIC_WORK, STEP, YIELDED
+
+
+def bending_fields(S) -> list:
+    """The bending joints' moments last applied, plastic state and fracture state (term "bending
+    joints")."""
+    f = [Field("mx", meaning="x-bending joint moment last applied, weight included [N m]")]
+    if not S.beam:
+        f.append(Field("my", meaning="y-bending joint moment [N m]"))
+    if S.plastic_joints:
+        f += [Field("thp_x", meaning="plastic angle of the x joint [rad]"),
+              Field("thb_x", reset="TH0X", meaning="furthest backbone angle reached, x joint [rad]")]
+        if not S.beam:
+            f += [Field("thp_y", meaning="plastic angle of the y joint [rad]"),
+                  Field("thb_y", reset="TH0Y", meaning="furthest backbone angle reached, y joint [rad]")]
+    if S.breakable:
+        f.append(Field("intact_x", I32, reset=1, meaning="1 while the x joint carries moment"))
+        if not S.beam:
+            f.append(Field("intact_y", I32, reset=1, meaning="1 while the y joint carries moment"))
+    return f
+
+
+def failed_fields(S) -> list:
+    """Term "failed elements": whether a node's element has failed (fracture_mode="element")."""
+    return [Field("failed", I32, meaning="element mode: the node has failed, all its joints break")] if S.breakable else []
 
 
 class BendingJoints:
@@ -195,6 +220,25 @@ class BendingJoints:
                     if self.thb_y[c, i, j] > prm[TH0Y]:
                         n_y += 1.0
         return ti.Vector([e_el, w_p, n_y])
+
+    # ------------------------------------------------------------------ terms (sim.terms)
+    @ti.func
+    def bending_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "bending joints": the x and y joints of row i; linear (their elastic moments,
+        whatever the joint law) in the passes OPERATOR and MOMENTS."""
+        linear = ti.static(mode == OPERATOR or mode == MOMENTS)
+        inner = ti.static((mode == STEP or mode == DIAGNOSE) and not (self.plastic or self.breakable))
+        self._bending_row(c, prm, i, rec, linear, inner)
+
+    @ti.func
+    def broken_joints(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "broken joints": the broken bending joints of row i counted (passes that record)."""
+        self._count_broken_row(c, prm, i)
+
+    @ti.func
+    def failed_elements(self, c, prm: ti.template(), i, mode: ti.template(), rec, adv):
+        """Term "failed elements" (fracture_mode="element", small mode's joints)."""
+        self._mark_failed_row(c, prm, i)
 
     @ti.func
     def _bending_row(self, c, prm: ti.template(), i, record, linear: ti.template(), inner: ti.template()):

@@ -21,7 +21,7 @@ ELEMENT_MASSES = ("tributary", "sphere")
 FAILED_ELEMENTS = ("meet_ball", "vanish")
 TWISTING = ("elastic", "plastic")
 KINEMATICS = ("small", "von_karman")
-SECTIONS = ("layered", "resultant")
+SECTIONS = ("layered", "stress_resultant", "resultant")
 
 
 def default_element_radius(plate: Plate) -> float:
@@ -58,7 +58,12 @@ class Case:
               element spheres at (x + u, y + v, w). A plate (ny > 1) needs Poisson's ratio 0.
     section:  how the links of a von Karman plate with a yield stress or a fracture strain carry
               bending and stretching: "layered" (default: the layered sections above, in which the
-              membrane force and the moment share each fibre's yield) or "resultant" (cheaper, about
+              membrane force and the moment share each fibre's yield), "stress_resultant" (the same
+              section points, each on one yield surface in (N, M): (N/N_p)^2 + |M|/(g M_p) = 1, the
+              exact fully plastic interaction of a rectangle at g = 1, with g rising from 2/3 so that
+              pure bending follows the paper's backbone; hardening, rate law and every fracture rule
+              of the layered sections; no fibres, so cheaper; taichi_dem.sim.forces.stress_resultant)
+              or "resultant" (cheaper, about
               the paper's model's cost: the paper's moment-angle joints for bending, their law and
               eq. 14's angle, beside axial links that are elastic-perfectly plastic in the membrane
               force, |N| <= sigma_0 h b, with no interaction between the two; a joint breaks on the
@@ -223,6 +228,19 @@ class Case:
         if section == "layered":
             return
         mat = plate.material
+        if section == "stress_resultant":
+            why = []
+            if kinematics != "von_karman":
+                why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints, no sections)")
+            if not (mat.plastic or mat.breakable):
+                why.append(f"a material with a yield_stress or a fracture strain (got yield_stress={mat.yield_stress!r}, "
+                           f"fracture_strain={mat.fracture_strain!r}: an elastic plate has no sections)")
+            if not plate.is_beam and mat.poisson != 0.0:
+                why.append(f"Poisson's ratio 0 on a plate (got {mat.poisson!r}: von Mises points, layered only)")
+            if why:
+                raise ValueError(f"section = 'stress_resultant' needs {'; and '.join(why)}; allowed otherwise: "
+                                 f"section='layered'")
+            return
         why = []
         if kinematics != "von_karman":
             why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints already)")

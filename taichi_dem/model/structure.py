@@ -119,7 +119,7 @@ class Physics:
     the isotropic hardening of the layered sections' fibres; rate: their Cowper-Symonds rate law;
     plastic_fracture: the section points break on a fibre's accumulated plastic strain;
     von_mises: a plate's section points carry plane stress in von Mises fibres (Material.von_mises);
-    section: "layered" or "resultant" (Case.section: von Karman links as the paper's joints beside
+    section: "layered", "stress_resultant" or "resultant" (Case.section: von Karman links as the paper's joints beside
     elastic-plastic axial links, no section points); supports: points held at w = 0 wherever they
     lie (Plate.supports: a per-point mask the node update reads).
 
@@ -156,7 +156,14 @@ class Physics:
         """von Karman kinematics with plasticity or fracture (section="layered"): the links between
         the points are section-integrated (sim.forces.membrane, taichi_dem.sim.forces.section), not
         the joints of small mode."""
-        return (self.von_karman and (self.plastic or self.breakable) and self.section == "layered") or self.von_mises
+        return (self.von_karman and (self.plastic or self.breakable) and self.section in ("layered", "stress_resultant")) \
+            or self.von_mises
+
+    @property
+    def stress_resultant(self) -> bool:
+        """The links' section points yield on one surface in (N, M) (section="stress_resultant",
+        sim.forces.stress_resultant), not through fibres."""
+        return self.sections and self.section == "stress_resultant"
 
     @property
     def resultant(self) -> bool:

@@ -810,7 +810,9 @@ def _section_plastic_state(p, prog, c, tx, ty):
 
         ep = prog.read("ep", c, (nx, ny))
         n_pts = ep.shape[-1] // prog.fibre
-        if prog.von_mises:   # 4 values per fibre, a the last (forces.plane_section)
+        if prog.stress_resultant:   # a point's surface plastic strain, its last value (forces.stress_resultant)
+            pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., -1]
+        elif prog.von_mises:   # 4 values per fibre, a the last (forces.plane_section)
             pts = ep.reshape(nx, ny, n_pts, LAYERS, prog.fibre // LAYERS)[..., -1].max(axis=-1)
         else:
             pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., LAYERS:].max(axis=-1)   # per point q = 2 axis + end

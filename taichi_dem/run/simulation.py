@@ -38,7 +38,7 @@ class Simulation:
     kinematics: "small" (default, the paper's model) or "von_karman" (membrane action, with
               layered elastic-plastic sections where the material yields or breaks; see
               :class:`Case`); initial_u, initial_v: its initial in-plane displacements [m];
-              section: "layered" (default) or "resultant", how its links yield and break (see
+              section: "layered" (default), "stress_resultant" or "resultant", how its links yield and break (see
               :class:`Case`).
     element_mass, failed_elements, twisting: readings of the paper it leaves open (see
               :class:`Case`): "tributary" / "sphere" node masses; whether a failed element

@@ -35,6 +35,7 @@ from .ledger import (CUMULATIVE, DIAGNOSE, EXT_WORK, MOMENTS, N_DIAG, NO_BAD_STE
 from .field import I32
 from .terms import CASE, fields_of, terms_of
 from .forces.shear import EquivalentShear
+from .forces.stress_resultant import POINT_VALUES
 from .forces.twisting import TwistingJoints
 from .forces.section import HARDENING, LAYERS, RANGE, fibre_values
 from ..model.structure import BALL_M, COLUMN, DT, DY, MAX_CHUNK, MAX_PROBES, N_PARAMS, NX, NY
@@ -85,7 +86,10 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.rate = int(S.rate)
         self.plastic_fracture = S.plastic_fracture   # section points break on a fibre's accumulated plastic strain
         self.von_mises = S.von_mises   # a plate's section points with von Mises fibres (forces.plate_points)
-        if self.von_mises:   # each fibre keeps its three plastic strains and its accumulated plastic strain
+        self.stress_resultant = S.stress_resultant   # section points on one (N, M) surface (forces.stress_resultant)
+        if self.stress_resultant:   # each point keeps its plastic strain, curvature and their measures
+            self.accum, self.fibre = 1, POINT_VALUES
+        elif self.von_mises:   # each fibre keeps its three plastic strains and its accumulated plastic strain
             self.accum, self.fibre = 1, LAYERS * plane_fibre_values(S.hardening)
         else:
             self.accum = int(fibre_values(S.hardening, S.plastic_fracture) >= 2)   # fibres keep it

@@ -45,8 +45,8 @@ def table1_row(speed: float, fracture_mode: str = "joint", contact_law: str = "h
     the impact point moved by ``offset_x``, ``offset_y`` [m]; Table 1's yield stress and fracture
     strain unless given; fracture_toughness: G_c [J/m^2], the fracture rule with a length scale in
     place of the strain rule; element_mass, failed_elements, twisting: the Case's readings;
-    kinematics: "small" (the paper's) or "von_karman" (membrane action); section: "layered" or
-    "resultant", the von Karman links (see :class:`~taichi_dem.Case`))."""
+    kinematics: "small" (the paper's) or "von_karman" (membrane action); section: "layered",
+    "stress_resultant" or "resultant", the von Karman links (see :class:`~taichi_dem.Case`))."""
     grid = require_int("grid", grid, low=3)
     return table1_case(speed, fracture_mode=fracture_mode, contact_law=contact_law, shape=(grid, grid),
                        offset_x=offset_x, offset_y=offset_y, yield_stress=yield_stress,

@@ -45,6 +45,7 @@ import taichi as ti
 
 from .plane_section import HS as PLATE_HS, RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
 from .section import LAYERS, RANGE, fibre_values, section_energy, section_update
+from .stress_resultant import POINT_VALUES, resultant_energy, resultant_update
 from ..field import Field, I32
 from ...model.structure import (DT, DX, DY, EH, ELEMENT_MODE, EPS_D, EPS_DY, GH, HARD_K, HARD_N, HELD, INV_DX, INV_DY,
                                 EPS_PF, NUEH, RATE_D, RATE_Q, SIG0, THDX, THDY, THICK)
@@ -114,7 +115,9 @@ def section_fields(S) -> list:
     nd = 1 if S.beam else 2
     f = [Field("hs", width=PLATE_HS * 4 if S.von_mises else 8 * nd, meaning="section point values"),
          Field("hf", I32, width=2 * nd, meaning="section point flags")]
-    if S.plastic:
+    if S.plastic and S.stress_resultant:   # a point's plastic state, no fibres (forces.stress_resultant)
+        f.append(Field("ep", width=2 * nd * POINT_VALUES, meaning="the points' plastic state"))
+    elif S.plastic:
         per_fibre = plane_fibre_values(S.hardening) if S.von_mises else fibre_values(S.hardening, S.plastic_fracture)
         f += [Field("ep", width=2 * nd * LAYERS * per_fibre, meaning="the fibres' plastic state"),
               Field("er", width=2 * nd * (PLANE_RANGE if S.von_mises else RANGE), meaning="the points' elastic range")]
@@ -582,7 +585,9 @@ class MembraneJoints:
                         k_n = kappa
                         work = 0.0
                     u_n = 0.0
-                    if ti.static(self.plastic):
+                    if ti.static(self.plastic and self.stress_resultant):
+                        u_n = resultant_energy(self.ep, c, i, j, ti.static(self.fibre) * q, e_n, k_n, young, h, b, virgin)
+                    elif ti.static(self.plastic):
                         u_n = section_energy(self.ep, c, i, j, ti.static(self.fibre) * q, e_n, k_n, young, h, b, virgin)
                     else:
                         u_n = 0.5 * b * young * h * (e_n * e_n + h * h / 12.0 * k_n * k_n)
@@ -600,9 +605,14 @@ class MembraneJoints:
                     if ti.static(self.rate):      # the previous state: where a fibre's flow in this step starts
                         e_o = self.hs[c, i, j, 4 * q + 2]
                         k_o = self.hs[c, i, j, 4 * q + 3]
-                    r = section_update(self.ep, self.er, c, i, j, ti.static(self.fibre) * q, RANGE * q, eps, kappa, young,
-                                       prm[SIG0], h, b, virgin, law, prm[DT], e_o, k_o, ti.static(self.hard),
-                                       ti.static(self.rate), ti.static(self.accum))
+                    if ti.static(self.stress_resultant):   # one surface in (N, M): no fibres
+                        r = resultant_update(self.ep, c, i, j, ti.static(self.fibre) * q, eps, kappa, young, prm[SIG0],
+                                             h, b, virgin, law, prm[DT], self.hs[c, i, j, 4 * q],
+                                             self.hs[c, i, j, 4 * q + 1], ti.static(self.hard), ti.static(self.rate))
+                    else:
+                        r = section_update(self.ep, self.er, c, i, j, ti.static(self.fibre) * q, RANGE * q, eps, kappa,
+                                           young, prm[SIG0], h, b, virgin, law, prm[DT], e_o, k_o, ti.static(self.hard),
+                                           ti.static(self.rate), ti.static(self.accum))
                     if virgin == 1 and r[4] > 0.5:
                         f = f | PLASTIC_BIT
                         self.hf[c, i, j, q] = f

@@ -28,7 +28,8 @@ layered section in tests/test_stress_resultant.py and on the model page.
 Flow is associated (d eps_p, d kappa_p along the surface's normal, at its kink M = 0 the whole
 curvature increment where the normal is not unique). Hardening and the rate law act on sigma_y
 through the section's equivalent plastic strain, its plastic work per unit volume over sigma_y,
-d abar = (N d eps_p + M d kappa_p) / (sigma_y b h) (pure tension: d eps_p; fully plastic bending:
+d abar = (N d eps_p + M d kappa_p) / (sigma_f b h), sigma_f the flow stress at the update's end
+(pure tension: d eps_p; fully plastic bending:
 h/4 d kappa_p, the mean plastic strain over the thickness), with the fibres' laws
 (forces.section.static_yield; Cowper-Symonds in d abar / dt). Fracture on plastic strain reads the
 surface fibre's accumulated plastic strain, bounded by sum (|d eps_p| + h/2 |d kappa_p|).
@@ -38,8 +39,8 @@ Illinois variant of regula falsi (the rate law's factor has an infinite slope at
 it does not mind). Its plastic work is the trapezoid of the resultants before and after the update
 over the plastic increments, so the ledger closes at second order in the step.
 
-Values kept per section point (POINT_VALUES): eps_p, kappa_p, abar, p, and the surface plastic
-strain. ``resultant_path`` drives one section through a strain history with these very functions
+Values kept per section point (POINT_VALUES): eps_p, kappa_p, abar, p, the surface plastic
+strain and the flow stress of its last flow. ``resultant_path`` drives one section through a strain history with these very functions
 (tests, docs).
 """
 import numpy as np
@@ -50,7 +51,7 @@ from ...backend import ensure_initialized
 from ...model.material import Material
 from .section import HARDENING, NEWTON_TOL, device_arrays, pow64, static_yield
 
-POINT_VALUES = 5   # eps_p, kappa_p, abar (equivalent plastic strain), p (accumulated kappa_p / kappa_y), surface plastic strain
+POINT_VALUES = 6   # eps_p, kappa_p, abar (equivalent plastic strain), p (accumulated kappa_p / kappa_y), surface plastic strain, the last flow stress
 MAX_ITERATIONS = 60
 
 
@@ -88,21 +89,40 @@ def _flow(lam, nt, mt, ea, ei, np0, mg0):
 
 
 @ti.func
-def _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sigma0, h, b, ky, law, dt, hard: ti.template(),
-            rate: ti.template()):
-    """Phi at the end of an update of multiplier lam, with the yield stress and the transition of
-    its own end state (implicit); also returns the end state's d abar and d p."""
-    n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
-    sy0 = static_yield(a0, sigma0, law[0], law[1], hard)[0]
-    da = (n * de + m * dk) / (sy0 * b * h)
-    dp = ti.abs(dk) / ky
-    sy = static_yield(a0 + da, sigma0, law[0], law[1], hard)[0]
+def _flow_stress(a, da, sigma0, law, dt, hard: ti.template(), rate: ti.template()):
+    """The flow stress after an update of equivalent plastic strain da from a: the static yield
+    stress at a + da, times the Cowper-Symonds factor of the rate da / dt under a rate law."""
+    sy = static_yield(a + da, sigma0, law[0], law[1], hard)[0]
     if ti.static(rate == 1):
         if da > 0.0:
             sy *= 1.0 + pow64(da / (dt * law[2]), 1.0 / law[3])
-    npl = sy * b * h
-    mpl = 0.25 * sy * b * h * h * bending_transition(p0 + dp)
-    return (n / npl) ** 2 + ti.abs(m) / mpl - 1.0, da, dp
+    return sy
+
+
+@ti.func
+def _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard: ti.template(),
+            rate: ti.template()):
+    """Phi at the end of an update of multiplier lam, with the flow stress and the transition of its
+    own end state (implicit); also returns that state's d abar, d p and flow stress sf. d abar is
+    the update's plastic work per unit volume over the end's flow stress, d abar sf = (N d eps_p +
+    M d kappa_p) / (b h): a fixed point in d abar, iterated from the flow stress sf0 of the point's
+    last flow (it contracts: by the rate factor's elasticity, at most 1/q, or by H d abar / sigma)."""
+    n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
+    w = (n * de + m * dk) / (b * h)
+    sf = sf0
+    da = w / sf
+    for _k in range(MAX_ITERATIONS):
+        sf = _flow_stress(a0, da, sigma0, law, dt, hard, rate)
+        da_new = w / sf
+        done = ti.abs(da_new - da) <= 1e-14 * da_new
+        da = da_new
+        if done:
+            break
+    sf = _flow_stress(a0, da, sigma0, law, dt, hard, rate)
+    dp = ti.abs(dk) / ky
+    npl = sf * b * h
+    mpl = 0.25 * sf * b * h * h * bending_transition(p0 + dp)
+    return (n / npl) ** 2 + ti.abs(m) / mpl - 1.0, da, dp, sf
 
 
 @ti.func
@@ -121,12 +141,14 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
     a0 = 0.0
     p0 = 0.0
     a_s = 0.0
+    sf0 = 0.0
     if virgin == 0:
         e_p = ep[c, i, j, off]
         k_p = ep[c, i, j, off + 1]
         a0 = ep[c, i, j, off + 2]
         p0 = ep[c, i, j, off + 3]
         a_s = ep[c, i, j, off + 4]
+        sf0 = ep[c, i, j, off + 5]
     nt = ea * (eps - e_p)
     mt = ei * (kappa - k_p)
     ky = 2.0 * sigma0 / (young * h)
@@ -137,6 +159,8 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
     n = nt
     m = mt
     sy0 = static_yield(a0, sigma0, law[0], law[1], hard)[0]
+    if sf0 <= 0.0:   # not flowed yet: the static yield stress
+        sf0 = sy0
     np0 = sy0 * b * h
     mg0 = 0.25 * sy0 * b * h * h * bending_transition(p0)
     f0 = (nt / np0) ** 2 + ti.abs(mt) / mg0 - 1.0
@@ -150,7 +174,7 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
         lo_s = 0.0
         hi_s = 1.0
         flo = f0
-        fhi, _da, _dp = _excess(hi, nt, mt, ea, ei, np0, mg0, a0, p0, sigma0, h, b, ky, law, dt, hard, rate)
+        fhi, _da, _dp, _sf = _excess(hi, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
         s = 1.0
         lam = hi
         side = 0
@@ -163,7 +187,7 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
             lam = hi * s
             if ti.static(rate == 1):
                 lam = hi * pow64(s, law[3])
-            fl, _da, _dp = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sigma0, h, b, ky, law, dt, hard, rate)
+            fl, _da, _dp, _sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
             if ti.abs(fl) <= ti.static(NEWTON_TOL) or hi_s - lo_s <= 1e-15:
                 break
             if fl > 0.0:
@@ -182,7 +206,7 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
         if ti.static(rate == 1):
             lam = hi * pow64(s, law[3])
         n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
-        _fl, da, dp = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sigma0, h, b, ky, law, dt, hard, rate)
+        _fl, da, dp, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
         dwp = 0.5 * ((n_o + n) * de + (m_o + m) * dk)
         e_p += de
         k_p += dk
@@ -192,6 +216,7 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
         ep[c, i, j, off + 3] = p0 + dp
         a_s += ti.abs(de) + 0.5 * h * ti.abs(dk)
         ep[c, i, j, off + 4] = a_s
+        ep[c, i, j, off + 5] = sf
     u = 0.5 * (n * n / ea + m * m / ei)
     return ti.Vector([n, m, dwp, u, yielded, way, a_s, its])
 

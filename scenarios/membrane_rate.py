@@ -3,6 +3,7 @@
     python scenarios/membrane_rate.py             # 21 x 21 (1 and 64 cases), 81 x 81, 161 x 161 (~10 min)
     python scenarios/membrane_rate.py --quick     # 21 x 21 only (~3 min with a cold kernel cache)
     python scenarios/membrane_rate.py --reference # write the docs' numbers (outputs/reference/)
+    python scenarios/membrane_rate.py --sections --reference   # the section models side by side
 
 The scene is the paper's Table 1 impact (plasticity, fracture, Hertz contact) at 250 m/s, the ball
 going through, in small mode and with membrane action (``kinematics="von_karman"``, in-plane
@@ -45,15 +46,19 @@ MIN_UPDATES = 10_000_000   # at least these many node-updates per timing (a shor
 
 VARIANTS = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
             "resultant": dict(kinematics="von_karman", section="resultant")}
+#: --sections: the von Karman impact with each section model of its links beside the small mode
+SECTIONS = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
+            "stress_resultant": dict(kinematics="von_karman", section="stress_resultant"),
+            "resultant": dict(kinematics="von_karman", section="resultant")}
 
 
-def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
+def rate(n: int, cases: int, variant: str, repeats: int, variants=None) -> dict:
     import taichi_dem as td
     from taichi_dem.studies.scenes.ball_impact import table1_case
 
     best, first = None, None
     for _ in range(repeats):
-        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, **VARIANTS[variant])
+        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, **(variants or VARIANTS)[variant])
                            for k in range(cases)])
         dt = float(ens.dt[0])
         t0 = time.perf_counter()
@@ -72,7 +77,7 @@ def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
 
 #: the speed page's block (docs/speed.md): this code's run beside the code before it, timed in
 #: turns (--before), both kept in outputs/reference/ (scenarios/study_pages.py)
-DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json")}
+DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json"), "sections": "membrane_rate_sections.json"}
 
 
 def _rate(x: float) -> str:
@@ -80,9 +85,26 @@ def _rate(x: float) -> str:
     return f"{x:.0f}" if x >= 99.95 else f"{x:#.3g}"
 
 
+def sections_table(res) -> list:
+    """The speed page's table of the section models (--sections): M node-updates/s per grid and
+    the ratio of each von Karman section's rate to the small mode's, in one process."""
+    rows = ["| grid | small | layered | ratio | stress resultant | ratio | resultant links | ratio |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in res["rows"]:
+        what = f"{r['grid']} x {r['grid']}" + (", one case" if r["cases"] == 1 else f", {r['cases']} cases in one ensemble")
+        cells = [_rate(r["small"]["rate_Mnups"])]
+        for v in ("von_karman", "stress_resultant", "resultant"):
+            cells += [_rate(r[v]["rate_Mnups"]), f"{r[v]['rate_Mnups'] / r['small']['rate_Mnups']:.2f}"]
+        rows.append(f"| {what} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def table(res, which="rate") -> list:
     """The speed page's table, M node-updates/s per grid and kinematics, from the JSON of this run
-    and of the run before (``res`` = the two, as DATA names them)."""
+    and of the run before (``res`` = the two, as DATA names them); which="sections": the section
+    models' table (:func:`sections_table`)."""
+    if which == "sections":
+        return sections_table(res)
     after, before = res
     old = {(r["grid"], r["cases"]): r for r in before["rows"]}
     rows = ["| grid | small | von Karman, layered | ratio | von Karman, resultant | ratio | before: small | "
@@ -111,6 +133,9 @@ def main(argv=None):
     ap.add_argument("--before", default=None, help="another checkout to time beside this one, in turns")
     ap.add_argument("--rounds", type=int, default=3, help="with --before: turns of each checkout per grid")
     ap.add_argument("--label-before", default="before", help="with --before: the other checkout's label")
+    ap.add_argument("--sections", action="store_true",
+                    help="time each section model of the von Karman links (layered, stress_resultant, resultant) "
+                         "beside the small mode; writes membrane_rate_sections.json")
     ap.add_argument("--one", nargs=2, type=int, default=None, metavar=("N", "CASES"), help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -122,6 +147,22 @@ def main(argv=None):
 
         td.init("cpu")
         Path(a.json).write_text(json.dumps(_row(*a.one, a.repeats)))
+        return
+    if a.sections:
+        import taichi_dem as td
+
+        td.init("cpu")
+        rows = []
+        for n, cases in runs:
+            reps = a.repeats if n * n * cases <= 81 * 81 else 1
+            row = {"grid": n, "cases": cases}
+            for variant in SECTIONS:
+                row[variant] = rate(n, cases, variant, reps, SECTIONS)
+            rows.append(row)
+            print(f"{n:4d} x {n:<4d} {cases:3d} case(s): " + ", ".join(
+                f"{v} {row[v]['rate_Mnups']:.2f} ({row[v]['rate_Mnups'] / row['small']['rate_Mnups']:.2f})"
+                for v in SECTIONS), flush=True)
+        _write(Path(a.out) / "membrane_rate_sections.json", a.label, rows)
         return
     if a.before:
         rows, before = _in_turns(a, runs)

@@ -198,6 +198,7 @@ def test_table1_impact_at_800_m_s_is_stable_on_the_automatic_step():
         assert m_node == pytest.approx(p.masses()[~p.fixed_mask()].min(), rel=1e-12)   # (the edges are held)
         lam_contact = 1.5 * k_hertz * math.sqrt(delta) * (1.0 / m_node + n_contacts / ball.mass)
         expected_dt = 0.9 * 2.0 / math.sqrt(VK_IMPACT_STIFFENING * lam_bend + lam_contact)
+        assert f"{expected_dt:.1e}" == "5.7e-07"     # docs/theory/large_deflections.md: the closed form's step
         res = sim.run(80e-6, samples=400)
         o = outcome(res, sim)
         s = res.series

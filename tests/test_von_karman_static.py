@@ -257,7 +257,9 @@ def test_simply_supported_held_plate_under_pressure_converges_to_ritz(sim_factor
           f"{extrapolated / wc_ref - 1:+.1e}; N_x centre errors {err_n[11]:+.2e}, {err_n[21]:+.2e}")
     assert abs(err[21]) < 8e-4
     assert 3.5 < err[11] / err[21] < 4.5
-    assert abs(extrapolated / wc_ref - 1) < 5e-5          # Ritz's own truncation is 2e-5
+    # the theory page's "within 2e-5" (Q = 3000) and 7e-6 (Q = 500), held to about 3x
+    assert abs(extrapolated / wc_ref - 1) < {500.0: 2e-5, 3000.0: 5e-5}[Q]
+    assert abs(ritz_plate(Q, terms=21)[0] / wc_ref - 1) < 5e-5    # Ritz's own truncation: the page's 2e-5
     assert abs(err_n[11]) < 2e-3 and abs(err_n[21]) < 2e-3
 
 
@@ -331,6 +333,7 @@ def test_a_plane_stress_plate_with_poisson_converges_to_ritz(sim_factory):
     Q = 3000.0
     mat = td.Material(young=E, density=RHO, poisson=STEEL_NU)
     wc_ref, eps_ref = ritz_plate(Q, terms=21, nu=STEEL_NU)
+    assert wc_ref == pytest.approx(1.838, abs=1e-3)       # docs/theory/large_deflections.md's w_c/h = 1.84
     err, err_n, wc = {}, {}, {}
     for n in (11, 21):
         plate = ss_plate(n, material=mat)

@@ -179,3 +179,72 @@ def test_the_overrides_reach_the_material():
     assert mat.hardening == td.PowerHardening(coefficient=114e6, exponent=0.42)
     with pytest.raises(ValueError, match=r"yield_criterion='uniaxial' with poisson=0\.33"):
         card.material(yield_criterion="uniaxial")        # the Material refuses uniaxial fibres with nu
+
+
+def test_the_materials_page_s_fit_readings_are_the_cards():
+    """docs/materials.md's readings of the rate fits, in its prose: 401 log-spaced rates from 1 to
+    1e4 /s; the largest error at 1 /s for every card; for 304 off by 10 % at 1 /s and by 6 % at
+    1e4 /s (1.74 against 1.64); the weak terms (the aluminium alloys, Weldox 460 E) 0.3-1.3 %, their
+    D 1e9-1e12 /s; the Arai card's eps_f = eps_d - sigma_0 / E = 0.083."""
+    assert (M.FIT_POINTS, M.FIT_RATES) == (401, (1.0, 1.0e4))
+    fits = {n: td.materials.card(n).rate_fit for n in td.materials.names()}
+    fits = {n: f for n, f in fits.items() if f is not None}
+    assert all(f.worst_rate == 1.0 for f in fits.values()), fits
+    steel = td.materials.card("aisi_304")
+    jc, cs = steel.johnson_cook_rate.factor(1e4), 1 + (1e4 / fits["aisi_304"].D) ** (1 / fits["aisi_304"].q)
+    assert (round(100 * fits["aisi_304"].max_error), round(100 * (cs / jc - 1)), round(cs, 2), round(float(jc), 2)) \
+        == (10, 6, 1.74, 1.64)
+    weak = [fits[n] for n in ("al_6061_t6", "al_2024_t3", "weldox_460e")]
+    assert (round(100 * min(f.max_error for f in weak), 1), round(100 * max(f.max_error for f in weak), 1)) == (0.3, 1.3)
+    assert all(1e9 <= f.D < 1e13 for f in weak)
+    arai = td.materials.card("arai_2017")
+    assert round(arai.fracture_plastic_strain.nominal, 3) == 0.083 == round(0.09 - 505e6 / 71.6e9, 3)
+
+
+def _row(page, name):
+    rows = [line for line in page.splitlines() if line.startswith(f"| `{name}` |") and line.count("|") == 4]
+    assert len(rows) == 1, name
+    return rows[0]
+
+
+def test_the_materials_page_s_sources_table_states_the_cards_inputs():
+    """The sources table of docs/materials.md types the published constants of each card (the
+    page-number check lets it, as the cards' inputs): they are the card's values."""
+    page = (ROOT / "docs" / "materials.md").read_text(encoding="utf-8")
+    g = lambda v: f"{v:g}"
+    mpa = lambda v: f"{v / 1e6:g} MPa"
+    want = {}
+    for name in td.materials.names():
+        c = td.materials.card(name)
+        texts = []
+        if c.johnson_cook_rate is not None and c.hardening_coefficient is not None and name == "aisi_304":
+            texts += [f"$A$ = {mpa(c.yield_stress.nominal)}", f"$B$ = {mpa(c.hardening_coefficient.nominal)}",
+                      f"$n$ = {g(c.hardening_exponent.nominal)}", f"$C$ = {g(c.johnson_cook_rate.C)}",
+                      f"$r_0$ = {g(c.johnson_cook_rate.reference_rate)} /s", f"yield {mpa(c.yield_stress.low)}",
+                      f"elongation {round(100 * c.elongation.low)} %"]
+        if c.johnson_cook_fracture is not None:
+            f = c.johnson_cook_fracture
+            texts.append(", ".join(f"$D_{k}$ = {g(getattr(f, f'D{k}'))}" for k in range(1, 6)))
+        if name in ("al_6061_t6", "al_2024_t3"):
+            texts.append(f"yield stress {mpa(c.yield_stress.low)}")
+        if name == "al_6061_t6":
+            texts.append(f"elongation {round(100 * c.elongation.low)} % (sheet) to {round(100 * c.elongation.high)} % (bar)")
+        if name == "mild_steel":
+            texts += [f"$D$ = {g(c.cowper_symonds[0])} /s, $q$ = {g(c.cowper_symonds[1])}",
+                      f"A36 {mpa(c.yield_stress.nominal)}", f"S{round(c.yield_stress.low / 1e6)} to "
+                      f"S{round(c.yield_stress.high / 1e6)}",
+                      f"elongation {round(100 * c.elongation.low)}-{round(100 * c.elongation.high)} %"]
+        if name == "weldox_460e":
+            texts += [f"$r_0$ = {c.johnson_cook_rate.reference_rate:.0e}".replace("e-04", "e-4") + " /s",
+                      f"minimum, {mpa(c.yield_stress.low)}"]
+        if name == "arai_2017":
+            texts.append(f"({g(c.density.nominal)} kg/m³)")
+        thermal = c.not_modelled.get("thermal softening", "")
+        if "(m = " in thermal:                                   # the thermal exponent the card records
+            texts.append("$m$ = " + thermal.split("(m = ")[1].rstrip(")"))
+        want[name] = texts
+    for name, texts in want.items():
+        row = _row(page, name)
+        missing = [t for t in texts if t not in row]
+        assert not missing, (name, missing)
+    assert sum(map(len, want.values())) >= 20

@@ -289,6 +289,26 @@ ALLOWED = {
         "(0 when it is stopped)": "zero by definition",
         "narrow each to 2 m/s": "the bisection's width, 2 x --tol 1: an input",
     },
+    "docs/materials.md": {
+        # names of the cards' metals
+        "(2024-T3, Weldox 460 E)": "alloys' names",
+        "(304, 6061-T6, mild steel;": "alloys' names",
+        "for Weldox 460 E, and": "an alloy's name",
+        "strong term (304,": "an alloy's name",
+        "C = 0.07": "304's Johnson-Cook C: an input",
+        "**304's strain-induced": "an alloy's name",
+        r"\varepsilon_d = 0.09": "the Arai card's fracture strain (Table 1): an input",
+        # readings of the fits and of the Arai card, which
+        # tests/test_materials.py::test_the_materials_page_s_fit_readings_are_the_cards asserts (to the digits typed)
+        "over 401 log-spaced rates from 1 to": "materials.FIT_POINTS and FIT_RATES (the same test)",
+        "is at 1 /s for every card": "the same test asserts every card's worst rate is 1 /s",
+        "factor is 1 (its reference": "the Johnson-Cook factor at its reference rate: 1 by definition",
+        "already above 1.": "1 + (r/D)^(1/q) > 1: by definition",
+        "off by 10 % at 1 /s and by 6 % at": "the same test asserts 10 % and 6 %",
+        "(1.74 against 1.64)": "the same test asserts both to two decimals",
+        "and Weldox 460 E the error is 0.3-1.3 %": "the same test asserts the weak terms' range to 0.1 %",
+        r"\sigma_0 / E = 0.083": "the same test asserts the card's eps_f = 0.09 - 505 / 71600 to 3 decimals",
+    },
     "docs/model.md": {
         "(eqs. 1-4)": "the paper's equation numbers",
         "(eqs. 5-7": "the paper's equation numbers",
@@ -450,7 +470,7 @@ NOT_CHECKED = {
                      "and the text between them was dropped as math; those readings are not yet reviewed",
     # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
     **{page: "not yet reviewed" for page in (
-        "docs/materials.md", "docs/studies/ballistic.md", "docs/guides/scenes.md", "docs/guides/ensembles.md",
+        "docs/studies/ballistic.md", "docs/guides/scenes.md", "docs/guides/ensembles.md",
         "docs/guides/getting_started.md", "docs/guides/sweeps.md")},
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
@@ -482,10 +502,24 @@ def _cards_table():
     return [materials.table()]
 
 
+def _sources_table():
+    """The rows of docs/materials.md's sources table: each card's published inputs and citations
+    (years, report, volume and page numbers), whose constants
+    tests/test_materials.py::test_the_materials_page_s_sources_table_states_the_cards_inputs holds to
+    the cards."""
+    text = (ROOT / "docs" / "materials.md").read_text(encoding="utf-8")
+    head = "| card | material | sources |"
+    lines = text[text.index(head):].splitlines()
+    return ["\n".join(lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))])]
+
+
 #: page -> (the texts the code generates for it, the test that holds them to the page): their
-#: numbers are the code's, not typed (removed before the page is read)
+#: numbers are the code's (or, for a table of inputs, the inputs a test holds to the code), not
+#: typed readings (removed before the page is read)
 HELD = {
-    "docs/materials.md": (_cards_table, "tests/test_materials.py::test_the_docs_page_shows_the_cards_table"),
+    "docs/materials.md": (lambda: _cards_table() + _sources_table(),
+                          "tests/test_materials.py::test_the_docs_page_shows_the_cards_table and "
+                          "::test_the_materials_page_s_sources_table_states_the_cards_inputs"),
 }
 
 

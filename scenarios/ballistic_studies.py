@@ -205,7 +205,150 @@ def part_readings(st: Study):
 #: the JSON each part writes (and --reference copies to outputs/reference/): the data of the
 #: study page's blocks, docs/studies/ballistic.md (scenarios/study_pages.py)
 DATA = {"options": "ballistic_options.json", "sources": "ballistic_sources.json",
-        "grids": "ballistic_grids.json", "readings": "ballistic_readings.json"}
+        "grids": "ballistic_grids.json", "readings": "ballistic_readings.json",
+        # the page's readings in words (tests/test_page_numbers.py: no number typed in its prose)
+        "grid_findings": "ballistic_grids.json",
+        "conclusion": ("ballistic_readings.json", "ballistic_options.json"),
+        "finer_grids": ("ballistic_grids.json", "ballistic_readings.json")}
+
+
+def _label(key: str) -> str:
+    return key.replace("/", " / ").replace("hertz", "Hertz")
+
+
+def _grid_moves(res: dict, value: str):
+    """(range, option, from grid, to grid) of the option whose ``value`` ("v_bl", "v50") the grid
+    moves the most: its largest minus its smallest over the grids (the smaller grid first)."""
+    best = None
+    for key in (f"{m}/{law}" for m, law in OPTIONS):
+        got = [(int(n), g["options"][key][value]) for n, g in res["grids"].items()
+               if g["options"][key].get(value) is not None]
+        lo, hi = min(got, key=lambda x: (x[1], x[0])), max(got, key=lambda x: (x[1], -x[0]))
+        if best is None or hi[1] - lo[1] > best[0]:
+            best = (hi[1] - lo[1], key, *sorted((lo[0], hi[0])))
+    return best
+
+
+def _grid_findings(res: dict) -> list:
+    """The grid part's readings in words: how far the grid moves v_bl and V50, and how the options'
+    ordering changes (raises where the data no longer bear the words out)."""
+    dv, kv, av, bv = _grid_moves(res, "v_bl")
+    d5, k5, a5, b5 = _grid_moves(res, "v50")
+    grids = sorted(res["grids"], key=int)
+    fine, finest = grids[-2], grids[-1]
+    vbl = lambda n, k: res["grids"][n]["options"][k]["v_bl"]
+    keys = [f"{m}/{law}" for m, law in OPTIONS]
+    settled = max(abs(vbl(finest, k) - vbl(fine, k)) for k in keys)
+    if settled < 5.0:
+        raise ValueError(f"the finest two grids' v_bl agree to {settled:.1f} m/s: the words 'without a trend that "
+                         "settles' no longer hold")
+    if d5 < 0.8 * dv:
+        raise ValueError(f"V50 moves {d5:.0f} m/s against v_bl's {dv:.0f}: not 'nearly as much'")
+    coarse = grids[0]
+    top2 = sorted(keys, key=lambda k: vbl(coarse, k))[-2:]
+    if not all(k.startswith("element/") for k in top2):
+        raise ValueError(f"on {coarse} points the two highest limits are {top2}, not element-wise fracture's")
+    order = {(max(keys, key=lambda k: vbl(n, k)), min(keys, key=lambda k: vbl(n, k))) for n in (fine, finest)}
+    if len(order) != 1:
+        raise ValueError(f"the highest and lowest options differ between {fine} and {finest} points: {order}")
+    (high, low), = order
+    return [f"The grid moves v_bl by up to {dv:.0f} m/s ({_label(kv)}, from {av} to {bv} points) and V50 by "
+            f"nearly as much ({d5:.0f} m/s: {_label(k5)}, from {a5} to {b5} points), without a trend that settles by "
+            f"{finest} points; the ordering of the options changes with the grid too (on {coarse} x {coarse} "
+            f"element-wise fracture gives the two highest limits; on {fine} and {finest} {_label(high)} gives the "
+            f"highest and {_label(low)} the lowest)."]
+
+
+def _reading(rows, name):
+    got = [r for r in rows if r["reading"] == name]
+    if len(got) != 1:
+        raise ValueError(f"the readings part has no single reading {name!r}")
+    return got[0]
+
+
+def _single_changes(rows):
+    """{reading: its v_bl less its fracture mode's default row's} of every single reading (not
+    the defaults, not "all three")."""
+    base = {m: _reading(rows, f"{m} / Hertz E*" + (" (default)" if m == "joint" else ""))["v_bl"]
+            for m in ("joint", "element")}
+    return {r["reading"]: r["v_bl"] - base[r["fracture_mode"]] for r in rows
+            if r["v_bl"] is not None and not r["reading"].startswith(("joint / Hertz E*", "element / Hertz E*"))
+            and "all three" not in r["reading"] and not r["reading"].endswith("/ linear")}
+
+
+def _conclusion(res) -> list:
+    """The readings part's conclusion and what the three Case options do, in words."""
+    readings, options = res
+    rows, grid = readings["readings"], readings["grid"]
+    if any(r["at_200"]["outcome"] != "stopped" for r in rows):
+        raise ValueError("a reading perforates at 200 m/s: the words 'no reading perforates' no longer hold")
+    vz = [r["at_200"]["ball_vz"] for r in rows]
+    if min(vz) <= 0:
+        raise ValueError("a ball does not leave upwards at 200 m/s")
+    lowest = min(rows, key=lambda r: r["v_bl"])
+    v50 = {k: s["v50"] for k, s in options["options"].items() if s.get("v50") is not None}
+    low50 = min(v50, key=v50.get)
+    base = {m: _reading(rows, f"{m} / Hertz E*" + (" (default)" if m == "joint" else "")) for m in ("joint", "element")}
+    tw = {m: _reading(rows, f"{m} / Hertz, plastic twisting") for m in ("joint", "element")}
+    sph = {m: _reading(rows, f"{m} / Hertz, sphere masses") for m in ("joint", "element")}
+    van = _reading(rows, "element / Hertz, failed elements vanish")
+    three = _reading(rows, "element / Hertz, all three (sphere, vanish, plastic twisting)")
+    changes = _single_changes(rows)
+    most = max(changes, key=lambda k: abs(changes[k]))
+    if most != "element / Hertz, plastic twisting":
+        raise ValueError(f"the reading that moves v_bl the most is {most!r}, not element fracture's plastic twisting")
+    if abs(tw["joint"]["v_bl"] - base["joint"]["v_bl"]) > 10.0:
+        raise ValueError("plastic twisting moves joint fracture's v_bl too: 'only with element fracture' no longer holds")
+    if not sph["joint"]["at_200"]["ball_vz"] > base["joint"]["at_200"]["ball_vz"]:
+        raise ValueError("sphere masses no longer make the ball rebound harder")
+    if not three["v_bl"] > tw["element"]["v_bl"]:
+        raise ValueError("all three together are no longer above plastic twisting alone")
+    dv = lambda r, m: r["v_bl"] - base[m]["v_bl"]
+    return [
+        f"**Conclusion.** No reading the code has perforates at 200 m/s on {grid} x {grid}, the three Case options "
+        f"included, alone or together: all {len(rows)} stop the ball at 200 m/s (it leaves upwards at "
+        f"{min(vz):+.0f} to {max(vz):+.0f} m/s), and the lowest v_bl is still {lowest['v_bl']:.0f} m/s "
+        f"({lowest['reading']}); the lowest V50 under scatter is {_label(low50)}'s (the options table; V50 was not "
+        "run for the other readings). What the three Case options do on this grid:",
+        "",
+        f"- *Plastic twisting* moves v_bl the most of any single reading, and only with element fracture: "
+        f"{base['element']['v_bl']:.0f} -> {tw['element']['v_bl']:.0f} m/s ({dv(tw['element'], 'element'):+.0f} m/s); "
+        f"with joint fracture {base['joint']['v_bl']:.0f} -> {tw['joint']['v_bl']:.0f} m/s. Presumably because in "
+        "joint mode a twist cell is released as soon as a bending joint at a corner breaks, so its cap hardly "
+        "matters, while in element mode it is released only with a failed corner element and, elastic, carried the "
+        "load around the failed centre.",
+        f"- *A failed element that vanishes* lowers element fracture's v_bl by {-dv(van, 'element'):.0f} m/s "
+        f"({van['v_bl']:.0f} m/s) but changes little at 200 m/s: there one element fails "
+        f"({van['at_200']['broken_joints']:.0f} joints) and the ball does not fit through the hole of one element: "
+        "it rests on the four neighbours (looked at by hand at two times of that run), which stop it; with "
+        "\"meet_ball\" the failed element has already flown ahead of the ball by then.",
+        f"- *Sphere masses* move v_bl by {dv(sph['joint'], 'joint'):+.0f} m/s (joint) and "
+        f"{dv(sph['element'], 'element'):+.0f} m/s (element) and make the ball rebound harder at 200 m/s "
+        f"({sph['joint']['at_200']['ball_vz']:+.0f} m/s with joint fracture, against "
+        f"{base['joint']['at_200']['ball_vz']:+.1f} m/s).",
+        f"- *All three together* (element fracture): {three['v_bl']:.0f} m/s, above plastic twisting alone."]
+
+
+def _finer_grids(res) -> list:
+    """Where the finer grids' readings fall below 200 m/s, and how far the grid and a reading move v_bl."""
+    grids_res, readings = res
+    keys = [f"{m}/{law}" for m, law in OPTIONS]
+    below = lambda value: [(n, [k for k in keys if (grids_res["grids"][n]["options"][k].get(value) or 1e9) < 200.0])
+                           for n in sorted(grids_res["grids"], key=int) if int(n) > readings["grid"]]
+    say = lambda got: " and ".join(f"on {n} x {n} ({', '.join(_label(k) for k in ks)})" for n, ks in got if ks)
+    v50, vbl = say(below("v50")), say(below("v_bl"))
+    if not v50:
+        raise ValueError("no V50 of a finer grid falls below 200 m/s")
+    dv, kv, _, _ = _grid_moves(grids_res, "v_bl")
+    changes = _single_changes(readings["readings"])
+    most = max(changes, key=lambda k: abs(changes[k]))
+    return [f"On finer grids some readings come near or below 200 m/s: V50 falls below it {v50}"
+            + (f", and so does v_bl {vbl}" if vbl else "") + " (the grid table). So the paper's perforation at "
+            "200 m/s is within what this model gives for some grid and reading, but not robustly and not on the "
+            f"paper's own {readings['grid']} x {readings['grid']} grid with any of the {len(readings['readings'])} "
+            f"readings. Since the grid alone moves v_bl by up to {dv:.0f} m/s ({_label(kv)}) and one reading "
+            f"({most.split(', ')[-1]}) by {abs(changes[most]):.0f} m/s on one option, a match at 200 m/s would not "
+            "tell the readings apart. Not run: the new readings on the finer grids and under scatter."]
 
 
 def _vbl(s, notes=None):
@@ -220,7 +363,8 @@ def _v50(s):
 
 def table(res: dict, which: str) -> list:
     """The study page's tables (docs/studies/ballistic.md, data blocks) as Markdown lines, from the
-    JSON of part ``which`` ("options", "sources", "grids", "readings")."""
+    JSON of part ``which`` ("options", "sources", "grids", "readings"), and its readings in words
+    ("grid_findings"; "conclusion" and "finer_grids", from two parts' JSON each, as DATA names them)."""
     if which == "options":
         rows = ["| fracture / contact | v_bl (bracket: stopped, perforated) | V50 [95 % CI] | sigma | runs "
                 "(bisection + scattered) |", "|---|---|---|---|---|"]
@@ -270,6 +414,12 @@ def table(res: dict, which: str) -> list:
                         f"| {a['plastic_work']:.0f} J |")
         return rows + [""] + [f"({k + 1}) {note}" + ("" if note.endswith(".") else ".") for k, note in enumerate(notes)] \
             + ["", f"*{res['grid']} x {res['grid']}; the part took {res['seconds']:.0f} s.*"]
+    if which == "grid_findings":
+        return _grid_findings(res)
+    if which == "conclusion":
+        return _conclusion(res)
+    if which == "finer_grids":
+        return _finer_grids(res)
     raise ValueError(f"which = {which!r}: expected one of {sorted(DATA)}")
 
 

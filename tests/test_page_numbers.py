@@ -309,6 +309,29 @@ ALLOWED = {
         "and Weldox 460 E the error is 0.3-1.3 %": "the same test asserts the weak terms' range to 0.1 %",
         r"\sigma_0 / E = 0.083": "the same test asserts the card's eps_f = 0.09 - 505 / 71600 to 3 decimals",
     },
+    "docs/studies/ballistic.md": {
+        # the study's inputs (scenarios/ballistic_studies.py: FULL, QUICK, DT, T_END, SCATTER, READINGS)
+        "7 x 7 / 9 x 9 plates)": "QUICK's grids: inputs",
+        "8 speeds per ensemble, speeds 50-800 m/s)": "FULL's per_round and the limit's speeds: inputs",
+        "likelihood-ratio 95 % interval": "the V50 interval's level: an input",
+        "cov 5 % and fracture strain with cov 10 %": "SCATTER (ballistic.TABLE1_SCATTER): inputs",
+        "t_end = 800 us": "T_END: an input",
+        "s at 61, s at 81 (the critical step": "DT's grids: labels",
+        '**"Why not 200 m/s"': "the paper's speed: an input",
+        r"5 \times 10^{-8}": "DT[61]: an input",
+        r"4 \times 10^{-8}": "DT[81]: an input",
+        "a shared 2-core VM": "the machine: a name",
+        "(Table 1), v_bl to +-1 m/s, V50 from 100 scattered runs": "FULL's tol and v50_runs: inputs",
+        "and 64 runs each at 200-300 m/s": "part_sources' sample and speeds: inputs",
+        "(uniform within the centre cell, Table 1 material)": "the paper's table of inputs: a name",
+        "(The 50-100 m/s speed grid": "the ballistic-limit scene's SPEEDS, in steps of 50 and 100 m/s about these "
+                                      "limits: inputs",
+        "**The same on 31, 41, 61, 81 points a side**": "the grids part's grids: labels",
+        "v_bl to +-1 m/s; V50 from 100 runs on 21, 40 runs on the others": "FULL's grids (tol, runs): inputs",
+        "(21 x 21, +-1 m/s, speeds 50-1000 m/s) and the run at 200 m/s": "part_readings' grid, tol, speeds and "
+                                                                          "the paper's speed: inputs",
+        r"\pi/6 = 0.52": "arithmetic (tests/test_page_numbers.py::test_the_choices_page_s_element_masses_are_table1_s_arithmetic)",
+    },
     "docs/model.md": {
         "(eqs. 1-4)": "the paper's equation numbers",
         "(eqs. 5-7": "the paper's equation numbers",
@@ -470,7 +493,7 @@ NOT_CHECKED = {
                      "and the text between them was dropped as math; those readings are not yet reviewed",
     # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
     **{page: "not yet reviewed" for page in (
-        "docs/studies/ballistic.md", "docs/guides/scenes.md", "docs/guides/ensembles.md",
+        "docs/guides/scenes.md", "docs/guides/ensembles.md",
         "docs/guides/getting_started.md", "docs/guides/sweeps.md")},
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
@@ -487,6 +510,7 @@ GRIDS = {
     "docs/speed.md": lambda: {21},
     "docs/guides/ballistic_limit.md": lambda: {21},
     "docs/guides/gpu.md": lambda: {21},
+    "docs/studies/ballistic.md": lambda: {int(n) for n in json.loads((REFERENCE / "ballistic_grids.json").read_text())["grids"]},
     "README.md": lambda: {21} | {e["grid"] for e in json.loads((REFERENCE / "fracture_rules.json").read_text())["searches"]},
     "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
         (REFERENCE / "impact_convergence.json").read_text())[part]},               # the map's grid (stability_map.json keeps no grid list)
@@ -707,3 +731,21 @@ def test_a_reading_whose_words_its_data_no_longer_bear_is_refused(study):
     e["v_bl"] = 176.0
     with pytest.raises(ValueError, match="leaves that band upwards"):
         study("fracture_rules").table(res, "findings")
+
+
+def test_the_ballistic_page_s_words_are_refused_where_its_data_no_longer_bear_them(study):
+    """docs/studies/ballistic.md's readings in words (scenarios/ballistic_studies.py's grid_findings,
+    conclusion): a reading that perforated at 200 m/s, or finest grids whose limits agreed, would
+    stop the rewrite instead of printing "no reading perforates" or "without a trend that settles"."""
+    bs = study("ballistic_studies")
+    load = lambda name: json.loads((REFERENCE / name).read_text())
+    readings, options, grids = load("ballistic_readings.json"), load("ballistic_options.json"), load("ballistic_grids.json")
+    bs.table([readings, options], "conclusion")
+    bs.table(grids, "grid_findings")
+    readings["readings"][3]["at_200"]["outcome"] = "perforation"
+    with pytest.raises(ValueError, match="perforates at 200 m/s"):
+        bs.table([readings, options], "conclusion")
+    for key, e in grids["grids"]["81"]["options"].items():
+        e["v_bl"] = grids["grids"]["61"]["options"][key]["v_bl"] + 1.0
+    with pytest.raises(ValueError, match="settles"):
+        bs.table(grids, "grid_findings")

@@ -190,6 +190,36 @@ def test_the_ball_is_stopped_and_pushed_back_up(table1):
     assert np.allclose(z[k0:back], z[k0] + drift_v[0] * (t[k0:back] - t[k0]), rtol=0, atol=1e-12 * z[k0])
 
 
+def test_the_scenes_page_s_other_readings_of_the_table1_run(table1):
+    """docs/guides/scenes.md's other readings of the Table 1 run, read from the page and checked to
+    the digits it gives (regression values of the deterministic CPU run, each trusted through the
+    checks of the tests above: the ball's momentum, the detached piece, the ledger's order): the
+    critical step (9.0e-7 s), the chart's node, the nearest the centre still attached ((72, 60) mm),
+    how far the broken-out piece has fallen by 400 us (-167 mm), and the ball's return: pushed back
+    up from about 275 us (the first contact after its drift, to 5 us), +45 m/s at 400 us."""
+    res, final, plate, ball = table1
+    page = _scenes_page()
+    m = re.search(r"\(critical ([\d.]+e-\d+) s\)", page)
+    named = re.search(r"named in its legend \(\((\d+), (\d+)\) mm at 200 m/s\)", page)
+    fall = re.search(r"fall away \(to (-\d+) mm by 400 us\)", page)
+    back = re.search(r"pushes it back up from about (\d+) us: \+(\d+) m/s at 400 us\)", page)
+    assert m and named and fall and back, "docs/guides/scenes.md no longer states these readings in the form this test reads"
+    sim = table1_simulation(V0)
+    try:
+        assert f"{sim.critical_dt:.1e}" == m.group(1).replace("e-", "e-0"), (sim.critical_dt, m.group(1))
+    finally:
+        sim.close()
+    pick = next(pt for pt in ball_impact.probes_near_centre(plate).values()
+                if not final["detached"][plate.nearest_node(pt)])
+    assert (round(1e3 * pick[0]), round(1e3 * pick[1])) == (int(named.group(1)), int(named.group(2))), pick
+    assert final["detached"].any()
+    assert round(1e3 * final["w"][final["detached"]].min()) == int(fall.group(1)), final["w"][final["detached"]].min()
+    t, vz, f = res.t, res.ball_velocity[:, 2], res.series["contact_force"]
+    k0 = int(np.searchsorted(t, 110e-6 - 1e-12))
+    t_back = t[k0 + int(np.argmax(f[k0:] > 0))]
+    assert abs(t_back - 1e-6 * int(back.group(1))) <= 5e-6, t_back
+    assert round(vz[-1]) == int(back.group(2)), vz[-1]
+
 def test_the_plastic_zone_is_longer_along_the_axes_than_the_diagonals_at_160_us(table1):
     """docs/guides/scenes.md, 160 us: the plastic zone is a cross along the plate's axes (Fig. 10). Measured as
     the mean plastic angle on the four axis half-lines against the four diagonal half-lines, at

@@ -332,6 +332,63 @@ ALLOWED = {
                                                                           "the paper's speed: inputs",
         r"\pi/6 = 0.52": "arithmetic (tests/test_page_numbers.py::test_the_choices_page_s_element_masses_are_table1_s_arithmetic)",
     },
+    "docs/guides/scenes.md": {
+        "a line every 5 s": "progress.LINE_INTERVAL: a constant of the code",
+        "(paper Fig. 7)": "the paper's figure number",
+        "with 11, 21 and 81 points against": "the scene's grids: labels",
+        "holds the 41-point beam below 1 % of the peak": "tests/test_linear_solver.py's bound itself (< 0.01)",
+        "converges at an order below 2": "tests/test_linear_solver.py::test_cantilever_error_converges_at_about_second_"
+                                         "order asserts 1.6-2.2 (the block's orders are below 2)",
+        "an order between 1.5 and 2)": "the dispersion argument's range: theory, as that test's docstring gives it",
+        "converge at order 2.": "the static and modal errors are second order (tests/test_linear_solver.py's static "
+                                "tests assert 0 < err < 1/(n-1)^2)",
+        "(paper Figs. 8-9)": "the paper's figure numbers",
+        "holds the 41 x 41 plate below 3 % over the first period and 3.5 % over two": "tests/test_linear_solver.py's "
+                                                                                       "bounds themselves",
+        "(paper section 5.3, Table 1, Fig. 10)": "the paper's section, table and figure",
+        "E = 71.6": "Table 1's Young's modulus: an input",
+        "plate 120 x 120 x 6 mm,": "Table 1's plate: inputs",
+        "MPa, 2700 kg/m³,": "the package's density: an input",
+        "fracture at 9 % surface strain; ball 10 mm, 22.4 g, 200 m/s;": "Table 1's inputs",
+        "(critical 9.0e-7 s)": "tests/test_impact.py::test_the_scenes_page_s_other_readings_of_the_table1_run reads it "
+                               "and asserts the critical step to its two digits",
+        "(100 frames)": "ball_impact's default frames (tests/test_page_numbers.py's ParaView frames test)",
+        "((72, 60) mm at 200 m/s)": "the same test asserts the chart's node to the millimetre (200 m/s: the input)",
+        "(to -167 mm by 400 us)": "the same test asserts the detached piece's lowest deflection to the millimetre",
+        "| 18 us |": "the paper's time of that event: a label",
+        "at about 11 us,": "tests/test_impact.py::test_first_fracture_is_at_the_centre_within_20_us asserts < 13 us",
+        "6 broken joints at 18 us": "tests/test_impact.py::test_the_counts_at_18_and_41_us_come_in_the_square_symmetry_"
+                                    "orbits reads it and asserts it exactly",
+        "| 41 us |": "the paper's time of that event: a label",
+        "yes: 205 yielded nodes, 14 broken joints": "the same test reads them and asserts them exactly",
+        "| 160 us |": "the paper's time of that event: a label",
+        "2 dx < r <= 8 dx": "the range of the measure: inputs of test_the_plastic_zone_is_longer_along_the_axes...",
+        "about 3x larger on the axes": "that test asserts the ratio > 2.5 (and the scene reports it)",
+        "| 315 us |": "the paper's time of that event: a label",
+        "lost 97 % of its speed by 110 us": "tests/test_impact.py::test_the_ball_is_stopped_and_pushed_back_up asserts "
+                                            "|v_z| < 3 % of 200 m/s from 110 us on while it drifts down",
+        "drifts down at 5 m/s": "the same bound (< 6 m/s)",
+        "from about 275 us: +45 m/s at 400 us": "test_the_scenes_page_s_other_readings_of_the_table1_run reads them "
+                                                "and asserts the return to 5 us and the speed to the m/s",
+        "initial 448 J": "1/2 m V0^2 of Table 1's ball (tests/test_impact.py asserts the kinetic energy at t = 0 to it)",
+        "closes to 0.0061 %": "tests/test_impact.py::test_energy_ledger_closes_to_the_scheme_order_and_the_page_figure "
+                              "reads it and asserts it to its two digits",
+        "perforation at 200 m/s is": "the paper's speed: an input",
+        '"Why not 200 m/s"': "a section's title: a name",
+    },
+    "docs/guides/ensembles.md": {
+        "(up to 4, 8, ... per case: the load slots)": "structure.load_slots (powers of two >= 4): constants of the code",
+        "box side of 33, 65, 129, 257, 385, 513, ... nodes (the next of 32, 64, 128, 256, 384, 512, 768, 1024, 1536,":
+            "program.box_side + 1: test_the_ensembles_page_s_boxes_are_the_code_s (below) computes them",
+        "rounded down to a power of two and at most 256 (128 at 21 x 21, 8 at 81 x 81)": "program.MAX_DEFAULT_CAPACITY "
+            "and the first program's capacity: the same test computes them from the code",
+        "(1000 samples)": "run()'s default samples: an input",
+        "(tested to 1e-12,": "tests/test_ensemble.py's rtol itself",
+        "up to 500 000 nodes)": "ensemble.FUSED_MAX_NODES: a constant of the code",
+        "(20 000 steps on 21 x 21 with 1001 samples) runs within a few percent": "the benchmark's user path (inputs); "
+            "test_the_ensembles_page_s_sample_cost_is_the_benchmark_s (below) asserts its rate within 5 % of the "
+            "plate's in benchmark.json",
+    },
     "docs/model.md": {
         "(eqs. 1-4)": "the paper's equation numbers",
         "(eqs. 5-7": "the paper's equation numbers",
@@ -493,7 +550,6 @@ NOT_CHECKED = {
                      "and the text between them was dropped as math; those readings are not yet reviewed",
     # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
     **{page: "not yet reviewed" for page in (
-        "docs/guides/scenes.md", "docs/guides/ensembles.md",
         "docs/guides/getting_started.md", "docs/guides/sweeps.md")},
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
@@ -510,6 +566,8 @@ GRIDS = {
     "docs/speed.md": lambda: {21},
     "docs/guides/ballistic_limit.md": lambda: {21},
     "docs/guides/gpu.md": lambda: {21},
+    "docs/guides/scenes.md": lambda: {11, 21, 81},       # the cantilever, plate and Table 1 grids
+    "docs/guides/ensembles.md": lambda: {21, 81},
     "docs/studies/ballistic.md": lambda: {int(n) for n in json.loads((REFERENCE / "ballistic_grids.json").read_text())["grids"]},
     "README.md": lambda: {21} | {e["grid"] for e in json.loads((REFERENCE / "fracture_rules.json").read_text())["searches"]},
     "docs/studies/time_step_and_grid.md": lambda: {r["points"] for part in ("time_step", "grid") for r in json.loads(
@@ -679,6 +737,36 @@ def test_the_using_guide_s_speed_ratio_is_the_membrane_rate_data():
     rows = json.loads((REFERENCE / "membrane_rate.json").read_text())["rows"]
     ratios = [r["resultant"]["rate_Mnups"] / r["von_karman"]["rate_Mnups"] for r in rows]
     assert len(ratios) >= 3 and 2.0 <= min(ratios) < 2.1 and round(max(ratios), 1) == 2.7, ratios
+
+def test_the_ensembles_page_s_boxes_are_the_code_s():
+    """docs/guides/ensembles.md: the box sides of a first program (box_side + 1), the box sides they
+    are one more than, and the case slots of a first program at 21 x 21 and 81 x 81 (as many as fit
+    BOX_NODES nodes, rounded down to a power of two, at most MAX_DEFAULT_CAPACITY)."""
+    from taichi_dem.sim import program
+
+    page = " ".join((ROOT / "docs" / "guides" / "ensembles.md").read_text(encoding="utf-8").split())
+    sides = [program.box_side(n) for n in (1, 33, 65, 129, 257, 385, 513, 769, 1025)]
+    assert sides == [32, 64, 128, 256, 384, 512, 768, 1024, 1536]
+    assert f"box side of {', '.join(str(s + 1) for s in sides[:6])}, ... nodes (the next of " \
+           f"{', '.join(map(str, sides))}, ..." in page
+    assert program.BOX_NODES == 1 << 18 and program.MAX_DEFAULT_CAPACITY == 256
+
+    def slots(n):      # program.lease's default capacity of a first program of an n x n grid
+        b = program.box_side(n) + 1
+        return max(1, min(program.MAX_DEFAULT_CAPACITY, 1 << max(0, (program.BOX_NODES // (b * b)).bit_length() - 1)))
+
+    assert f"({slots(21)} at 21 x 21, {slots(81)} at 81 x 81)" in page, (slots(21), slots(81))
+
+
+def test_the_ensembles_page_s_sample_cost_is_the_benchmark_s():
+    """docs/guides/ensembles.md: the user-path benchmark (20 000 steps on 21 x 21, 1001 samples) runs
+    "within a few percent" of the plate's stepping rate (outputs/reference/benchmark.json)."""
+    data = json.loads((REFERENCE / "benchmark.json").read_text())
+    user = next(r for r in data["user_path"] if r["n"] == 21)
+    plate = next(r for r in data["plate"] if r["n"] == 21)
+    assert (user["steps"], user["samples"]) == (20000, 1001)
+    rate = user["steps"] * 21 * 21 / user["taichi_run_s"] / 1e6
+    assert rate > 0.95 * plate["taichi_fused_Mnups"], (rate, plate["taichi_fused_Mnups"])
 
 def test_the_paraview_page_s_angles_are_table1_s_arithmetic():
     """docs/paraview.md's yield and fracture angles of the Table 1 plate: theta_0 = M_0 dx / D with

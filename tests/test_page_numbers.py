@@ -389,6 +389,47 @@ ALLOWED = {
             "test_the_ensembles_page_s_sample_cost_is_the_benchmark_s (below) asserts its rate within 5 % of the "
             "plate's in benchmark.json",
     },
+    "docs/guides/getting_started.md": {
+        "Python 3.10 or newer": "a program's version: a name",
+        "ball impact (Table 1)": "the paper's table of inputs: a name",
+        "A rigid ball of 10 mm radius and 22.4 g": "Table 1's ball: inputs",
+        "120 x 120 x 6 mm, at 300 m/s": "Table 1's plate and the example's speed: inputs",
+        "(yield stress 505 MPa)": "Table 1's yield stress: an input",
+        "break at 9 % bending surface strain": "Table 1's fracture strain: an input",
+        "the paper's Table 1, with": "the paper's table of inputs: a name",
+        "(the paper's comes at 200 m/s)": "Table 1's speed: an input",
+        "coarse 11 x 11 grid (the paper's has 21 x 21 points)": "the example's and the paper's grids: inputs",
+        "the paper's 400 us": "Table 1's run length: an input",
+        "step is 0.9 of": "the automatic step's safety factor: a model constant",
+        "at about 68 m/s, and 22 joints have broken": "tests/test_docs.py::test_the_getting_started_guide_states_what_"
+                                                     "its_example_prints runs the example and asserts both (to the m/s "
+                                                     "and exactly)",
+        "21 x 21 grid at 200 m/s with 100 frames": "ball_impact's defaults: inputs",
+        "of the Table 1 impact": "the paper's table of inputs: a name",
+        "writes K + 1 evenly": "the frame count of frames = K: a formula",
+    },
+    "docs/guides/sweeps.md": {
+        "in windows to 2, 4, 8 t_end,": "the continuation's doubling windows (sweep/runner.py): constants of the code",
+        "(None: 10 t_end;": "sweep.MAX_T_END_FACTOR: a constant of the code",
+        "(default 10 t_end)": "sweep.MAX_T_END_FACTOR: a constant of the code",
+        "default 10 x": "sweep.MAX_T_END_FACTOR: a constant of the code",
+        "instead of from t = 0": "the start: a time",
+        "after 10 s,": "the Dask client's connect timeout (sweep/executors.py): a constant of the code",
+        "at most 2 tol wide": "the bisection's stop: 2 x tol, a constant of the code",
+        "wider than 2 tol;": "the same constant",
+        "On the Table 1 plate,": "the paper's table of inputs: a name",
+        "gives 281.9 m/s in a 0.8 m/s bracket, as t_end = 1.2 ms does": "tests/test_undecided_runs.py::test_the_search_"
+            "at_600_us_brackets_to_tol_and_agrees_with_the_search_at_1_2_ms reads both and asserts them to the digit "
+            "(1.2 ms: that search's input)",
+        "(run only to 600 us,": "that search's t_end: an input",
+        "a search on 161 x 161 points with layered sections, not kept: three runs of one round went unstable, and "
+        "the first of their reruns, alone on one thread, was still embedded at 2.4 ms of simulated time after 21 "
+        "minutes": "history: the log of that search (the page says so)",
+        "on 21 x 21 an impact off it": "the paper's grid: a label",
+        "its 95 % band": "the band's level: an input",
+        "(all four options, 21 x 21, scatter, 60 runs each)": "scenarios/ballistic_study.py's FULL: inputs",
+        "a 7 x 7 plate and one option": "scenarios/ballistic_study.py's QUICK: inputs",
+    },
     "docs/model.md": {
         "(eqs. 1-4)": "the paper's equation numbers",
         "(eqs. 5-7": "the paper's equation numbers",
@@ -548,9 +589,6 @@ NOT_CHECKED = {
     "docs/speed.md": "checked before, but 132 numbers of its prose (from its \"Compile costs\" to its sweep "
                      "section) were hidden from the check: a `$` in inline code paired with one of the math, "
                      "and the text between them was dropped as math; those readings are not yet reviewed",
-    # not yet reviewed number by number (readings of studies, tests and scenes among inputs)
-    **{page: "not yet reviewed" for page in (
-        "docs/guides/getting_started.md", "docs/guides/sweeps.md")},
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 

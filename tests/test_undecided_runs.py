@@ -1,6 +1,9 @@
 """Runs still undecided at t_end (the ball neither through the plate nor moving back) continue
 from where they are until decided, up to max_t_end: real Table 1 impacts (21 x 21), compared
 with the same cases run straight with a long t_end."""
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -100,6 +103,13 @@ def test_the_search_at_600_us_brackets_to_tol_and_agrees_with_the_search_at_1_2_
     assert not any(r["outcome"] == "embedded" for r in short["runs"])
     long = ballistic.limit(table1_row, speeds=(100.0, 800.0), tol=1.0, t_end=1.2e-3, progress=False)
     assert long["note"] is None and abs(short["v_bl"] - long["v_bl"]) <= 1.0
+    # docs/guides/sweeps.md's reading of this search, read from the page: its limit and bracket, to
+    # the digit typed (a regression value of the deterministic CPU runs, trusted through the
+    # agreement with the 1.2 ms search above)
+    page = " ".join((Path(__file__).resolve().parents[1] / "docs" / "guides" / "sweeps.md").read_text("utf-8").split())
+    m = re.search(r"t_end=600e-6` gives ([\d.]+) m/s in a ([\d.]+) m/s bracket, as t_end = 1.2 ms does", page)
+    assert m, "docs/guides/sweeps.md no longer states this search's result in the form this test reads"
+    assert (f"{short['v_bl']:.1f}", f"{hi - lo:.1f}") == m.groups(), (short["v_bl"], short["bracket"])
     # each bracket end is what the other search saw at that speed, where it ran it
     seen = {r["speed"]: r["outcome"] for r in long["runs"]}
     for v, outcome in ((lo, "stopped"), (hi, "perforation")):

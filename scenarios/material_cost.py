@@ -132,7 +132,10 @@ def measure(grids, laws, rounds: int, window: float, before=None) -> dict:
 
 #: the speed page's block (docs/speed.md): this code beside the code before it, timed in turns
 DATA = {"cost": "material_cost.json", "von_mises": "material_cost_von_mises.json",
-        "quiet_before": "material_cost_quiet_before.json"}
+        "quiet_before": "material_cost_quiet_before.json",
+        # the page's readings in words of the three (tests/test_page_numbers.py: none typed in its prose)
+        "noise": "material_cost.json", "same_speed": ("material_cost_von_mises.json", "material_cost.json"),
+        "quiet": ("material_cost_quiet_before.json", "material_cost.json")}
 TITLES = {"perfect": "nu = 0, perfectly plastic", "hardening": "+ power hardening", "hardening_rate": "+ Cowper-Symonds",
           "von_mises": "nu = 0.3 (von Mises points)", "von_mises_hard": "nu = 0.3 + hardening",
           "von_mises_all": "nu = 0.3 + hardening + rate + plastic-strain fracture"}
@@ -143,9 +146,86 @@ def _rate(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _speedups(res) -> dict:
+    """{law: [this code's rate over the code before's, per grid]} of a run timed beside the code before."""
+    before = {r["grid"]: r for r in res["before"]}
+    out = {}
+    for row in res["rows"]:
+        for law, got in row["laws"].items():
+            out.setdefault(law, []).append(got["rate_Mnups"] / before[row["grid"]]["laws"][law]["rate_Mnups"])
+    return out
+
+
+def _span(values, digits=1, unit="x") -> str:
+    lo, hi = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
+    return f"{lo}{unit}" if lo == hi else f"{lo}-{hi}{unit}"
+
+
+def _costs(res, law) -> list:
+    return [row["cost"][law] for row in res["rows"]]
+
+
+def findings(res, which) -> list:
+    """The speed page's readings in words of the material-cost runs (``which``: "noise", the busy
+    run; "same_speed", the von Mises rerun beside the busy run; "quiet", the code before on a
+    quieter machine beside the busy run); raises where the data no longer bear the words out."""
+    if which == "noise":
+        up = _speedups(res)
+        noise = up["perfect"]
+        vm = up["von_mises"]
+        if not all(1 / max(noise) <= v <= max(noise) for v in vm):
+            raise ValueError(f"von Mises points {vm} are outside the noise {noise}: 'unchanged within the noise' fails")
+        if not all(v > max(noise) for law in ("hardening", "hardening_rate", "von_mises_all") for v in up[law]):
+            raise ValueError("a law's speed-up is within the noise of the perfectly plastic step")
+        slow = min(vm)
+        grid = [row["grid"] for row in res["rows"]][vm.index(slow)]
+        return [f"One round, the machine busy with a full test run beside it: read the columns against each other "
+                "(the same law, this code against the code before, timed one after the other), not as absolute "
+                "rates; the perfectly plastic step is the same code in both, so the difference of its two columns "
+                f"({_span(noise)} here) is the machine's noise in this run. Law by law, this code steps power "
+                f"hardening {_span(up['hardening'])} faster than the code before, with the rate law "
+                f"{_span(up['hardening_rate'])}, von Mises points with hardening {_span(up['von_mises_hard'])} and the "
+                f"last row {_span(up['von_mises_all'])}; von Mises points without hardening are unchanged within the "
+                f"noise ({' and '.join(f'{v:.2f}x' for v in vm)}): the {slow:.2f}x was timed again alone, in turns, "
+                f"two rounds (`--grids {grid} --laws perfect von_mises --rounds 2`, kept as "
+                "`material_cost_von_mises.json`):"]
+    if which == "same_speed":
+        alone, busy = res
+        row, before = alone["rows"][0], alone["before"][0]
+        a, b = row["laws"]["von_mises"]["rate_Mnups"], before["laws"]["von_mises"]["rate_Mnups"]
+        pp = row["laws"]["perfect"]["rate_Mnups"] / before["laws"]["perfect"]["rate_Mnups"]
+        if abs(a / b - 1) > 0.05:
+            raise ValueError(f"von Mises points {a:.3g} against {b:.3g}: not 'the same speed'")
+        if not (pp < 1 < min(_speedups(busy)["perfect"])):
+            raise ValueError("the perfectly plastic step no longer reads the other way from the busy run")
+        return [f"von Mises points: {_rate(a)} against {_rate(b)}, the same speed (and the perfectly plastic step, "
+                f"the same code in both, read {pp:.2f}x in this run, the other way from the table above: the noise of "
+                "this machine either side)."]
+    if which == "quiet":
+        quiet, busy = res
+        grid = quiet["rows"][0]["grid"]
+        laws = [law for law in quiet["rows"][0]["laws"] if law != "perfect"]
+        busy_before = next(r for r in busy["before"] if r["grid"] == grid)["cost"]
+        if not all(quiet["rows"][0]["cost"][law] > busy_before[law] for law in laws):
+            raise ValueError("a law costs less on the quiet machine: 'a busy machine compresses the cost column' fails")
+        fmt = lambda x: f"{x:.1f}x" if x < 20 else f"{x:.0f}x"
+        listed = [fmt(busy_before[law]) for law in laws]
+        c = lambda law: _span(_costs(busy, law), digits=0)
+        return [f"against {', '.join(listed[:-1])} and {listed[-1]} for the same code in the busy run above, so this "
+                "code's costs on a quiet machine are likely higher than the busy run's figures. The cost over the "
+                f"perfectly plastic step in the busy run is still {c('hardening')} for hardening, "
+                f"{c('hardening_rate')} with the rate law, {c('von_mises')} for von Mises points and "
+                f"{c('von_mises_all')} for the last row: a flowing fibre's Newton iterations remain the price of "
+                "these laws."]
+    raise ValueError(f"which = {which!r}: expected one of {sorted(DATA)}")
+
+
 def table(res, which="cost") -> list:
     """The speed page's table: per grid and law, the rate and the cost over the perfectly plastic
-    step of this code and (where timed) of the code before it."""
+    step of this code and (where timed) of the code before it; for the page's readings in words
+    (``which`` "noise", "same_speed", "quiet"), :func:`findings`."""
+    if which in ("noise", "same_speed", "quiet"):
+        return findings(res, which)
     before = {r["grid"]: r for r in (res.get("before") or [])}
     head = "| grid | material law | rate | cost |" + (" rate before | cost before |" if before else "")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]

@@ -73,12 +73,36 @@ def measure(n: int) -> dict:
 
 
 #: the speed page's block (docs/speed.md), from outputs/reference/ (scenarios/study_pages.py)
-DATA = {"cost": "membrane_cost.json"}
+DATA = {"cost": "membrane_cost.json", "findings": "membrane_cost.json"}   # findings: the page's words
+
+
+def findings(res) -> list:
+    """The speed page's reading of the small mode's out-of-line figure on the coarsest grid: its
+    mean, its windows' median and largest, against the finer grids (raises where it is no longer
+    out of line)."""
+    import statistics
+
+    rows = sorted(res["rows"], key=lambda r: r["grid"])
+    first, rest = rows[0], rows[1:]
+    mean, windows = first["mean"]["small"], first["ns_per_node_step"]["small"]
+    finer = [r["mean"]["small"] for r in rest]
+    if not mean > 3 * max(finer):
+        raise ValueError(f"the small mode on {first['grid']} x {first['grid']} ({mean:.0f} ns) is no longer out of "
+                         f"line with the finer grids ({finer})")
+    span = f"{min(finer):.0f}-{max(finer):.0f}" if f"{min(finer):.0f}" != f"{max(finer):.0f}" else f"{min(finer):.0f}"
+    return [f"The last column is the resultant links (`section=\"resultant\"`) on the same impact. The small "
+            f"mode's figure on {first['grid']} x {first['grid']} is out of line with the rest ({mean:.0f} ns in this "
+            f"run, against {span} on the finer grids; the median of its {len(windows)} windows is "
+            f"{statistics.median(windows):.0f} ns, one window took {max(windows):.0f}): its {WINDOW * 1e6:.0f} us "
+            "windows are the shortest of the table (the fewest steps, a few milliseconds each), so whatever a window "
+            "costs besides its steps weighs most there."]
 
 
 def table(res, which="cost") -> list:
     """The speed page's table: mean ns per node and step of each variant per grid, and each
     variant's share of the full von Karman step."""
+    if which == "findings":
+        return findings(res)
     have = [v for v in VARIANTS if all(v in r["mean"] for r in res["rows"])]   # (older files: four variants)
     rows = ["| grid | " + " | ".join(LABELS[v] for v in have) + " |", "|---|" + "---:|" * len(have)]
     for r in res["rows"]:

@@ -72,7 +72,59 @@ def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
 
 #: the speed page's block (docs/speed.md): this code's run beside the code before it, timed in
 #: turns (--before), both kept in outputs/reference/ (scenarios/study_pages.py)
-DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json")}
+DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json"),
+        # the page's readings in words of the same two runs (tests/test_page_numbers.py)
+        "findings": ("membrane_rate.json", "membrane_rate_before.json")}
+
+#: the resultant links' ratio of the code before in an earlier run (the JSON of that run is not
+#: kept): the speed page compares its day-to-day spread with this run's (a labelled note)
+EARLIER_BEFORE_RATIOS = (0.59, 0.58, 0.48, 0.42)
+
+
+def _where(r) -> str:
+    """A row of the run in words: "on 21 x 21 (one case)", "with 64 cases in one ensemble", "on 81 x 81"."""
+    if r["cases"] > 1:
+        return f"with {r['cases']} cases in one ensemble"
+    return f"on {r['grid']} x {r['grid']}" + (" (one case)" if r["grid"] == 21 else "")
+
+
+def _row_name(r) -> str:
+    return f"the {r['cases']}-case row" if r["cases"] > 1 else f"the {r['grid']} x {r['grid']} row"
+
+
+def findings(res) -> list:
+    """The speed page's readings in words of the stepping-rate run and the code before it: the VM's
+    noise (the small mode is the same code in both), the ratios of the two section models to the
+    small mode, and the half-rate target; raises where the data no longer bear the words out."""
+    after, before = res
+    old = {(r["grid"], r["cases"]): r for r in before["rows"]}
+    noise = {(r["grid"], r["cases"]): abs(r["small"]["rate_Mnups"] / old[(r["grid"], r["cases"])]["small"]["rate_Mnups"] - 1)
+             for r in after["rows"]}
+    worst = max(noise, key=noise.get)
+    layered = [r["ratio"] for r in after["rows"]]
+    if not (1 / 6 < min(layered) and max(layered) < 0.27):
+        raise ValueError(f"the layered sections' ratios {layered} are no longer 'a fifth to a quarter'")
+    res_ratio = [r["ratio_resultant"] for r in after["rows"]]
+    if not all(abs(x - 0.5) < 0.08 for x in res_ratio):
+        raise ValueError(f"the resultant links' ratios {res_ratio} are no longer 'about half'")
+    missed = [r for r in after["rows"] if r["ratio_resultant"] < 0.5]
+    if len(missed) != 1 or missed[0]["ratio_resultant"] < 0.49:
+        raise ValueError("the half-rate target is no longer missed 'by a hair' on exactly one row")
+    before_ratios = [old[(r["grid"], r["cases"])]["ratio_resultant"] for r in after["rows"]]
+    moved = max(abs(a - b) for a, b in zip(EARLIER_BEFORE_RATIOS, before_ratios))
+    return [f"The small mode's code is the same in both, so its difference between the two columns is the "
+            f"VM's noise: up to {100 * noise[worst]:.0f} % here ({_row_name(next(r for r in after['rows'] if (r['grid'], r['cases']) == worst))}: "
+            "the code before fell in a slow period of the VM, its small mode too), and the ratios "
+            f"themselves move by up to {moved:.2f} from one day to the next on this shared machine (the code before "
+            f"this one gave {' / '.join(f'{x:.2f}' for x in EARLIER_BEFORE_RATIOS)} in an earlier run, a note of that "
+            f"run, and {' / '.join(f'{x:.2f}' for x in before_ratios)} in this one). With the layered sections (the "
+            "default) the von Karman impact runs at a fifth to a quarter of the small mode's rate; with the "
+            "resultant links (`section=\"resultant\"`: the paper's joints beside axial links that yield in N, no "
+            "section points; see the model) at about half of it on every grid of this run: "
+            + ", ".join(f"{r['ratio_resultant']:.3f} {_where(r)}" for r in after["rows"][:-1])
+            + f" and {after['rows'][-1]['ratio_resultant']:.3f} {_where(after['rows'][-1])}. The target, half the "
+            f"small mode's rate, is reached to within the VM's noise and no more: {_where(missed[0])} it is missed "
+            "by a hair, and another day's noise can put any grid a few hundredths either side of it."]
 
 
 def _rate(x: float) -> str:
@@ -83,6 +135,8 @@ def _rate(x: float) -> str:
 def table(res, which="rate") -> list:
     """The speed page's table, M node-updates/s per grid and kinematics, from the JSON of this run
     and of the run before (``res`` = the two, as DATA names them)."""
+    if which == "findings":
+        return findings(res)
     after, before = res
     old = {(r["grid"], r["cases"]): r for r in before["rows"]}
     rows = ["| grid | small | von Karman, layered | ratio | von Karman, resultant | ratio | before: small | "

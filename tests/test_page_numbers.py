@@ -284,6 +284,61 @@ ALLOWED = {
         "Table 1": "the paper's table of inputs: a name",
         "at 200 and 400 m/s": "the study's two ball speeds (scenarios/impact_convergence.py): inputs",
     },
+    "docs/speed.md": {
+        "a shared 2-core VM": "the machine: a name",
+        "Taichi 1.7.4": "a program's version: a name",
+        "Taichi 1.7": "a program's version: a name",
+        "Table 1": "the paper's table of inputs: a name",
+        "At 21 x 21 a run of the user's path is 20 000 steps of 441 nodes with 1001 samples":
+            "the benchmark's user-path scene (scenarios/benchmark.py): inputs (441 = 21 x 21)",
+        "11 to 161 points a side": "the accuracy study's grids: labels",
+        "at 200 samples": "the diagnostics' sample count: an input",
+        "(a few minutes on 2 cores)": "the machine: a name",
+        # the scripts' inputs (scenarios/membrane_rate.py: SPEED, WINDOW, MIN_UPDATES; membrane_cost.py:
+        # WINDOW; material_cost.py: the scene, --window, the first launch; sweep_benchmark.py: --quick, T_END)
+        "at 250 m/s, the first 60 us after the kernels are loaded, at least 10 million node-updates":
+            "membrane_rate.py's SPEED, WINDOW, MIN_UPDATES: inputs",
+        "through 10 us windows so that": "membrane_cost.py's WINDOW: an input",
+        "which times 10 million node-updates or more": "membrane_rate.py's MIN_UPDATES: an input",
+        "sum their 16 fibres)": "the section's fibre count: a model constant",
+        "a clamped steel plate 100 x 100 mm, 0.71 mm thick": "material_cost.py's scene: inputs",
+        "= 200 GPa,": "material_cost.py's STEEL: an input",
+        "= 310 MPa), struck at its centre by a 12.7 mm ball of 8.3 g at 200 m/s": "material_cost.py's scene: inputs",
+        "the first 30 us of the impact after a first launch of 3 steps": "material_cost.py's --window and first "
+                                                                         "launch: inputs",
+        "(one round, 31 x 31, earlier the same day)": "the quiet run's settings: inputs and a label",
+        "(range reduction, 12 terms of a log series and 20 of an exp series)": "section.pow64's series lengths: "
+                                                                               "constants of the code",
+        "a 9 x 9 plate,": "sweep_benchmark.py's --quick: an input",
+        "t_end 800 us,": "sweep_benchmark.py's T_END: an input",
+        # the labelled notes of hand measurements (the page says each was measured once and not kept)
+        "What the last change did (2-5 % in turns,": "history: a note of that change's timing",
+        "step 16-33 % faster before it": "history: a note of the change before",
+        "15 % slower on 21 x 21, no faster on 161 x 161": "history: a tried layout, not kept",
+        "did more work: 10-40 % slower": "history: a tried variant, not kept",
+        "the strain pass: 5 % slower": "history: a tried variant, not kept",
+        "(not physics, a measurement: 161 x 161, one case) puts the membrane links at about 2.2 ns and the shear "
+        "cells at 1.7 ns of the 18.6 ns a node-step costs, the strain pass at 1.0 and the twist cells at 2.2":
+            "history: a note of a hand measurement, not kept",
+        "(Taichi's kernel profiler, 161 x 161, one thread, per-step launches, ms per step, each the fastest of 400 "
+        "steps, an earlier run): the bending joints 0.36 (0.31 in small mode": "history: an earlier profile, not kept",
+        "cells 0.37, the node update 0.21 (0.09 in small mode": "history: the same profile",
+        "the twist cells 0.11, the links' strains 0.06.": "history: the same profile",
+        "unrolling the 16 fibres of perfect plasticity at compile time (8 % faster on 81 x 81, measured once":
+            "history: tried by hand and not kept (the page says so)",
+        "40 % longer, 84 -> 118 s,": "history: tried by hand and not kept",
+        "over the same 30 us on 31 x 31 points": "the counting build's run: inputs",
+        "about 8 % of the point updates take the fibres' way (5 % with von Mises points;": "history: the counting "
+                                                                                           "build's note, not kept",
+        "elastic range, under 1 %), with 8 to 14 of their 16 fibres flowing": "history: the same note",
+        "| power hardening | 3.11 | 2.16 |": "history: the counting build's table, not kept",
+        "| + Cowper-Symonds | 6.40 | 4.15 |": "history: the same table",
+        "| von Mises points | 3.91 | 3.23 |": "history: the same table",
+        "| von Mises + hardening | 3.95 | 3.77* |": "history: the same table",
+        "| von Mises + hardening + rate + fracture | 20.48 | 5.73* |": "history: the same table",
+        "infinite slope at 0 |": "the equation's point: a constant",
+        "(which took the rows above it down by 0.4-0.5 each)": "history: the same note",
+    },
     "docs/guides/ballistic_limit.md": {
         "from 50 to 800 m/s": "the sweep's speeds: inputs",
         "(0 when it is stopped)": "zero by definition",
@@ -569,26 +624,9 @@ ALLOWED = {
         "178-198 m/s": "the same test",
     },
 }
-#: the speed page's allow-list so far: the page is parked in NOT_CHECKED (below) until its prose
-#: readings are reviewed
-SPEED_SO_FAR = {
-        "a shared 2-core VM": "the machine: a name",
-        "Taichi 1.7.4": "a program's version: a name",
-        "Taichi 1.7": "a program's version: a name",
-        "Table 1": "the paper's table of inputs: a name",
-        "At 21 x 21 a run of the user's path is 20 000 steps of 441 nodes with 1001 samples":
-            "the benchmark's user-path scene (scenarios/benchmark.py): inputs (441 = 21 x 21)",
-        "11 to 161 points a side": "the accuracy study's grids: labels",
-        "at 200 samples": "the diagnostics' sample count: an input",
-    }
-
-
 #: pages that type numbers in their prose and are not checked here, and why
 NOT_CHECKED = {
     "docs/changelog.md": "history by nature: each entry gives the numbers of its day, never rerun",
-    "docs/speed.md": "checked before, but 132 numbers of its prose (from its \"Compile costs\" to its sweep "
-                     "section) were hidden from the check: a `$` in inline code paired with one of the math, "
-                     "and the text between them was dropped as math; those readings are not yet reviewed",
 }
 NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
@@ -601,7 +639,7 @@ GRIDS = {
     "docs/theory/large_deflections.md": lambda: {7, 11, 21, 41},
     "docs/paraview.md": lambda: {21},                # the Table 1 grid
     "docs/stability.md": lambda: {21},
-    "docs/speed.md": lambda: {21},
+    "docs/speed.md": lambda: {21, 31, 41, 81, 161},      # the grids of its studies: labels
     "docs/guides/ballistic_limit.md": lambda: {21},
     "docs/guides/gpu.md": lambda: {21},
     "docs/guides/scenes.md": lambda: {11, 21, 81},       # the cantilever, plate and Table 1 grids
@@ -875,3 +913,25 @@ def test_the_ballistic_page_s_words_are_refused_where_its_data_no_longer_bear_th
         e["v_bl"] = grids["grids"]["61"]["options"][key]["v_bl"] + 1.0
     with pytest.raises(ValueError, match="settles"):
         bs.table(grids, "grid_findings")
+
+
+def test_the_speed_page_s_words_are_refused_where_its_data_no_longer_bear_them(study):
+    """docs/speed.md's readings in words (scenarios/membrane_rate.py, membrane_cost.py and
+    material_cost.py's findings): data that no longer bore "about half", "out of line" or
+    "unchanged within the noise" stop the rewrite instead of printing them."""
+    load = lambda name: json.loads((REFERENCE / name).read_text())
+    after, before = load("membrane_rate.json"), load("membrane_rate_before.json")
+    study("membrane_rate").table([after, before], "findings")
+    after["rows"][-1]["ratio_resultant"] = 0.3
+    with pytest.raises(ValueError, match="about half"):
+        study("membrane_rate").table([after, before], "findings")
+    cost = load("membrane_cost.json")
+    study("membrane_cost").table(cost, "findings")
+    cost["rows"][0]["mean"]["small"] = cost["rows"][1]["mean"]["small"]
+    with pytest.raises(ValueError, match="out of"):
+        study("membrane_cost").table(cost, "findings")
+    mc = load("material_cost.json")
+    study("material_cost").table(mc, "noise")
+    mc["rows"][1]["laws"]["von_mises"]["rate_Mnups"] *= 3
+    with pytest.raises(ValueError, match="unchanged within the noise"):
+        study("material_cost").table(mc, "noise")

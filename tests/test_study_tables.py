@@ -33,7 +33,9 @@ def test_the_study_pages_hold_their_numbers_in_data_blocks(study):
                         ("large_deflection_study", "ball_energy"), ("large_deflection_study", "grid_study"),
                         ("section_loops", "plastic_work"), ("impact_convergence", "findings"),
                         ("ballistic_limit", "findings"), ("ballistic_studies", "grid_findings"),
-                        ("ballistic_studies", "conclusion"), ("ballistic_studies", "finer_grids")):
+                        ("ballistic_studies", "conclusion"), ("ballistic_studies", "finer_grids"),
+                        ("membrane_rate", "findings"), ("membrane_cost", "findings"), ("material_cost", "noise"),
+                        ("material_cost", "same_speed"), ("material_cost", "quiet")):
         assert (name, which) in found, (name, which)
     sp = study("study_pages")
     for _, name, which in _blocks(study):

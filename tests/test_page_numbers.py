@@ -501,6 +501,15 @@ ALLOWED = {
                                                                            "constants of the operator",
         r"1.5 \theta^2 - (1.5 \theta_0 + G_c h / M_0) \theta + 0.5 \theta_0^2 = 0": "eq. 12's energy balance: "
                                                                                     "its constants",
+        # the stress-resultant section points (tests/test_stress_resultant.py)
+        "in place of 16 fibres": "the layered section's fibre count: a model constant",
+        "backbone (eq. 12)": "the paper's equation number",
+        "towards 1.": "the transition's limit: a constant of the model",
+        "Along proportional strain paths to 20 yield strains the resultants stay within 0.15 of":
+            "test_the_transition_under_combined_loading_stays_near_the_layered_section: the paths' length "
+            "(an input of the test) and the bound it asserts",
+        "measures 0.054 and 0.060)": "the same test's docstring: the measured largest differences it bounds "
+                                     "at 0.15 (2.5x)",
     },
     "docs/index.md": {
         "Nagata (2017)": "the paper's year: a name",
@@ -508,13 +517,13 @@ ALLOWED = {
                                                            "speed: names and inputs",
     },
     "docs/layout.md": {
-        # the six steps of adding a physics (docs/layout.md is another engineer's to edit)
+        # the four steps of adding a force
         **{item: "an item of a numbered list: a label" for item in (
-            "): 1. its", "; 2. a field", "; 3. its", "; 4. the physics", "; 5. its", "; 6. its")},
+            "A new force is: 1. one", "and its ; 2. its", "the state among them; 3. the", "field); 4. its")},
     },
     "docs/guides/using.md": {
-        "at 2-2.7 times that speed": "test_the_using_guide_s_speed_ratio_is_the_membrane_rate_data (below) "
-                                     "asserts it from membrane_rate.json",
+        "at 2-2.7 times the layered sections' speed": "test_the_using_guide_s_speed_ratio_is_the_membrane_rate_data "
+                                                      "(below) asserts it from membrane_rate.json",
         "(step load from t = 0)": "the start: a time",
     },
     "docs/theory/choices.md": {

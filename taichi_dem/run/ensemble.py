@@ -810,8 +810,10 @@ def _section_plastic_state(p, prog, c, tx, ty):
 
         ep = prog.read("ep", c, (nx, ny))
         n_pts = ep.shape[-1] // prog.fibre
-        if prog.stress_resultant:   # a point's surface plastic strain, its last value (forces.stress_resultant)
-            pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., -1]
+        if prog.stress_resultant:   # a point's surface plastic strain (forces.stress_resultant)
+            from ..sim.forces.stress_resultant import SURFACE
+
+            pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., SURFACE]
         elif prog.von_mises:   # 4 values per fibre, a the last (forces.plane_section)
             pts = ep.reshape(nx, ny, n_pts, LAYERS, prog.fibre // LAYERS)[..., -1].max(axis=-1)
         else:

@@ -39,8 +39,9 @@ Illinois variant of regula falsi (the rate law's factor has an infinite slope at
 it does not mind). Its plastic work is the trapezoid of the resultants before and after the update
 over the plastic increments, so the ledger closes at second order in the step.
 
-Values kept per section point (POINT_VALUES): eps_p, kappa_p, abar, p, the surface plastic
-strain and the flow stress of its last flow. ``resultant_path`` drives one section through a strain history with these very functions
+Values kept per section point (POINT_VALUES, at the offsets E_P ... S_F): eps_p, kappa_p, abar, p,
+the backbone's x at p (so that an elastic update reads g without solving for it), the surface
+plastic strain and the flow stress of its last flow. ``resultant_path`` drives one section through a strain history with these very functions
 (tests, docs).
 """
 import numpy as np
@@ -51,27 +52,41 @@ from ...backend import ensure_initialized
 from ...model.material import Material
 from .section import HARDENING, NEWTON_TOL, device_arrays, pow64, static_yield
 
-POINT_VALUES = 6   # eps_p, kappa_p, abar (equivalent plastic strain), p (accumulated kappa_p / kappa_y), surface plastic strain, the last flow stress
+# the values kept per section point, at these offsets: eps_p, kappa_p, abar (equivalent plastic
+# strain), p (accumulated |d kappa_p| / kappa_y), x (the backbone's kappa / kappa_y at p, 0 before
+# any flow), the surface plastic strain, the flow stress of the last flow
+E_P, K_P, ABAR, P_ACC, X_BB, SURFACE, S_F = range(7)
+POINT_VALUES = 7
 MAX_ITERATIONS = 60
 
 
 @ti.func
-def bending_transition(p):
-    """g(p): the moment capacity over M_p after accumulated plastic curvature p (in units of the
-    first-yield curvature) on the backbone of pure bending, from 2/3 at p = 0 towards 1. Newton's
-    method on F(x) = x^3 - (3/2 + p) x^2 + 1/2 from x = 3/2 + p (F > 0 there; F is convex to the
-    right of its minimum at 1 + 2p/3, where the root lies: the iterates fall to it monotonically)."""
-    g = 2.0 / 3.0
+def backbone_abscissa(p, x0):
+    """x = kappa / kappa_y of the pure-bending backbone at accumulated plastic curvature p (in units of
+    the first-yield curvature): the root x >= 1 of F(x) = x^3 - (3/2 + p) x^2 + 1/2, by Newton's
+    method from x0 (the root at a smaller p, or 0), raised to 1 + sqrt(2 p / 3) (the root's leading
+    term for small p, below it); F is increasing and convex right of its minimum at 1 + 2p/3, so
+    from a start there the iterates reach the root's right side in one step and fall to it; a
+    start not right of the minimum is replaced by 3/2 + p, where F > 0."""
+    x = 1.0
     if p > 0.0:
-        x = 1.5 + p
+        x = ti.max(x0, 1.0 + ti.sqrt(2.0 * p / 3.0))
+        if x <= 1.0 + 2.0 * p / 3.0:
+            x = 1.5 + p
         for _ in range(40):
             f = x * x * (x - 1.5 - p) + 0.5
             dx = f / (x * (3.0 * x - 3.0 - 2.0 * p))
             x -= dx
-            if dx <= 1e-15 * x:
+            if ti.abs(dx) <= 1e-15 * x:
                 break
-        g = 1.0 - 1.0 / (3.0 * x * x)
-    return g
+    return x
+
+
+@ti.func
+def bending_transition(x):
+    """g = 1 - 1 / (3 x^2): the moment capacity over M_p at the backbone's x (2/3 at first yield,
+    x = 1, towards 1)."""
+    return 1.0 - 1.0 / (3.0 * x * x)
 
 
 @ti.func
@@ -100,29 +115,84 @@ def _flow_stress(a, da, sigma0, law, dt, hard: ti.template(), rate: ti.template(
 
 
 @ti.func
-def _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard: ti.template(),
+def _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt, hard: ti.template(),
             rate: ti.template()):
     """Phi at the end of an update of multiplier lam, with the flow stress and the transition of its
-    own end state (implicit); also returns that state's d abar, d p and flow stress sf. d abar is
-    the update's plastic work per unit volume over the end's flow stress, d abar sf = (N d eps_p +
-    M d kappa_p) / (b h): a fixed point in d abar, iterated from the flow stress sf0 of the point's
-    last flow (it contracts: by the rate factor's elasticity, at most 1/q, or by H d abar / sigma)."""
+    own end state (implicit); also returns that state's d abar, d p, backbone x and flow stress sf.
+    d abar is the update's plastic work per unit volume over the end's flow stress, d abar sf =
+    (N d eps_p + M d kappa_p) / (b h): with hardening or a rate law a fixed point in d abar, iterated
+    from the flow stress sf0 of the point's last flow (it contracts: by the rate factor's
+    elasticity, at most 1/q, or by H d abar / sigma)."""
     n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
     w = (n * de + m * dk) / (b * h)
-    sf = sf0
-    da = w / sf
-    for _k in range(MAX_ITERATIONS):
+    sf = sigma0
+    da = w / sigma0
+    if ti.static(hard != 0 or rate != 0):
+        sf = sf0
+        da = w / sf
+        for _k in range(MAX_ITERATIONS):
+            sf = _flow_stress(a0, da, sigma0, law, dt, hard, rate)
+            da_new = w / sf
+            done = ti.abs(da_new - da) <= 1e-14 * da_new
+            da = da_new
+            if done:
+                break
         sf = _flow_stress(a0, da, sigma0, law, dt, hard, rate)
-        da_new = w / sf
-        done = ti.abs(da_new - da) <= 1e-14 * da_new
-        da = da_new
-        if done:
-            break
-    sf = _flow_stress(a0, da, sigma0, law, dt, hard, rate)
     dp = ti.abs(dk) / ky
+    x = backbone_abscissa(p0 + dp, x0)
     npl = sf * b * h
-    mpl = 0.25 * sf * b * h * h * bending_transition(p0 + dp)
-    return (n / npl) ** 2 + ti.abs(m) / mpl - 1.0, da, dp, sf
+    mpl = 0.25 * sf * b * h * h * bending_transition(x)
+    return (n / npl) ** 2 + ti.abs(m) / mpl - 1.0, da, dp, x, sf
+
+
+@ti.func
+def _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky):
+    """The multiplier of a perfectly plastic return (the flow stress sigma_0): Newton's method on
+    Phi(lam) with its exact slope (the transition's through dx/dp = x / (3x - 3 - 2p)), from lam = 0
+    inside the bracket [0, hi], a bisection where a step leaves it; it stops once |Phi| <=
+    NEWTON_TOL or after a step below 1e-12 of lam. Returns (lam, iterations)."""
+    lo = 0.0
+    top = hi
+    lam = 0.0
+    f = f0
+    x = x0
+    c = 2.0 * ea / (np0 * np0)
+    mpl = 0.25 * sigma0 * b * h * h
+    its = 0
+    for _it in range(MAX_ITERATIONS):
+        its += 1
+        # the slope at lam (the state of lam: f, x as computed below or at the start)
+        n = nt / (np0 * (1.0 + c * lam))
+        dn = -c * n / (1.0 + c * lam)
+        am = ti.abs(mt) - ei * lam / mg0
+        df = 2.0 * n * dn
+        steep = 0   # the transition's slope is infinite at first yield (x = 1, p = 0): bisect there
+        if am > 0.0:
+            p = p0 + lam / (mg0 * ky)
+            g = bending_transition(x)
+            den = 3.0 * x - 3.0 - 2.0 * p
+            if den > 1e-9 * x:
+                dg = 2.0 / (3.0 * x * x * den) / (mg0 * ky)
+                df += (-ei / mg0) / (mpl * g) - am * dg / (mpl * g * g)
+            else:
+                steep = 1
+        step = 0.0
+        lam_new = 0.5 * (lo + top)
+        if steep == 0 and df < 0.0:
+            step = -f / df
+            if lam + step > lo and lam + step < top:
+                lam_new = lam + step
+        lam = lam_new
+        f, _da, _dp, x, _sf = _excess(lam, nt, mt, ea, ei, np0, mg0, 0.0, p0, x, sigma0, sigma0, h, b, ky,
+                                      ti.Vector([0.0, 0.0, 0.0, 0.0]), 0.0, 0, 0)
+        if ti.abs(f) <= ti.static(NEWTON_TOL) or (step != 0.0 and ti.abs(step) <= 1e-12 * lam) \
+                or top - lo <= 1e-15 * hi:
+            break
+        if f > 0.0:
+            lo = lam
+        else:
+            top = lam
+    return lam, its
 
 
 @ti.func
@@ -142,13 +212,15 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
     p0 = 0.0
     a_s = 0.0
     sf0 = 0.0
+    x0 = 1.0
     if virgin == 0:
-        e_p = ep[c, i, j, off]
-        k_p = ep[c, i, j, off + 1]
-        a0 = ep[c, i, j, off + 2]
-        p0 = ep[c, i, j, off + 3]
-        a_s = ep[c, i, j, off + 4]
-        sf0 = ep[c, i, j, off + 5]
+        e_p = ep[c, i, j, off + E_P]
+        k_p = ep[c, i, j, off + K_P]
+        a0 = ep[c, i, j, off + ABAR]
+        p0 = ep[c, i, j, off + P_ACC]
+        x0 = ti.max(ep[c, i, j, off + X_BB], 1.0)
+        a_s = ep[c, i, j, off + SURFACE]
+        sf0 = ep[c, i, j, off + S_F]
     nt = ea * (eps - e_p)
     mt = ei * (kappa - k_p)
     ky = 2.0 * sigma0 / (young * h)
@@ -162,7 +234,7 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
     if sf0 <= 0.0:   # not flowed yet: the static yield stress
         sf0 = sy0
     np0 = sy0 * b * h
-    mg0 = 0.25 * sy0 * b * h * h * bending_transition(p0)
+    mg0 = 0.25 * sy0 * b * h * h * bending_transition(x0)
     f0 = (nt / np0) ** 2 + ti.abs(mt) / mg0 - 1.0
     if f0 > 0.0:
         way = 2.0
@@ -171,52 +243,57 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
         # The unknown is s in [0, 1], lam = hi s^q under a rate law (q its exponent: the rate
         # factor, ~ lam^(1/q), is then smooth in s at 0), lam = hi s otherwise
         hi = ti.abs(mt) * mg0 / ei + ti.max(ti.abs(nt) / np0 - 1.0, 0.0) * np0 * np0 / (2.0 * ea)
-        lo_s = 0.0
-        hi_s = 1.0
-        flo = f0
-        fhi, _da, _dp, _sf = _excess(hi, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
-        s = 1.0
         lam = hi
-        side = 0
-        for _it in range(MAX_ITERATIONS):
-            if fhi >= 0.0:   # (at hi the surface holds the state only to round-off)
-                s = hi_s
-                break
-            its += 1
-            s = hi_s - fhi * (hi_s - lo_s) / (fhi - flo)
+        if ti.static(hard == 0 and rate == 0):
+            lam, its = _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky)
+        else:
+            lo_s = 0.0
+            hi_s = 1.0
+            flo = f0
+            fhi, _da, _dp, _x, _sf = _excess(hi, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
+            s = 1.0
+            lam = hi
+            side = 0
+            for _it in range(MAX_ITERATIONS):
+                if fhi >= 0.0:   # (at hi the surface holds the state only to round-off)
+                    s = hi_s
+                    break
+                its += 1
+                s = hi_s - fhi * (hi_s - lo_s) / (fhi - flo)
+                lam = hi * s
+                if ti.static(rate == 1):
+                    lam = hi * pow64(s, law[3])
+                fl, _da, _dp, _x, _sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
+                if ti.abs(fl) <= ti.static(NEWTON_TOL) or hi_s - lo_s <= 1e-15:
+                    break
+                if fl > 0.0:
+                    lo_s = s
+                    flo = fl
+                    if side == 1:
+                        fhi *= 0.5   # Illinois: the end that stayed is halved
+                    side = 1
+                else:
+                    hi_s = s
+                    fhi = fl
+                    if side == -1:
+                        flo *= 0.5
+                    side = -1
             lam = hi * s
             if ti.static(rate == 1):
                 lam = hi * pow64(s, law[3])
-            fl, _da, _dp, _sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
-            if ti.abs(fl) <= ti.static(NEWTON_TOL) or hi_s - lo_s <= 1e-15:
-                break
-            if fl > 0.0:
-                lo_s = s
-                flo = fl
-                if side == 1:
-                    fhi *= 0.5   # Illinois: the end that stayed is halved
-                side = 1
-            else:
-                hi_s = s
-                fhi = fl
-                if side == -1:
-                    flo *= 0.5
-                side = -1
-        lam = hi * s
-        if ti.static(rate == 1):
-            lam = hi * pow64(s, law[3])
         n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
-        _fl, da, dp, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
+        _fl, da, dp, x, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
         dwp = 0.5 * ((n_o + n) * de + (m_o + m) * dk)
         e_p += de
         k_p += dk
-        ep[c, i, j, off] = e_p
-        ep[c, i, j, off + 1] = k_p
-        ep[c, i, j, off + 2] = a0 + da
-        ep[c, i, j, off + 3] = p0 + dp
+        ep[c, i, j, off + E_P] = e_p
+        ep[c, i, j, off + K_P] = k_p
+        ep[c, i, j, off + ABAR] = a0 + da
+        ep[c, i, j, off + P_ACC] = p0 + dp
+        ep[c, i, j, off + X_BB] = x
         a_s += ti.abs(de) + 0.5 * h * ti.abs(dk)
-        ep[c, i, j, off + 4] = a_s
-        ep[c, i, j, off + 5] = sf
+        ep[c, i, j, off + SURFACE] = a_s
+        ep[c, i, j, off + S_F] = sf
     u = 0.5 * (n * n / ea + m * m / ei)
     return ti.Vector([n, m, dwp, u, yielded, way, a_s, its])
 
@@ -228,8 +305,8 @@ def resultant_energy(ep: ti.template(), c, i, j, off, eps, kappa, young, h, b, v
     e = eps
     k = kappa
     if virgin == 0:
-        e -= ep[c, i, j, off]
-        k -= ep[c, i, j, off + 1]
+        e -= ep[c, i, j, off + E_P]
+        k -= ep[c, i, j, off + K_P]
     return 0.5 * young * b * h * (e * e + h * h / 12.0 * k * k)
 
 

@@ -150,6 +150,15 @@ def sections_table(res) -> list:
         for v in ("von_karman", "stress_resultant", "resultant"):
             cells += [_rate(r[v]["rate_Mnups"]), f"{r[v]['rate_Mnups'] / r['small']['rate_Mnups']:.2f}"]
         rows.append(f"| {what} | " + " | ".join(cells) + " |")
+    over = [r["stress_resultant"]["rate_Mnups"] / r["von_karman"]["rate_Mnups"] for r in res["rows"]]
+    small = [r["small"]["rate_Mnups"] for r in res["rows"]]
+    rows += ["", f"*Each rate the best of {res['rows'][0].get('rounds', 1)} rounds, the models in turns, one process.* "
+             f"The stress-resultant points step at {min(over):.2f}-{max(over):.2f} times the layered sections' rate "
+             f"across the rows, and neither reaches half the small mode's rate: the time of both is mostly in "
+             f"the section points themselves (four per node, their stored resultants and flags, the joints "
+             f"gathered from them in a second pass; the elastic, breakable plate's points of the table above), "
+             f"which the two laws share. The small mode's own rate ranges {min(small):.0f}-{max(small):.0f} M "
+             f"node-updates/s over the rows: the VM's drift, which the models' ratios to it carry too."]
     return rows
 
 
@@ -191,7 +200,7 @@ def main(argv=None):
     ap.add_argument("--label-before", default="before", help="with --before: the other checkout's label")
     ap.add_argument("--sections", action="store_true",
                     help="time each section model of the von Karman links (layered, stress_resultant, resultant) "
-                         "beside the small mode; writes membrane_rate_sections.json")
+                         "beside the small mode, in turns (--rounds); writes membrane_rate_sections.json")
     ap.add_argument("--one", nargs=2, type=int, default=None, metavar=("N", "CASES"), help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -210,10 +219,14 @@ def main(argv=None):
         td.init("cpu")
         rows = []
         for n, cases in runs:
-            reps = a.repeats if n * n * cases <= 81 * 81 else 1
-            row = {"grid": n, "cases": cases}
-            for variant in SECTIONS:
-                row[variant] = rate(n, cases, variant, reps, SECTIONS)
+            # the variants in turns, --rounds times, each rate the best of its rounds: the VM's
+            # drift (up to 2x over minutes) falls on all of them alike
+            row = {"grid": n, "cases": cases, "rounds": a.rounds}
+            for _ in range(a.rounds):
+                for variant in SECTIONS:
+                    got = rate(n, cases, variant, 1, SECTIONS)
+                    if variant not in row or got["rate_Mnups"] > row[variant]["rate_Mnups"]:
+                        row[variant] = got
             rows.append(row)
             print(f"{n:4d} x {n:<4d} {cases:3d} case(s): " + ", ".join(
                 f"{v} {row[v]['rate_Mnups']:.2f} ({row[v]['rate_Mnups'] / row['small']['rate_Mnups']:.2f})"

@@ -107,10 +107,11 @@ def test_the_provenance_lines_say_what_their_json_says(study, tmp_path, monkeypa
     made = provenance(ROOT)
     (ref / "membrane_rate.json").write_text(json.dumps({"rows": [], "provenance": made}))
     (ref / "membrane_rate_before.json").write_text(json.dumps({"rows": []}))
+    (ref / "membrane_rate_sections.json").write_text(json.dumps({"rows": [], "provenance": made}))
     monkeypatch.setattr(sp, "REFERENCE", ref)
     body = sp.expected("membrane_rate", sp.PROVENANCE)
     assert f"taichi_dem {made['version']} (Taichi {made['taichi']}) at commit {made['commit']} on " \
            f"{made['date'][:10]}" in body
     assert "membrane_rate_before.json`: made before provenance was recorded" in body
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
-    assert [bool(m["before"]) for m in _lines_match_their_json(body)] == [False, True]
+    assert [bool(m["before"]) for m in _lines_match_their_json(body)] == [False, True, False]

@@ -193,7 +193,7 @@ LABELS = {"strain": "paper's strain rule", "toughness": "fracture_toughness", "h
 
 # the JSON of each data block of the study page (scenarios/study_pages.py): this study's, and for
 # the resultant links' introduction the membrane-action speed measurement (the speed page's table)
-PROSE = ("setup", "notes", "v50", "resultant_intro", "findings", "search_161")
+PROSE = ("setup", "notes", "v50", "resultant_intro", "findings", "search_161", "stress_resultant")
 DATA = {**{k: "fracture_rules.json" for k in (*RULES_OF, *PROSE)},
         "resultant_intro": ("fracture_rules.json", "membrane_rate.json")}
 
@@ -367,6 +367,33 @@ def _prose_resultant_intro(res) -> list:
         f"{min(speedup):.1f}-{max(speedup):.1f} times the layered sections' rate ({{doc}}`../speed`), so its grid "
         f"study reaches {rows[-1]['grid']} points in about {rows[-1]['seconds'] / 60:.0f} min a search and its "
         f"V50 {v[-1]['grid']} points in {v[-1]['seconds'] / 60:.0f} min:")
+
+
+def _prose_stress_resultant(res: dict) -> list:
+    """The stress-resultant section points' paragraph: their v_bl beside the layered sections' on the
+    same grids (the paper's strain rule); raises where the data no longer bear its words out."""
+    from taichi_dem.studies.scenes._common import prose
+
+    sr = {e["grid"]: e for e in _rows(res, "von_karman_stress_resultant")}
+    lay = {e["grid"]: e for e in _rows(res, "von_karman")}
+    res_links = {e["grid"]: e for e in _rows(res, "von_karman_resultant")}
+    grids = sorted(set(sr) & set(lay))
+    diff = [sr[n]["v_bl"] - lay[n]["v_bl"] for n in grids]
+    rel = max(abs(d) / lay[n]["v_bl"] for d, n in zip(diff, grids))
+    if not grids or rel >= 0.02:
+        raise ValueError(f"the stress-resultant limits {[sr[n]['v_bl'] for n in grids]} are no longer within 2 % "
+                         f"of the layered sections' {[lay[n]['v_bl'] for n in grids]}")
+    links = [abs(res_links[n]["v_bl"] - lay[n]["v_bl"]) for n in grids if n in res_links]
+    return prose(
+        "With the stress-resultant section points (`section=\"stress_resultant\"`: the layered sections' points, "
+        "each on one yield surface in (N, M), see the model; the paper's strain rule, the same dt rule; "
+        "`python scenarios/fracture_rules.py --kinematics von_karman_stress_resultant --grids "
+        f"{' '.join(str(n) for n in grids)}`) the limit moves with the grid as the layered sections' does: on "
+        f"every grid within {max(abs(d) for d in diff):.1f} m/s of it ({100 * rel:.1f} %; "
+        + ", ".join(f"{d:+.1f}" for d in diff) + f" m/s on {', '.join(str(n) for n in grids)} points), where "
+        f"the resultant links, without the interaction, differ from it by up to {max(links):.1f} m/s on the same "
+        "grids: on these grids what sets the layered sections' limit apart from the resultant links' is the "
+        "N-M interaction, which the stress-resultant points keep, not the fibres, which they do not:")
 
 
 def _prose_findings(res: dict) -> list:

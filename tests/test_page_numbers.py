@@ -944,3 +944,16 @@ def test_the_speed_page_s_words_are_refused_where_its_data_no_longer_bear_them(s
     mc["rows"][1]["laws"]["von_mises"]["rate_Mnups"] *= 3
     with pytest.raises(ValueError, match="unchanged within the noise"):
         study("material_cost").table(mc, "noise")
+
+
+def test_the_stress_resultant_paragraph_refuses_data_that_no_longer_bear_it(study):
+    """docs/studies/fracture_rules.md: "within 2 % of the layered sections' limit on every grid" is
+    computed from the JSON; a stress-resultant limit 5 % off stops the rewrite instead of printing it."""
+    import pytest
+
+    res = json.loads((REFERENCE / "fracture_rules.json").read_text())
+    study("fracture_rules").table(res, "stress_resultant")          # the committed data bear it out
+    e = next(e for e in res["searches"] if (e["kinematics"], e["grid"]) == ("von_karman_stress_resultant", 41))
+    e["v_bl"] *= 1.05
+    with pytest.raises(ValueError, match="no longer within 2 %"):
+        study("fracture_rules").table(res, "stress_resultant")

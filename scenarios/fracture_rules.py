@@ -55,12 +55,14 @@ RULES = ("strain", "toughness", "hinge")
 # "von_karman_resultant": von Karman kinematics with section="resultant" (the paper's joints beside
 # axial links that yield in N: about the paper's model's cost, so finer grids are affordable)
 RULES_OF = {"small": RULES, "von_karman": ("strain", "toughness"),   # no softening hinge with sections
-            "von_karman_resultant": ("strain",)}
+            "von_karman_resultant": ("strain",), "von_karman_stress_resultant": ("strain",)}
+# "von_karman_stress_resultant": the layered sections' points, each on one (N, M) yield surface
 KINEMATICS_OF = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
-                 "von_karman_resultant": dict(kinematics="von_karman", section="resultant")}
+                 "von_karman_resultant": dict(kinematics="von_karman", section="resultant"),
+                 "von_karman_stress_resultant": dict(kinematics="von_karman", section="stress_resultant")}
 # dt = SAFETY x the critical step on every grid (the default; with membrane action and a ball the
 # critical step includes the stiffening of slopes up to 1, taichi_dem.run.ensemble)
-SAFETY = {"small": 0.9, "von_karman": 0.9, "von_karman_resultant": 0.9}
+SAFETY = {"small": 0.9, "von_karman": 0.9, "von_karman_resultant": 0.9, "von_karman_stress_resultant": 0.9}
 PER_ROUND = 8        # speeds run together in each round of a search
 MATCHED_GRID = 21    # G_c is matched to the paper's rule on this grid
 
@@ -561,8 +563,10 @@ def chart(res: dict, out: Path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--grids", type=int, nargs="+", help="points a side (default: 21 31 41 61 81 small, 21 41 von Karman)")
-    ap.add_argument("--kinematics", choices=("small", "von_karman", "von_karman_resultant", "both"), default="both",
-                    help="both: small and von_karman; von_karman_resultant: von Karman with section='resultant'")
+    ap.add_argument("--kinematics", choices=("small", "von_karman", "von_karman_resultant", "von_karman_stress_resultant",
+                                             "both"), default="both",
+                    help="both: small and von_karman; von_karman_resultant: von Karman with section='resultant'; "
+                         "von_karman_stress_resultant: with section='stress_resultant'")
     ap.add_argument("--v50", type=int, nargs="+", metavar="GRID",
                     help="instead of the searches: V50 of the paper's rule on these grids (with --kinematics)")
     ap.add_argument("--v50-runs", type=int, default=40, help="scattered runs per V50 (default 40)")

@@ -3,6 +3,7 @@
     python scenarios/membrane_rate.py             # 21 x 21 (1 and 64 cases), 81 x 81, 161 x 161 (~10 min)
     python scenarios/membrane_rate.py --quick     # 21 x 21 only (~3 min with a cold kernel cache)
     python scenarios/membrane_rate.py --reference # write the docs' numbers (outputs/reference/)
+    python scenarios/membrane_rate.py --sections --reference   # the section models side by side
 
 The scene is the paper's Table 1 impact (plasticity, fracture, Hertz contact) at 250 m/s, the ball
 going through, in small mode and with membrane action (``kinematics="von_karman"``, in-plane
@@ -45,15 +46,19 @@ MIN_UPDATES = 10_000_000   # at least these many node-updates per timing (a shor
 
 VARIANTS = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
             "resultant": dict(kinematics="von_karman", section="resultant")}
+#: --sections: the von Karman impact with each section model of its links beside the small mode
+SECTIONS = {"small": dict(kinematics="small"), "von_karman": dict(kinematics="von_karman"),
+            "stress_resultant": dict(kinematics="von_karman", section="stress_resultant"),
+            "resultant": dict(kinematics="von_karman", section="resultant")}
 
 
-def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
+def rate(n: int, cases: int, variant: str, repeats: int, variants=None) -> dict:
     import taichi_dem as td
     from taichi_dem.studies.scenes.ball_impact import table1_case
 
     best, first = None, None
     for _ in range(repeats):
-        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, **VARIANTS[variant])
+        ens = td.Ensemble([table1_case(SPEED + 0.01 * k, shape=(n, n), dt=None, **(variants or VARIANTS)[variant])
                            for k in range(cases)])
         dt = float(ens.dt[0])
         t0 = time.perf_counter()
@@ -74,7 +79,9 @@ def rate(n: int, cases: int, variant: str, repeats: int) -> dict:
 #: turns (--before), both kept in outputs/reference/ (scenarios/study_pages.py)
 DATA = {"rate": ("membrane_rate.json", "membrane_rate_before.json"),
         # the page's readings in words of the same two runs (tests/test_page_numbers.py)
-        "findings": ("membrane_rate.json", "membrane_rate_before.json")}
+        "findings": ("membrane_rate.json", "membrane_rate_before.json"),
+        # --sections: the section models side by side, one process
+        "sections": "membrane_rate_sections.json"}
 
 #: the resultant links' ratio of the code before in an earlier run (the JSON of that run is not
 #: kept): the speed page compares its day-to-day spread with this run's (a labelled note)
@@ -132,11 +139,37 @@ def _rate(x: float) -> str:
     return f"{x:.0f}" if x >= 99.95 else f"{x:#.3g}"
 
 
+def sections_table(res) -> list:
+    """The speed page's table of the section models (--sections): M node-updates/s per grid and
+    the ratio of each von Karman section's rate to the small mode's, in one process."""
+    rows = ["| grid | small | layered | ratio | stress resultant | ratio | resultant links | ratio |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in res["rows"]:
+        what = f"{r['grid']} x {r['grid']}" + (", one case" if r["cases"] == 1 else f", {r['cases']} cases in one ensemble")
+        cells = [_rate(r["small"]["rate_Mnups"])]
+        for v in ("von_karman", "stress_resultant", "resultant"):
+            cells += [_rate(r[v]["rate_Mnups"]), f"{r[v]['rate_Mnups'] / r['small']['rate_Mnups']:.2f}"]
+        rows.append(f"| {what} | " + " | ".join(cells) + " |")
+    over = [r["stress_resultant"]["rate_Mnups"] / r["von_karman"]["rate_Mnups"] for r in res["rows"]]
+    small = [r["small"]["rate_Mnups"] for r in res["rows"]]
+    rows += ["", f"*Each rate the best of {res['rows'][0].get('rounds', 1)} rounds, the models in turns, one process.* "
+             f"The stress-resultant points step at {min(over):.2f}-{max(over):.2f} times the layered sections' rate "
+             f"across the rows, and neither reaches half the small mode's rate: the time of both is mostly in "
+             f"the section points themselves (four per node, their stored resultants and flags, the joints "
+             f"gathered from them in a second pass; the elastic, breakable plate's points of the table above), "
+             f"which the two laws share. The small mode's own rate ranges {min(small):.0f}-{max(small):.0f} M "
+             f"node-updates/s over the rows: the VM's drift, which the models' ratios to it carry too."]
+    return rows
+
+
 def table(res, which="rate") -> list:
     """The speed page's table, M node-updates/s per grid and kinematics, from the JSON of this run
-    and of the run before (``res`` = the two, as DATA names them)."""
+    and of the run before (``res`` = the two, as DATA names them); which="findings": its readings
+    in words; which="sections": the section models' table (:func:`sections_table`)."""
     if which == "findings":
         return findings(res)
+    if which == "sections":
+        return sections_table(res)
     after, before = res
     old = {(r["grid"], r["cases"]): r for r in before["rows"]}
     rows = ["| grid | small | von Karman, layered | ratio | von Karman, resultant | ratio | before: small | "
@@ -165,6 +198,9 @@ def main(argv=None):
     ap.add_argument("--before", default=None, help="another checkout to time beside this one, in turns")
     ap.add_argument("--rounds", type=int, default=3, help="with --before: turns of each checkout per grid")
     ap.add_argument("--label-before", default="before", help="with --before: the other checkout's label")
+    ap.add_argument("--sections", action="store_true",
+                    help="time each section model of the von Karman links (layered, stress_resultant, resultant) "
+                         "beside the small mode, in turns (--rounds); writes membrane_rate_sections.json")
     ap.add_argument("--one", nargs=2, type=int, default=None, metavar=("N", "CASES"), help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -176,6 +212,26 @@ def main(argv=None):
 
         td.init("cpu")
         Path(a.json).write_text(json.dumps(_row(*a.one, a.repeats)))
+        return
+    if a.sections:
+        import taichi_dem as td
+
+        td.init("cpu")
+        rows = []
+        for n, cases in runs:
+            # the variants in turns, --rounds times, each rate the best of its rounds: the VM's
+            # drift (up to 2x over minutes) falls on all of them alike
+            row = {"grid": n, "cases": cases, "rounds": a.rounds}
+            for _ in range(a.rounds):
+                for variant in SECTIONS:
+                    got = rate(n, cases, variant, 1, SECTIONS)
+                    if variant not in row or got["rate_Mnups"] > row[variant]["rate_Mnups"]:
+                        row[variant] = got
+            rows.append(row)
+            print(f"{n:4d} x {n:<4d} {cases:3d} case(s): " + ", ".join(
+                f"{v} {row[v]['rate_Mnups']:.2f} ({row[v]['rate_Mnups'] / row['small']['rate_Mnups']:.2f})"
+                for v in SECTIONS), flush=True)
+        _write(Path(a.out) / "membrane_rate_sections.json", a.label, rows)
         return
     if a.before:
         rows, before = _in_turns(a, runs)

@@ -222,5 +222,5 @@ def test_what_resultant_links_need_is_refused_before_any_work(change, says):
     with raises_clearly(ValueError, parameter="section", value=("section = 'resultant'", got),
                         allowed=(f"needs {needs}", "allowed otherwise: section='layered'")):
         table1_case(250.0, **kw)
-    with raises_clearly(ValueError, parameter="section", value="'layers'", allowed="allowed: ['layered', 'resultant']"):
+    with raises_clearly(ValueError, parameter="section", value="'layers'", allowed="allowed: ['layered', 'stress_resultant', 'resultant']"):
         table1_case(250.0, kinematics="von_karman", section="layers")

@@ -17,7 +17,10 @@ Two ways of stepping, fixed by the physics (``stepping``):
   CPU threads (one per 512-iteration block of the top-level loop).
 - "per_step" (large grids, GPUs): one launch per step, parallel over (case, row of the box).
 
-State a scene does not use is never allocated and its code is never compiled (``ti.static``).
+A step is the ordered list of force terms of ``sim.terms``: both drivers loop over the terms the
+physics selects (``Program._passes``), and the fields are those the terms declare
+(``sim.terms.fields_of``), allocated, reset and checkpointed from their declarations. State a scene
+does not use is never allocated and its code is never compiled (``ti.static``).
 """
 import math
 import weakref

@@ -178,6 +178,7 @@ def test_the_table1_impact_beside_the_layered_sections():
     assert res[3] < 1e-4
 
 
+@pytest.mark.slow   # (about a minute: three programs of this physics, compiled cold)
 def test_a_checkpoint_continues_the_run_bit_for_bit_and_both_steppings_agree(tmp_path):
     """Stopped at 20 us, saved and loaded, the run to 40 us equals the run straight through (the
     points' plastic state is in the checkpoint); per-step stepping gives the same state to 1e-10."""

@@ -93,6 +93,7 @@ def test_supports_given_as_points_or_as_a_mask_are_the_same_plate():
     assert a == b and np.array_equal(a.fixed_mask(), mask)
 
 
+@pytest.mark.slow   # (~40 s: the impact's physics compiled for this test alone)
 def test_a_disc_struck_at_its_centre_keeps_its_symmetries_and_its_ledger():
     """A ball at the centre of a 21-point disc, plastic with fracture allowed, both kinematics:
     the supported points never move, w keeps the square grid's eight symmetries, the ledger

@@ -256,7 +256,8 @@ def test_centre_impact_keeps_the_square_symmetries_with_membrane_action():
     assert np.max(np.abs(s["theta_p_x"] - s["theta_p_y"].T)) <= 1e-9 * np.abs(s["theta_p_x"]).max()
 
 
-@pytest.mark.parametrize("law", ["perfectly_plastic", "steel_cowper_symonds"])
+@pytest.mark.parametrize("law", ["perfectly_plastic",
+                                 pytest.param("steel_cowper_symonds", marks=pytest.mark.slow)])   # (~40 s: its own physics)
 def test_a_broken_joint_breaks_as_a_whole_and_detached_nodes_fly_free(law):
     """After a perforation (von Karman, layered sections, joint fracture), every section point of
     a broken bending joint has broken: a crack through a joint carries neither moment nor, through

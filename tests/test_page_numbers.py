@@ -619,10 +619,10 @@ ALLOWED = {
         "(2026-12-18;": "history: the date of the note on the install and the scene's run times",
         "the install about 1 min, the first run 31 s": "history: that day's note",
         "later runs 20 s": "history: that day's note",
-        "(2026-12-25;": "history: the date of the note on .ci/run's times (commit 2f5a605)",
-        "the fast set 10.9 min (744 tests), the slow set 15.7 min (68 tests, 10 of them skipped":
+        "(2026-12-25;": "history: the date of the note on .ci/run's times (commit 64f6fed)",
+        "the fast set 9.0 min (741 tests), the slow set 15.8 min (71 tests, 10 of them skipped":
             "history: .ci/run's report of that day",
-        "as a whole 28.0 min": "history: .ci/run's report of that day",
+        "as a whole 25.9 min": "history: .ci/run's report of that day",
         # held by tests/test_readme.py::test_the_readmes_ballistic_limits_are_the_studies_data (to 1 m/s)
         "stopped at 200 m/s": "Table 1's speed; stopped since the limit the same test holds (282 m/s) is above it",
         "is 282 m/s with the default choices": "tests/test_readme.py holds it to ballistic_limit.json and "

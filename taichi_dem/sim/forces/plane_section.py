@@ -43,8 +43,8 @@ import taichi as ti
 from ..._checks import require_real
 from ...backend import ensure_initialized
 from ...model.material import Material
-from .section import (HARDENING, LAYERS, NEWTON_TOL, PATH_CHUNK, STEP_TOL, Z_MAX, device_arrays, layer_z, pow64,
-                      rate_threshold, static_yield)
+from .section import (HARDENING, LAYERS, NEWTON_TOL, PATH_CHUNK, STEP_TOL, Z_MAX, device_arrays, layer_z, path_dt,
+                      pow64, rate_threshold, static_yield)
 
 
 def fibre_values(hardening: str) -> int:
@@ -377,13 +377,7 @@ def plane_section_path(strains, *, young: float, poisson: float, yield_stress: f
     mat = Material(young=young, density=1.0, poisson=poisson, yield_stress=yield_stress, hardening=hardening,
                    rate=rate)
     kh, nh, rd, rq = mat.fibre_law()
-    if rate is not None:
-        if dt is None:
-            raise ValueError(f"plane_section_path: a rate law (rate={rate!r}) needs dt, the time between the path's entries "
-                             f"[s] > 0; got dt=None")
-        dt = require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
-    else:
-        dt = 0.0
+    dt = path_dt("plane_section_path", rate, dt)
     s = np.ascontiguousarray(strains, dtype=np.float64)
     if s.ndim != 2 or s.shape[1] != 6:
         raise ValueError(f"strains must be an array of shape (n, 6) (eps_x, eps_y, gamma, kappa_x, kappa_y, "

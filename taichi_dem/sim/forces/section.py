@@ -494,6 +494,37 @@ def device_arrays(**values) -> dict:
     return out
 
 
+def path_dt(who: str, rate, dt) -> float:
+    """The time between a path's entries [s]: needed (> 0) with a rate law, else 0."""
+    if rate is None:
+        return 0.0
+    if dt is None:
+        raise ValueError(f"{who}: a rate law (rate={rate!r}) needs dt, the time between the path's entries "
+                         f"[s] > 0; got dt=None")
+    return require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
+
+
+def uniaxial_path_inputs(who: str, eps, kappa, young, yield_stress, thickness, width, hardening, rate, dt):
+    """The checked inputs of a one-section path driver (section_path, stress_resultant's
+    resultant_path): (young, yield_stress, thickness, width, the Material, dt, eps, kappa as flat
+    float64 arrays); a bad one refused with its name, value and what is allowed."""
+    young = require_real("young", young, positive=True)
+    yield_stress = require_real("yield_stress", yield_stress, positive=True)
+    thickness = require_real("thickness", thickness, positive=True)
+    width = require_real("width", width, positive=True)
+    mat = Material(young=young, density=1.0, yield_stress=yield_stress, hardening=hardening, rate=rate)
+    dt = path_dt(who, rate, dt)
+    e = np.ascontiguousarray(eps, dtype=np.float64).ravel()
+    k = np.ascontiguousarray(kappa, dtype=np.float64).ravel()
+    if e.shape != k.shape:
+        raise ValueError(f"eps and kappa must have the same length (got {e.size} and {k.size})")
+    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
+        name, a = ("eps", e) if not np.all(np.isfinite(e)) else ("kappa", k)
+        i = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise ValueError(f"eps and kappa must be finite, got {name}[{i}] = {float(a[i])!r}")
+    return young, yield_stress, thickness, width, mat, dt, e, k
+
+
 def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: float, width: float = 1.0,
                  hardening=None, rate=None, dt: float = None) -> dict:
     """Drive one layered section through the strain history (eps[q], kappa[q]) (arrays [-, 1/m])
@@ -507,27 +538,9 @@ def section_path(eps, kappa, *, young: float, yield_stress: float, thickness: fl
     fibres' plastic increments in the update) per entry. Needs Taichi initialised (see
     :func:`taichi_dem.init`).
     """
-    young = require_real("young", young, positive=True)
-    yield_stress = require_real("yield_stress", yield_stress, positive=True)
-    thickness = require_real("thickness", thickness, positive=True)
-    width = require_real("width", width, positive=True)
-    mat = Material(young=young, density=1.0, yield_stress=yield_stress, hardening=hardening, rate=rate)
+    young, yield_stress, thickness, width, mat, dt, e, k = uniaxial_path_inputs(
+        "section_path", eps, kappa, young, yield_stress, thickness, width, hardening, rate, dt)
     kh, nh, rd, rq = mat.fibre_law()
-    if rate is not None:
-        if dt is None:
-            raise ValueError(f"section_path: a rate law (rate={rate!r}) needs dt, the time between the path's entries "
-                             f"[s] > 0; got dt=None")
-        dt = require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
-    else:
-        dt = 0.0
-    e = np.ascontiguousarray(eps, dtype=np.float64).ravel()
-    k = np.ascontiguousarray(kappa, dtype=np.float64).ravel()
-    if e.shape != k.shape:
-        raise ValueError(f"eps and kappa must have the same length (got {e.size} and {k.size})")
-    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
-        name, a = ("eps", e) if not np.all(np.isfinite(e)) else ("kappa", k)
-        i = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise ValueError(f"eps and kappa must be finite, got {name}[{i}] = {float(a[i])!r}")
     ensure_initialized()
     # Taichi ndarrays, resident where the kernel runs across the launches (zero-filled)
     ep = ti.ndarray(ti.f64, (1, 1, 1, LAYERS * fibre_values(mat.hardening_kind)))

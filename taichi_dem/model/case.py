@@ -223,43 +223,32 @@ class Case:
 
     @staticmethod
     def _check_section(section, plate, kinematics, fracture_mode):
-        """section="resultant" and what it needs, refused before any work."""
+        """section="resultant" or "stress_resultant" and what each needs, refused before any work."""
         _choice("section", section, SECTIONS)
         if section == "layered":
             return
         mat = plate.material
-        if section == "stress_resultant":
-            why = []
-            if kinematics != "von_karman":
-                why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints, no sections)")
-            if not (mat.plastic or mat.breakable):
-                why.append(f"a material with a yield_stress or a fracture strain (got yield_stress={mat.yield_stress!r}, "
-                           f"fracture_strain={mat.fracture_strain!r}: an elastic plate has no sections)")
-            if not plate.is_beam and mat.poisson != 0.0:
-                why.append(f"Poisson's ratio 0 on a plate (got {mat.poisson!r}: von Mises points, layered only)")
-            if why:
-                raise ValueError(f"section = 'stress_resultant' needs {'; and '.join(why)}; allowed otherwise: "
-                                 f"section='layered'")
-            return
         why = []
         if kinematics != "von_karman":
-            why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints already)")
+            why.append(f"kinematics='von_karman' (got {kinematics!r}; small mode has the paper's joints"
+                       + (" already)" if section == "resultant" else ", no sections)"))
         if not (mat.plastic or mat.breakable):
             why.append(f"a material with a yield_stress or a fracture strain (got yield_stress={mat.yield_stress!r}, "
                        f"fracture_strain={mat.fracture_strain!r}: an elastic plate has no sections)")
         if not plate.is_beam and mat.poisson != 0.0:
             why.append(f"Poisson's ratio 0 on a plate (got {mat.poisson!r}: von Mises points, layered only)")
-        if mat.hardening is not None or mat.rate is not None or mat.fracture_plastic_strain is not None:
-            why.append(f"perfect plasticity (hardening, rate and fracture_plastic_strain act on the layered "
-                       f"sections' fibres; got hardening={mat.hardening!r}, rate={mat.rate!r}, "
-                       f"fracture_plastic_strain={mat.fracture_plastic_strain!r})")
-        if mat.fracture_toughness is not None:
-            why.append(f"the paper's strain rule (got fracture_toughness={mat.fracture_toughness!r}: the crack band "
-                       f"is built for the layered sections and small mode)")
-        if mat.breakable and fracture_mode != "joint":
-            why.append(f"fracture_mode='joint' (got {fracture_mode!r})")
+        if section == "resultant":   # (the resultant links: the paper's joints, perfect plasticity)
+            if mat.hardening is not None or mat.rate is not None or mat.fracture_plastic_strain is not None:
+                why.append(f"perfect plasticity (hardening, rate and fracture_plastic_strain act on the layered "
+                           f"sections' fibres; got hardening={mat.hardening!r}, rate={mat.rate!r}, "
+                           f"fracture_plastic_strain={mat.fracture_plastic_strain!r})")
+            if mat.fracture_toughness is not None:
+                why.append(f"the paper's strain rule (got fracture_toughness={mat.fracture_toughness!r}: the crack "
+                           f"band is built for the layered sections and small mode)")
+            if mat.breakable and fracture_mode != "joint":
+                why.append(f"fracture_mode='joint' (got {fracture_mode!r})")
         if why:
-            raise ValueError(f"section = 'resultant' needs {'; and '.join(why)}; allowed otherwise: "
+            raise ValueError(f"section = {section!r} needs {'; and '.join(why)}; allowed otherwise: "
                              f"section='layered'")
 
     @staticmethod

@@ -123,6 +123,7 @@ def section_fields(S) -> list:
               Field("er", width=2 * nd * (PLANE_RANGE if S.von_mises else RANGE), meaning="the points' elastic range")]
     return f
 
+
 class MembraneJoints:
     # ------------------------------------------------------------------ terms (sim.terms)
     @ti.func

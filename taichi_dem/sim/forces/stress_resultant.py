@@ -47,10 +47,8 @@ plastic strain and the flow stress of its last flow. ``resultant_path`` drives o
 import numpy as np
 import taichi as ti
 
-from ..._checks import require_real
 from ...backend import ensure_initialized
-from ...model.material import Material
-from .section import HARDENING, NEWTON_TOL, device_arrays, pow64, static_yield
+from .section import HARDENING, NEWTON_TOL, device_arrays, pow64, static_yield, uniaxial_path_inputs
 
 # the values kept per section point, at these offsets: eps_p, kappa_p, abar (equivalent plastic
 # strain), p (accumulated |d kappa_p| / kappa_y), x (the backbone's kappa / kappa_y at p, 0 before
@@ -150,12 +148,16 @@ def _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky):
     """The multiplier of a perfectly plastic return (the flow stress sigma_0): Newton's method on
     Phi(lam) with its exact slope (the transition's through dx/dp = x / (3x - 3 - 2p)), from lam = 0
     inside the bracket [0, hi], a bisection where a step leaves it; it stops once |Phi| <=
-    NEWTON_TOL or after a step below 1e-12 of lam. Returns (lam, iterations)."""
+    NEWTON_TOL or after a step below 1e-12 of lam. Returns (lam, iterations) and, of the last
+    evaluation (at lam), d abar, d p, x and the flow stress (see :func:`_excess`)."""
     lo = 0.0
     top = hi
     lam = 0.0
     f = f0
     x = x0
+    da = 0.0
+    dp = 0.0
+    sf = sigma0
     c = 2.0 * ea / (np0 * np0)
     mpl = 0.25 * sigma0 * b * h * h
     its = 0
@@ -183,7 +185,7 @@ def _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky):
             if lam + step > lo and lam + step < top:
                 lam_new = lam + step
         lam = lam_new
-        f, _da, _dp, x, _sf = _excess(lam, nt, mt, ea, ei, np0, mg0, 0.0, p0, x, sigma0, sigma0, h, b, ky,
+        f, da, dp, x, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, 0.0, p0, x, sigma0, sigma0, h, b, ky,
                                       ti.Vector([0.0, 0.0, 0.0, 0.0]), 0.0, 0, 0)
         if ti.abs(f) <= ti.static(NEWTON_TOL) or (step != 0.0 and ti.abs(step) <= 1e-12 * lam) \
                 or top - lo <= 1e-15 * hi:
@@ -192,7 +194,7 @@ def _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky):
             lo = lam
         else:
             top = lam
-    return lam, its
+    return lam, its, da, dp, x, sf
 
 
 @ti.func
@@ -244,8 +246,9 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
         # factor, ~ lam^(1/q), is then smooth in s at 0), lam = hi s otherwise
         hi = ti.abs(mt) * mg0 / ei + ti.max(ti.abs(nt) / np0 - 1.0, 0.0) * np0 * np0 / (2.0 * ea)
         lam = hi
-        if ti.static(hard == 0 and rate == 0):
-            lam, its = _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky)
+        da, dp, x, sf = 0.0, 0.0, x0, sf0
+        if ti.static(hard == 0 and rate == 0):   # (its last evaluation is the end state's)
+            lam, its, da, dp, x, sf = _newton_return(hi, f0, nt, mt, ea, ei, np0, mg0, p0, x0, sigma0, h, b, ky)
         else:
             lo_s = 0.0
             hi_s = 1.0
@@ -281,8 +284,9 @@ def resultant_update(ep: ti.template(), c, i, j, off, eps, kappa, young, sigma0,
             lam = hi * s
             if ti.static(rate == 1):
                 lam = hi * pow64(s, law[3])
+            _fl, da, dp, x, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt,
+                                         hard, rate)
         n, m, de, dk = _flow(lam, nt, mt, ea, ei, np0, mg0)
-        _fl, da, dp, x, sf = _excess(lam, nt, mt, ea, ei, np0, mg0, a0, p0, x0, sf0, sigma0, h, b, ky, law, dt, hard, rate)
         dwp = 0.5 * ((n_o + n) * de + (m_o + m) * dk)
         e_p += de
         k_p += dk
@@ -345,27 +349,9 @@ def resultant_path(eps, kappa, *, young: float, yield_stress: float, thickness: 
     same arguments). Returns NumPy arrays "N" [N], "M" [N m], "plastic_work" [J/m] (cumulative),
     "energy" [J/m], "surface_plastic_strain" and "iterations" (of the return) per entry. Needs
     Taichi initialised (see :func:`taichi_dem.init`)."""
-    young = require_real("young", young, positive=True)
-    yield_stress = require_real("yield_stress", yield_stress, positive=True)
-    thickness = require_real("thickness", thickness, positive=True)
-    width = require_real("width", width, positive=True)
-    mat = Material(young=young, density=1.0, yield_stress=yield_stress, hardening=hardening, rate=rate)
+    young, yield_stress, thickness, width, mat, dt, e, k = uniaxial_path_inputs(
+        "resultant_path", eps, kappa, young, yield_stress, thickness, width, hardening, rate, dt)
     kh, nh, rd, rq = mat.fibre_law()
-    if rate is not None:
-        if dt is None:
-            raise ValueError(f"resultant_path: a rate law (rate={rate!r}) needs dt, the time between the path's "
-                             f"entries [s] > 0; got dt=None")
-        dt = require_real("dt (the time between the path's entries, needed with a rate law)", dt, positive=True)
-    else:
-        dt = 0.0
-    e = np.ascontiguousarray(eps, dtype=np.float64).ravel()
-    k = np.ascontiguousarray(kappa, dtype=np.float64).ravel()
-    if e.shape != k.shape:
-        raise ValueError(f"eps and kappa must have the same length (got {e.size} and {k.size})")
-    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
-        name, a = ("eps", e) if not np.all(np.isfinite(e)) else ("kappa", k)
-        i = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise ValueError(f"eps and kappa must be finite, got {name}[{i}] = {float(a[i])!r}")
     ensure_initialized()
     ep = ti.ndarray(ti.f64, (1, 1, 1, POINT_VALUES))
     ep.fill(0.0)

@@ -158,6 +158,7 @@ class Case:
                                  f"plate with von Mises points: yield_criterion='von_mises'); the paper's "
                                  f"moment-angle law (eqs. 8-12) is elastic-perfectly plastic")
         self._check_section(section, plate, kinematics, fracture_mode)
+        self._check_fracture_length(plate, kinematics, section, fracture_mode)
         if kinematics != "von_karman" and (initial_u is not None or initial_v is not None):
             given = " and ".join(n for n, a in (("initial_u", initial_u), ("initial_v", initial_v)) if a is not None)
             raise ValueError(f"initial_u / initial_v (in-plane displacements) need kinematics='von_karman'; got "
@@ -250,6 +251,23 @@ class Case:
         if why:
             raise ValueError(f"section = {section!r} needs {'; and '.join(why)}; allowed otherwise: "
                              f"section='layered'")
+
+    @staticmethod
+    def _check_fracture_length(plate, kinematics, section, fracture_mode):
+        """Material.fracture_length acts on the paper's joints, one at a time; refused elsewhere."""
+        mat = plate.material
+        if mat.fracture_length is None:
+            return
+        why = []
+        vm = not plate.is_beam and mat.von_mises
+        if vm or (kinematics == "von_karman" and section != "resultant"):
+            why.append(f"the paper's moment-angle joints (small mode, or kinematics='von_karman' with "
+                       f"section='resultant'; got kinematics={kinematics!r}, section={section!r}"
+                       + (f", von Mises points for Poisson's ratio {mat.poisson!r}" if vm else "") + ")")
+        if fracture_mode != "joint":
+            why.append(f"fracture_mode='joint' (got {fracture_mode!r})")
+        if why:
+            raise ValueError(f"Material.fracture_length={mat.fracture_length!r} needs {'; and '.join(why)}")
 
     @staticmethod
     def _check_readings(plate, ball, fracture_mode, element_mass, failed_elements, twisting, kinematics="small"):

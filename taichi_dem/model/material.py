@@ -103,6 +103,15 @@ class Material:
     fracture_strain: eps_d, bending surface strain at fracture (eq. 14), or None. The paper's rule:
                      a joint of length d breaks at the angle theta_d = 2 eps_d d / h, so the
                      energy a broken joint dissipates per unit crack area shrinks with the grid.
+    fracture_length: l [m], or None: the paper's strain rule with a length in metres (with
+                     fracture_strain; the paper's joints: small mode, or von Karman with
+                     section="resultant"). Each joint's surface strain, as a fraction of eps_d,
+                     is averaged over the joints of its direction around it with the weight
+                     exp(-2 r^2 / l^2) (a Gaussian of standard deviation l/2, cut at l along each
+                     axis); the joint breaks when the average reaches 1. The neighbourhood is the
+                     same in metres on every grid, so the onset and path of the cracks stop
+                     following the spacing once it is well below l; with l below the spacing the
+                     rule is the paper's. A broken joint keeps, in the average, the strain it broke at.
     yield_criterion: None, "uniaxial" or "von_mises" (with a yield_stress). "uniaxial": each fibre
                      of a section carries the stress of its own direction, |sigma| <= sigma_y (the
                      paper's reading, nu = 0 only). "von_mises" (a plate, either kinematics; beams are
@@ -136,6 +145,7 @@ class Material:
     rate: Optional[CowperSymonds] = None
     fracture_plastic_strain: Optional[float] = None
     yield_criterion: Optional[str] = None
+    fracture_length: Optional[float] = None
 
     def __post_init__(self):
         object.__setattr__(self, "young", require_real("Material.young", self.young, positive=True))
@@ -171,6 +181,16 @@ class Material:
                 raise ValueError(f"Material: fracture_plastic_strain ({self.fracture_plastic_strain!r}) is a fracture "
                                  f"rule of its own; give it without fracture_strain ({self.fracture_strain!r}) and "
                                  f"fracture_toughness ({self.fracture_toughness!r})")
+        if self.fracture_length is not None:
+            object.__setattr__(self, "fracture_length",
+                               require_real("Material.fracture_length (l [m])", self.fracture_length, positive=True))
+            if self.fracture_strain is None or self.fracture_toughness is not None \
+                    or self.fracture_plastic_strain is not None:
+                raise ValueError(f"Material.fracture_length ({self.fracture_length!r}) averages the strain of the "
+                                 f"paper's rule: it needs fracture_strain and neither fracture_toughness nor "
+                                 f"fracture_plastic_strain; got fracture_strain={self.fracture_strain!r}, "
+                                 f"fracture_toughness={self.fracture_toughness!r}, "
+                                 f"fracture_plastic_strain={self.fracture_plastic_strain!r}")
         if self.yield_criterion is not None:
             if self.yield_criterion not in YIELD_CRITERIA:
                 raise ValueError(f"Material.yield_criterion = {self.yield_criterion!r}; allowed: None (von Mises "

@@ -74,6 +74,10 @@ PARAMETERS = (
     ("RATE_D", 1, "Cowper-Symonds D [1/s]"),
     ("RATE_Q", 1, "Cowper-Symonds q"),
     ("EPS_PF", 1, "the fibres' fracture plastic strain (Physics.plastic_fracture)"),
+    ("NL_QX", 1, "fracture_length l: the ratio q = exp(-2 dx^2 / l^2) of the averaging weights along x"),
+    ("NL_QY", 1, "the same along y"),
+    ("NL_RX", 1, "fracture_length: the averaging's reach along x, floor(l / dx) points"),
+    ("NL_RY", 1, "the same along y (0 for a beam)"),
     ("NX", 1, "points along x"),
     ("NY", 1, "points along y (1: a beam)"),
     ("CLAMP", 4, "edge k = 0..3 (x0, x1, y0, y1): 1 if clamped"),
@@ -121,7 +125,9 @@ class Physics:
     von_mises: a plate's section points carry plane stress in von Mises fibres (Material.von_mises);
     section: "layered", "stress_resultant" or "resultant" (Case.section: von Karman links as the paper's joints beside
     elastic-plastic axial links, no section points); supports: points held at w = 0 wherever they
-    lie (Plate.supports: a per-point mask the node update reads).
+    lie (Plate.supports: a per-point mask the node update reads); fracture_length: the joints break
+    on their strains averaged over a length in metres (Material.fracture_length,
+    sim.forces.fracture_length).
 
     The grid size, the edges, the number of cases and every parameter are run-time data: one
     program serves every grid that fits its box of fields (Program.box), every set of edges and
@@ -146,6 +152,7 @@ class Physics:
     von_mises: bool = False
     section: str = "layered"
     supports: bool = False
+    fracture_length: bool = False
 
     @property
     def von_karman(self) -> bool:
@@ -256,7 +263,8 @@ def structure_of(case, stepping: str, precision: str = "f64") -> Structure:
                       plastic_twist=case.plastic_twisting, softening=bool(mat.softening),
                       hardening=mat.hardening_kind, rate=mat.rate is not None,
                       plastic_fracture=mat.fracture_plastic_strain is not None,
-                      von_mises=not beam and mat.von_mises, section=case.section, supports=bool(p.supports))
+                      von_mises=not beam and mat.von_mises, section=case.section, supports=bool(p.supports),
+                      fracture_length=mat.fracture_length is not None)
     return Structure(physics=physics, shape=tuple(p.shape), edges=edges, n_loads=len(case.loads),
                      inplane=inplane, supports=p.supports)
 
@@ -399,6 +407,11 @@ def parameters(case, dt: float) -> np.ndarray:
         if mat.fracture_plastic_strain is None:   # the joints' angles (small mode); unused by section points
             row[THDX] = critical_angle(mat, D, dx, h)
             row[THDY] = critical_angle(mat, D, dy, h)
+        if mat.fracture_length is not None:   # the joints' strains averaged over l (g(r) = exp(-2 r^2 / l^2))
+            l = float(mat.fracture_length)
+            row[NL_QX], row[NL_RX] = math.exp(-2.0 * dx * dx / (l * l)), math.floor(l / dx * (1.0 + 1e-12))
+            if not beam:
+                row[NL_QY], row[NL_RY] = math.exp(-2.0 * dy * dy / (l * l)), math.floor(l / dy * (1.0 + 1e-12))
         if mat.softening:
             row[THIX], row[DSX] = softening_hinge(mat, D, dx, h)
             row[THIY], row[DSY] = softening_hinge(mat, D, dy, h)

@@ -26,7 +26,9 @@ from ..model.case import Case
 from ..io.results import Result
 from ..model.structure import (BALL_M, DY, MAX_CHUNK, MAX_PROBES, TH0T, TH0X, TH0Y, contact_constant, parameters,
                                structure_of)
+from ..model.plate import CLAMPED
 from ..sim import ledger as L
+from ..sim.forces.fracture_length import nonlocal_average
 from ..sim.ledger import N_DIAG, NO_BAD_STEP
 
 log = logging.getLogger("taichi_dem")
@@ -712,6 +714,8 @@ class _Group:
                 iy = it = None
             snap["detached"] = _detached(p, st.case.fixed, ix, iy, it)
             snap["failed"] = prog.read("failed", c, (nx, ny)).astype(bool)   # element mode (all False in joint mode)
+            if mat.fracture_length is not None:
+                snap.update(_fracture_length_state(p, prog, c))
         if p.supports:   # the points held at w = 0 anywhere on the plate (Plate.supports; ParaView: threshold it)
             snap["supported"] = p.support_mask()
         if st.case.ball is not None:
@@ -821,6 +825,34 @@ def _section_plastic_state(p, prog, c, tx, ty):
         out["plastic_strain"] = np.max([_at_nodes(pts[..., 2 * axis], pts[..., 2 * axis + 1], axis, np.maximum)
                                         for axis in range(n_pts // 2)], axis=0)
     return out
+
+
+def _fracture_length_state(p, prog, c) -> dict:
+    """Material.fracture_length: the joints' surface strains over eps_d ("fracture_strain_x", a
+    broken joint's as it broke) and their averages over l ("nonlocal_strain_x": a joint breaks at
+    1), x and y joints, (nx, ny) arrays (0 where no joint is)."""
+    nx, ny = p.shape
+    ex, ey = joints_exist(p)
+    out = {}
+    for ax, e in (("x", ex),) + (() if p.is_beam else (("y", ey),)):
+        s = prog.read(f"s{ax}", c, (nx, ny)) * e
+        out[f"fracture_strain_{ax}"] = s
+        out[f"nonlocal_strain_{ax}"] = nonlocal_average(s, e, p.x, p.y, p.material.fracture_length)
+    return out
+
+
+def joints_exist(p):
+    """(nx, ny) masks of where a plate's x and y bending joints are (an edge row has them where it is
+    clamped: its mirror ghost; a beam's y mask is all False)."""
+    nx, ny = p.shape
+    ex = np.ones((nx, ny), bool)
+    ey = np.zeros((nx, ny), bool) if p.is_beam else np.ones((nx, ny), bool)
+    ex[0, :] = p.edge_code("x0") == CLAMPED
+    ex[-1, :] = p.edge_code("x1") == CLAMPED
+    if not p.is_beam:
+        ey[:, 0] = p.edge_code("y0") == CLAMPED
+        ey[:, -1] = p.edge_code("y1") == CLAMPED
+    return ex, ey
 
 
 def _detached(p, fixed, ix, iy, it):

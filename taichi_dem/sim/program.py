@@ -30,6 +30,7 @@ import taichi as ti
 
 from .forces.bending import BendingJoints
 from .forces.contact import BallContact
+from .forces.fracture_length import BLOCK as NL_BLOCK, FractureLength
 from .geometry import Geometry
 from .forces.membrane import MembraneJoints
 from .forces.plane_section import RANGE as PLANE_RANGE, fibre_values as plane_fibre_values
@@ -59,7 +60,8 @@ OUTPUTS = ("force", "fux", "fuy")
 
 
 @ti.data_oriented
-class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoints, BallContact, EquivalentShear):
+class Program(Geometry, BendingJoints, FractureLength, TwistingJoints, MembraneJoints, PlatePoints, BallContact,
+              EquivalentShear):
     """Fields and kernels of one structure, for ``capacity`` cases."""
 
     def __init__(self, physics, box, capacity: int):
@@ -79,6 +81,7 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
         self.axial_cuts = S.axial_cuts
         self.plastic_twist = S.plastic_twist   # twist cells follow the moment law (twisting="plastic")
         self.softening = S.softening   # bending joints soften before they break (a softening hinge)
+        self.fracture_length = S.fracture_length   # joints break on their strains averaged over l
         self.poisson = S.poisson
         # von Karman links and cells that sum their forces on the nodes in their own row's pass
         # (the elastic joints and the resultant links; not the section points, not Poisson's cells)
@@ -212,6 +215,12 @@ class Program(Geometry, BendingJoints, TwistingJoints, MembraneJoints, PlatePoin
             fb.dense(ti.i, C).place(self.ball_x, self.ball_v, self.ball_f)
         if self.axial_cuts:
             self.row_cut = case_field(ti.i32, nx)   # 1 where a bending joint of row i has broken
+        if self.fracture_length:   # (forces.fracture_length) each block's largest strain, x and y joints,
+            nb = -(-ny // NL_BLOCK)   # and of the blocks within the reach; the inverse sums of the weights along y
+            self.nl_bmax = case_field(real, nx, nb, 2)
+            self.nl_dmax = case_field(real, nx, nb, 2)
+            self.nl_norm = case_field(real, ny, 2)
+            self.nl_rowmax = case_field(real, nx, 2)   # each row's largest strain (the check before the blocks')
         if self.n_cols:
             self.load_values = case_field(real, MAX_CHUNK + 1, self.n_cols)   # F_l (and p) at steps t0 + k
             self.load_t0 = case_field(ti.i32)                                  # step of row 0; -1: constant

@@ -38,6 +38,7 @@ from typing import Callable
 
 from .forces.bending import bending_fields, failed_fields
 from .forces.contact import contact_fields
+from .forces.fracture_length import fracture_length_fields
 from .forces.membrane import link_strain_fields, membrane_fields, section_fields
 from .forces.shear import node_fields
 from .forces.twisting import twisting_fields
@@ -96,6 +97,11 @@ TERMS = (
     Term("section joints", "section_joints", needs=lambda S: S.sections),
     # section="resultant": the links' strains, a pass ahead of the joints that read them
     Term("link strains", "link_strains", needs=lambda S: S.resultant, fields=link_strain_fields),
+    # Material.fracture_length: the joints' strains, averaged along y, then along x (a joint breaks
+    # where the average reaches its fracture strain)
+    Term("joint strains", "joint_strains", needs=lambda S: S.fracture_length, fields=fracture_length_fields),
+    Term("strain smoothing", "strain_smoothing", needs=lambda S: S.fracture_length),
+    Term("nonlocal strain", "nonlocal_strain", needs=lambda S: S.fracture_length),
     Term("bending joints", "bending_joints", needs=lambda S: not S.sections, linear=lambda S: True, moment=True,
          fields=bending_fields),
     Term("broken joints", "broken_joints", needs=lambda S: S.breakable, recording=True),

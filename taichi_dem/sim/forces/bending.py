@@ -108,6 +108,14 @@ class BendingJoints:
                         b |= self.failed[c, i, j - 1]
                     if j < self._ny(prm) - 1:
                         b |= self.failed[c, i, j + 1]
+            elif ti.static(self.fracture_length):   # the strain averaged over l (forces.fracture_length)
+                fm = 0.0
+                if ti.static(axis == 0):
+                    fm = self.fmx[c, i, j]
+                else:
+                    fm = self.fmy[c, i, j]
+                if fm >= 1.0:
+                    b = 1
             else:
                 t = ti.abs(theta)
                 if ti.static(self.resultant):

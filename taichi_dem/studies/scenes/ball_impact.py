@@ -41,12 +41,13 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
                 dt=TABLE1["dt"], shape=TABLE1["shape"], plastic: bool = True, breakable: bool = True,
                 contact_modulus=None, gap: float = 1e-4, offset_x: float = 0.0, offset_y: float = 0.0,
                 yield_stress=None, fracture_strain=None, fracture_toughness=None, hardening=None, rate=None,
-                poisson: float = 0.0, **case_kwargs):
+                poisson: float = 0.0, fracture_length=None, **case_kwargs):
     """The Table 1 scene as a :class:`~taichi_dem.Case`: the ball above the centre (moved by
     ``offset_x``, ``offset_y`` [m]), moving down at ``speed`` m/s. ``yield_stress`` [Pa] and
     ``fracture_strain`` replace Table 1's values (for scattered inputs); ``fracture_toughness``
     (G_c [J/m^2]) replaces the paper's strain rule by the rule with a length scale, or, with
     ``fracture_strain`` given as well, makes a softening hinge (see :class:`~taichi_dem.Material`);
+    ``fracture_length`` (l [m]) averages the strain rule's strain over l (see the Material);
     ``hardening``, ``rate`` and ``poisson`` go to the Material (they need kinematics="von_karman"; with
     poisson != 0 the plate's fibres are von Mises ones); further
     keywords go to
@@ -60,7 +61,8 @@ def table1_case(speed: float = TABLE1["speed"], *, fracture_mode: str = "joint",
         breaks = dict(fracture_toughness=fracture_toughness if breakable else None,
                       fracture_strain=fracture_strain if breakable else None)
     else:
-        breaks = dict(fracture_strain=ef if breakable else None)
+        breaks = dict(fracture_strain=ef if breakable else None,
+                      fracture_length=fracture_length if breakable else None)
     mat = Material(young=p["young"], density=p["density"], yield_stress=ys if plastic else None,
                    hardening=hardening, rate=rate, poisson=poisson, **breaks)
     plate = Plate(size=(p["size"], p["size"]), shape=shape, thickness=p["thickness"], material=mat, edges=SS)

@@ -107,11 +107,11 @@ class Material:
                      fracture_strain; the paper's joints: small mode, or von Karman with
                      section="resultant"). Each joint's surface strain, as a fraction of eps_d,
                      is averaged over the joints of its direction around it with the weight
-                     exp(-2 r^2 / l^2) (a Gaussian of standard deviation l/2, cut at l along each
-                     axis); the joint breaks when the average reaches 1. The neighbourhood is the
+                     g(x) g(y), g(r) = exp(-2 r^2 / l^2) - exp(-2) within l (a Gaussian of standard
+                     deviation l/2 that falls to 0 at l); the joint breaks when the average reaches 1. The neighbourhood is the
                      same in metres on every grid, so the onset and path of the cracks stop
                      following the spacing once it is well below l; with l below the spacing the
-                     rule is the paper's. A broken joint keeps, in the average, the strain it broke at.
+                     rule is the paper's (l <= dx). A broken joint keeps, in the average, the strain it broke at.
     yield_criterion: None, "uniaxial" or "von_mises" (with a yield_stress). "uniaxial": each fibre
                      of a section carries the stress of its own direction, |sigma| <= sigma_y (the
                      paper's reading, nu = 0 only). "von_mises" (a plate, either kinematics; beams are

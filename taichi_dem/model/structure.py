@@ -76,7 +76,7 @@ PARAMETERS = (
     ("EPS_PF", 1, "the fibres' fracture plastic strain (Physics.plastic_fracture)"),
     ("NL_QX", 1, "fracture_length l: the ratio q = exp(-2 dx^2 / l^2) of the averaging weights along x"),
     ("NL_QY", 1, "the same along y"),
-    ("NL_RX", 1, "fracture_length: the averaging's reach along x, floor(l / dx) points"),
+    ("NL_RX", 1, "fracture_length: the averaging's reach along x, the points closer than l"),
     ("NL_RY", 1, "the same along y (0 for a beam)"),
     ("NX", 1, "points along x"),
     ("NY", 1, "points along y (1: a beam)"),
@@ -409,9 +409,10 @@ def parameters(case, dt: float) -> np.ndarray:
             row[THDY] = critical_angle(mat, D, dy, h)
         if mat.fracture_length is not None:   # the joints' strains averaged over l (g(r) = exp(-2 r^2 / l^2))
             l = float(mat.fracture_length)
-            row[NL_QX], row[NL_RX] = math.exp(-2.0 * dx * dx / (l * l)), math.floor(l / dx * (1.0 + 1e-12))
+            # (the reach: the neighbours closer than l, whose weights are not 0)
+            row[NL_QX], row[NL_RX] = math.exp(-2.0 * dx * dx / (l * l)), math.ceil(l / dx * (1.0 - 1e-12)) - 1
             if not beam:
-                row[NL_QY], row[NL_RY] = math.exp(-2.0 * dy * dy / (l * l)), math.floor(l / dy * (1.0 + 1e-12))
+                row[NL_QY], row[NL_RY] = math.exp(-2.0 * dy * dy / (l * l)), math.ceil(l / dy * (1.0 - 1e-12)) - 1
         if mat.softening:
             row[THIX], row[DSX] = softening_hinge(mat, D, dx, h)
             row[THIY], row[DSY] = softening_hinge(mat, D, dy, h)

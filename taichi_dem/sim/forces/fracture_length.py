@@ -4,12 +4,12 @@ over a fixed neighbourhood, in three passes ahead of the bending joints.
 The paper's rule (eq. 14) breaks a joint of length d when its own surface strain h |theta| / (2 d)
 reaches eps_d. Here each joint's strain, as a fraction of eps_d (``s = |theta| / theta_d``; with
 section="resultant" the link's strain is added as in the local rule), is averaged over the joints of
-its direction around it with the weight g(x) g(y), g(r) = exp(-2 r^2 / l^2) for |r| <= l (a
-Gaussian of standard deviation l/2, cut at l along each axis), normalised by the weights of the
-joints that exist there (edges, supports). A joint breaks when that average reaches 1. A broken
+its direction around it with the weight g(x) g(y), g(r) = exp(-2 r^2 / l^2) - exp(-2) for |r| <= l
+and 0 beyond (a Gaussian of standard deviation l/2, lowered to fall continuously to 0 at l along
+each axis), normalised by the weights of the joints that exist there (edges, supports). A joint breaks when that average reaches 1. A broken
 joint keeps the strain it had when it broke in the average (a crack keeps loading the joints ahead
 of it; its own free angle would not). With l below the spacing the average is the joint's own
-strain and the rule is the paper's.
+strain and the rule is the paper's (at l = dx the neighbours' weight is 0 too).
 
 The weight separates, so the average is two passes of 1D sums: along y within a row (pass
 "strain smoothing", the partial averages into ``tsx``, ``tsy``), then along x across rows (pass
@@ -20,13 +20,16 @@ whose neighbourhood holds no joint at eps_d or beyond skips both sums (the first
 block's largest strain, ``nl_bmax``, and the largest of the blocks within the reach along y,
 ``nl_dmax``): before the plate has strained that far, and away from the cracks after, the rule costs
 the first pass only. The weights come from one ratio per axis (parameter NL_QX = exp(-2 dx^2 / l^2)) by a
-recurrence: g(k dx) = g((k - 1) dx) q^(2k - 1).
+recurrence for the Gaussian, G(k dx) = G((k - 1) dx) q^(2k - 1), g = G - exp(-2).
 """
+import math
+
 import taichi as ti
 
 from ..field import Field
 from ...model.structure import INV_DX, INV_DY, NL_QX, NL_QY, NL_RX, NL_RY, THDX, THDY
 
+CUT = math.exp(-2.0)  # the Gaussian's value at l, taken off so that the weight falls to 0 there
 GATE = 1.0 - 1e-12   # a neighbourhood whose largest strain is below this holds no average >= 1
 BLOCK = 8            # columns of a block: the unit in which the averages are skipped
 
@@ -93,10 +96,10 @@ class FractureLength:
                 ry = ti.cast(prm[NL_RY], ti.i32)
                 q = prm[NL_QY]
                 for j in range(ny):
-                    nrx = 1.0
+                    nrx = 1.0 - CUT
                     nry = 0.0
                     if self._cy(prm, j) > 0.0:
-                        nry = 1.0
+                        nry = 1.0 - CUT
                     g = 1.0
                     f = q
                     for k in range(1, ry + 1):
@@ -105,9 +108,9 @@ class FractureLength:
                         for side in ti.static((-1, 1)):
                             jj = j + side * k
                             if 0 <= jj and jj < ny:
-                                nrx += g
+                                nrx += g - CUT
                                 if self._cy(prm, jj) > 0.0:
-                                    nry += g
+                                    nry += g - CUT
                     self.nl_norm[c, j, 0] = 1.0 / nrx
                     self.nl_norm[c, j, 1] = 0.0   # (no y joint at j: its partial average is 0)
                     if self._cy(prm, j) > 0.0:
@@ -228,16 +231,16 @@ class FractureLength:
             q = prm[NL_QY]
             q2 = q * q
             for j in range(b * BLOCK, ti.min(b * BLOCK + BLOCK, ny)):
-                acc = s[c, i, j]
+                acc = (1.0 - CUT) * s[c, i, j]
                 g = 1.0
                 f = q
                 for k in range(1, ry + 1):
                     g *= f
                     f *= q2
                     if j >= k:
-                        acc += g * s[c, i, j - k]
+                        acc += (g - CUT) * s[c, i, j - k]
                     if j + k < ny:
-                        acc += g * s[c, i, j + k]
+                        acc += (g - CUT) * s[c, i, j + k]
                 t[c, i, j] = acc * self.nl_norm[c, j, fam]
 
     @ti.func
@@ -251,30 +254,30 @@ class FractureLength:
         q2 = q * q
         lo = 0   # the rows i - k, i + k that hold joints of the family: k <= lo, k <= hi
         hi = 0
-        nrm = 1.0
+        nrm = 1.0 - CUT
         g = 1.0
         f = q
         for k in range(1, rx + 1):
             g *= f
             f *= q2
             if i - k >= 0 and self._row_has(prm, i - k, fam) == 1:
-                nrm += g
+                nrm += g - CUT
                 lo = k
             if i + k < nx and self._row_has(prm, i + k, fam) == 1:
-                nrm += g
+                nrm += g - CUT
                 hi = k
         inv = 1.0 / nrm
         for j in range(b * BLOCK, ti.min(b * BLOCK + BLOCK, ny)):
-            acc = t[c, i, j]
+            acc = (1.0 - CUT) * t[c, i, j]
             g = 1.0
             f = q
             for k in range(1, rx + 1):
                 g *= f
                 f *= q2
                 if k <= lo:
-                    acc += g * t[c, i - k, j]
+                    acc += (g - CUT) * t[c, i - k, j]
                 if k <= hi:
-                    acc += g * t[c, i + k, j]
+                    acc += (g - CUT) * t[c, i + k, j]
             out[c, i, j] = acc * inv
 
     @ti.func
@@ -293,7 +296,7 @@ def nonlocal_average(s, exists, x, y, length):
 
     def weights(z):
         d = np.abs(np.subtract.outer(z, z))
-        g = np.exp(-2.0 * (d / length) ** 2)
+        g = np.exp(-2.0 * (d / length) ** 2) - math.exp(-2.0)
         g[d > length * (1.0 + 1e-12)] = 0.0
         return g
 

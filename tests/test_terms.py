@@ -2,6 +2,7 @@
 drivers loop over, each term declares the fields it owns, and a program allocates exactly those of
 the terms its physics has, resets them to their declared values and checkpoints the state among
 them. (That both drivers give the same answers is tests/test_stepping_paths.py.)"""
+import dataclasses
 import itertools
 
 import numpy as np
@@ -26,9 +27,12 @@ def physics_variants():
             continue
         if kin == "small" and (section == "resultant" or hard != "none"):
             continue
-        out.append(Physics(beam=beam, plastic=plastic, breakable=breakable, poisson=poisson, ball=ball,
-                           load_slots=4, stepping="fused", kinematics=kin, plastic_twist=twist, hardening=hard,
-                           von_mises=vm, section=section, supports=sup))
+        S = Physics(beam=beam, plastic=plastic, breakable=breakable, poisson=poisson, ball=ball,
+                    load_slots=4, stepping="fused", kinematics=kin, plastic_twist=twist, hardening=hard,
+                    von_mises=vm, section=section, supports=sup)
+        out.append(S)
+        if breakable and not S.sections:   # the joints' strains averaged over a length (Material.fracture_length)
+            out.append(dataclasses.replace(S, fracture_length=True))
     return out
 
 
@@ -71,6 +75,12 @@ def test_the_step_takes_the_terms_of_its_options_and_no_other():
         assert ("twisting joints" in step) == (not S.beam and not S.von_mises)
         assert ("link strains" in step) == S.resultant
         assert ("broken joints" in step) == S.breakable
+        nonlocal_terms = ["joint strains", "strain smoothing", "nonlocal strain"]
+        assert all((t in step) == S.fracture_length for t in nonlocal_terms), S
+        if S.fracture_length:   # the averages a pass ahead of the joints that break on them
+            got = names(terms_of(S, STEP))
+            assert got.index("nonlocal strain") == got.index("bending joints") - 1
+            assert [got.index(t) for t in nonlocal_terms] == sorted(got.index(t) for t in nonlocal_terms)
         assert names(terms_of(S, DIAGNOSE)) == names(terms_of(S, STEP))
         if S.resultant:   # the links' strains are computed a pass ahead of the joints that read them
             got = names(terms_of(S, STEP))

@@ -217,8 +217,8 @@ class Program(Geometry, BendingJoints, FractureLength, TwistingJoints, MembraneJ
             self.row_cut = case_field(ti.i32, nx)   # 1 where a bending joint of row i has broken
         if self.fracture_length:   # (forces.fracture_length) each block's largest strain, x and y joints,
             nb = -(-ny // NL_BLOCK)   # and of the blocks within the reach; the inverse sums of the weights along y
-            self.nl_bmax = case_field(real, nx, nb, 2)
-            self.nl_dmax = case_field(real, nx, nb, 2)
+            self.nl_bmax = case_field(real, 2, nx, nb)
+            self.nl_dmax = case_field(real, 2, nx, nb)
             self.nl_norm = case_field(real, ny, 2)
             self.nl_rowmax = case_field(real, nx, 2)   # each row's largest strain (the check before the blocks')
         if self.n_cols:

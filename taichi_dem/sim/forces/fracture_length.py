@@ -36,6 +36,8 @@ BLOCK = 8            # columns of a block: the unit in which the averages are sk
 
 def fracture_length_fields(S) -> list:
     """The joints' strains (state: a broken joint keeps its last), their partial and full averages."""
+    if not S.fracture_length:
+        return []
     f = [Field("sx", meaning="x joint's surface strain over eps_d (frozen when it breaks)"),
          Field("tsx", meaning="x joints' strain averaged along y", state=False),
          Field("fmx", meaning="x joint's nonlocal strain over eps_d (breaks at 1)", state=False)]
@@ -77,8 +79,8 @@ class FractureLength:
                         m = ti.max(m, self._joint_strains_at(c, prm, i, j, kx, ky, inv_x, inv_y, False))
             else:
                 m = self._joint_strains_at(c, prm, i, 0, kx, ky, inv_x, inv_y, False)
-            self.nl_bmax[c, i, b, 0] = m[0]
-            self.nl_bmax[c, i, b, 1] = m[1]
+            self.nl_bmax[c, 0, i, b] = m[0]
+            self.nl_bmax[c, 1, i, b] = m[1]
             row = ti.max(row, m)
         self.nl_rowmax[c, i, 0] = row[0]
         self.nl_rowmax[c, i, 1] = row[1]
@@ -87,10 +89,10 @@ class FractureLength:
             mx = 0.0
             my = 0.0
             for bb in range(ti.max(b - reach, 0), ti.min(b + reach, nb - 1) + 1):
-                mx = ti.max(mx, self.nl_bmax[c, i, bb, 0])
-                my = ti.max(my, self.nl_bmax[c, i, bb, 1])
-            self.nl_dmax[c, i, b, 0] = mx
-            self.nl_dmax[c, i, b, 1] = my
+                mx = ti.max(mx, self.nl_bmax[c, 0, i, bb])
+                my = ti.max(my, self.nl_bmax[c, 1, i, bb])
+            self.nl_dmax[c, 0, i, b] = mx
+            self.nl_dmax[c, 1, i, b] = my
         if ti.static(not self.beam):
             if i == 0:   # the weights along y of the joints that exist, per column (the same every row)
                 ry = ti.cast(prm[NL_RY], ti.i32)
@@ -216,7 +218,7 @@ class FractureLength:
         nx = self._nx(prm)
         m = 0.0
         for k in range(ti.max(i - reach, 0), ti.min(i + reach, nx - 1) + 1):
-            m = ti.max(m, self.nl_dmax[c, k, b, fam])
+            m = ti.max(m, self.nl_dmax[c, fam, k, b])
         return int(m >= GATE)
 
     @ti.func

@@ -179,8 +179,8 @@ class FractureLength:
             if ti.static(self.resultant):
                 tx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
                 ty += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-            sx = ti.select(self.intact_x[c, i, j] == 1, tx, sx)
-            sy = ti.select(self.intact_y[c, i, j] == 1, ty, self.sy[c, i, j])
+            sx = ti.select(self.intact_x[c, i, j] == 1, tx, ti.min(sx, 1.0))
+            sy = ti.select(self.intact_y[c, i, j] == 1, ty, ti.min(self.sy[c, i, j], 1.0))
             self.sx[c, i, j] = sx
             self.sy[c, i, j] = sy
         else:
@@ -189,7 +189,9 @@ class FractureLength:
                     sx = ti.abs(self._theta_x(c, prm, i, j)) * inv_x
                     if ti.static(self.resultant):
                         sx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
-                    self.sx[c, i, j] = sx
+                else:   # a broken joint: at most its fracture strain
+                    sx = ti.min(sx, 1.0)
+                self.sx[c, i, j] = sx
             if ti.static(not self.beam):
                 if self._cy(prm, j) > 0.0:
                     sy = self.sy[c, i, j]
@@ -197,7 +199,9 @@ class FractureLength:
                         sy = ti.abs(self._theta_y(c, prm, i, j)) * inv_y
                         if ti.static(self.resultant):
                             sy += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-                        self.sy[c, i, j] = sy
+                    else:
+                        sy = ti.min(sy, 1.0)
+                    self.sy[c, i, j] = sy
         return ti.Vector([sx, sy])
 
     @ti.func

@@ -179,28 +179,22 @@ class FractureLength:
             if ti.static(self.resultant):
                 tx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
                 ty += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-            sx = ti.select(self.intact_x[c, i, j] == 1, tx, ti.min(sx, 1.0))
-            sy = ti.select(self.intact_y[c, i, j] == 1, ty, ti.min(self.sy[c, i, j], 1.0))
+            sx = tx
+            sy = ty
             self.sx[c, i, j] = sx
             self.sy[c, i, j] = sy
         else:
             if self._cx(prm, i) > 0.0:
-                if self.intact_x[c, i, j] == 1:
-                    sx = ti.abs(self._theta_x(c, prm, i, j)) * inv_x
-                    if ti.static(self.resultant):
-                        sx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
-                else:   # a broken joint: at most its fracture strain
-                    sx = ti.min(sx, 1.0)
+                sx = ti.abs(self._theta_x(c, prm, i, j)) * inv_x
+                if ti.static(self.resultant):
+                    sx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
                 self.sx[c, i, j] = sx
             if ti.static(not self.beam):
                 if self._cy(prm, j) > 0.0:
                     sy = self.sy[c, i, j]
-                    if self.intact_y[c, i, j] == 1:
-                        sy = ti.abs(self._theta_y(c, prm, i, j)) * inv_y
-                        if ti.static(self.resultant):
-                            sy += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-                    else:
-                        sy = ti.min(sy, 1.0)
+                    sy = ti.abs(self._theta_y(c, prm, i, j)) * inv_y
+                    if ti.static(self.resultant):
+                        sy += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
                     self.sy[c, i, j] = sy
         return ti.Vector([sx, sy])
 

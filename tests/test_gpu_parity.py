@@ -195,7 +195,19 @@ vr = {"vr_t": res.t, "vr_vz": res.ball_velocity[:, 2], "vr_w": snap["w"], "vr_u"
       "vr_error": res.series["energy_error"]}
 info["vr_stepping"] = sim.stepping
 sim.close()
-np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr, **sp, **vm, **vr)
+
+# (k) the paper's joints breaking on their strains averaged over 15 mm (Material.fracture_length),
+# Table 1 at 350 m/s
+sim = B.table1_simulation(350.0, fracture_length=0.015)
+res = sim.run(ens_steps * sim.dt, samples=ens_steps // 20)
+snap = sim.snapshot()
+fl = {"fl_t": res.t, "fl_vz": res.ball_velocity[:, 2], "fl_w": snap["w"], "fl_nl_x": snap["nonlocal_strain_x"],
+      "fl_intact_x": snap["intact_x"].astype(int), "fl_broken": res.series["broken_joints"],
+      "fl_plastic": res.series["plastic_work"], "fl_fracture": res.series["fracture_energy"],
+      "fl_error": res.series["energy_error"]}
+info["fl_stepping"] = sim.stepping
+sim.close()
+np.savez(out + ".npz", **lin, **ball, **ensemble, **twist, **vk, **nu, **hr, **sp, **vm, **vr, **fl)
 json.dump(info, open(out + ".json", "w"))
 '''
 
@@ -425,3 +437,19 @@ def test_von_mises_impact_matches_the_cpu(runs, arch):
     for key in ("vm_vz", "vm_w", "vm_u", "vm_ps", "vm_plastic", "vm_fracture"):
         assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
     assert np.abs(cpu["vm_error"] - gpu["vm_error"]).max() <= BALL_RTOL
+
+
+@pytest.mark.parametrize("arch", ["vulkan", "cuda"])
+def test_fracture_over_a_length_matches_the_cpu(runs, arch):
+    """The joints' strains averaged over a length (Material.fracture_length: its three passes, the
+    blocks they skip), Table 1 at 350 m/s: the CPU's history on the GPU path, the same joints broken."""
+    info, gpu = _backend(runs, arch)            # first: a GPU backend installed but not started fails
+    cpu_info, cpu = _backend(runs, "cpu")
+    assert info["fl_stepping"] == "per_step" and cpu_info["fl_stepping"] == "fused"
+    assert np.array_equal(cpu["fl_t"], gpu["fl_t"])
+    assert cpu["fl_broken"][-1] > 0 and cpu["fl_nl_x"].max() > 0
+    assert np.array_equal(cpu["fl_intact_x"], gpu["fl_intact_x"])
+    assert np.abs(cpu["fl_broken"] - gpu["fl_broken"]).max() <= 1
+    for key in ("fl_vz", "fl_w", "fl_nl_x", "fl_plastic", "fl_fracture"):
+        assert _rel(cpu[key], gpu[key]) <= BALL_RTOL, (key, _rel(cpu[key], gpu[key]))
+    assert np.abs(cpu["fl_error"] - gpu["fl_error"]).max() <= BALL_RTOL

@@ -179,23 +179,25 @@ class FractureLength:
             if ti.static(self.resultant):
                 tx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
                 ty += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-            sx = tx
-            sy = ty
+            sx = ti.select(self.intact_x[c, i, j] == 1, tx, sx)
+            sy = ti.select(self.intact_y[c, i, j] == 1, ty, self.sy[c, i, j])
             self.sx[c, i, j] = sx
             self.sy[c, i, j] = sy
         else:
             if self._cx(prm, i) > 0.0:
-                sx = ti.abs(self._theta_x(c, prm, i, j)) * inv_x
-                if ti.static(self.resultant):
-                    sx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
-                self.sx[c, i, j] = sx
+                if self.intact_x[c, i, j] == 1:
+                    sx = ti.abs(self._theta_x(c, prm, i, j)) * inv_x
+                    if ti.static(self.resultant):
+                        sx += self._link_strain_at(c, prm, i, j, 0) * self._strain_angle(prm, 0) * inv_x
+                    self.sx[c, i, j] = sx
             if ti.static(not self.beam):
                 if self._cy(prm, j) > 0.0:
                     sy = self.sy[c, i, j]
-                    sy = ti.abs(self._theta_y(c, prm, i, j)) * inv_y
-                    if ti.static(self.resultant):
-                        sy += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
-                    self.sy[c, i, j] = sy
+                    if self.intact_y[c, i, j] == 1:
+                        sy = ti.abs(self._theta_y(c, prm, i, j)) * inv_y
+                        if ti.static(self.resultant):
+                            sy += self._link_strain_at(c, prm, i, j, 1) * self._strain_angle(prm, 1) * inv_y
+                        self.sy[c, i, j] = sy
         return ti.Vector([sx, sy])
 
     @ti.func

@@ -54,8 +54,8 @@ PAPER_RULE = {"small": "small", "von_karman_resultant": "von_karman_resultant"} 
 
 def make_case(speed: float, grid: int, kinematics: str, length: float, safety: float = SAFETY):
     """The Table 1 impact at ``speed`` on ``grid`` points a side, fracture on the strain averaged
-    over ``length`` [m], dt ``safety`` times the critical step."""
-    return table1_case(speed, shape=(grid, grid), dt=None, safety=safety, fracture_length=length,
+    over ``length`` [m] (0: the paper's rule itself), dt ``safety`` times the critical step."""
+    return table1_case(speed, shape=(grid, grid), dt=None, safety=safety, fracture_length=length or None,
                        **KINEMATICS_OF[kinematics])
 
 
@@ -150,10 +150,30 @@ def extrapolate(three: list) -> dict:
     return {"order": p, "v0": v0, "gci": gci, "grids": [e["grid"] for e in three]}
 
 
+def _settled(rs: list, width: float):
+    """(index of the first grid from which every v_bl lies within ``width`` of the others, that
+    spread) where that holds for the last three grids or more, else None."""
+    for k in range(len(rs) - 2):
+        vals = [_v(e) for e in rs[k:]]
+        if max(vals) - min(vals) <= width + 1e-9:
+            return k, max(vals) - min(vals)
+    return None
+
+
 def table(res, which: str) -> list:
     """The study page's data block ``which`` as Markdown lines, from the JSON (and, where DATA
     names two files, fracture_rules.json's searches beside this study's)."""
     return globals()[f"_block_{which}"](res)
+
+
+def _paper_rule(fl: dict, fr: dict, kin: str) -> dict:
+    """{grid: search} of the paper's rule on ``kin``: the fracture-rules study's, and this study's
+    own (l = 0) on grids that study has not run."""
+    got = {e["grid"]: e for e in fr["searches"] if e["kinematics"] == PAPER_RULE[kin] and e["rule"] == "strain"
+           and e["v_bl"] is not None}
+    for e in rows(fl, kin, 0.0):
+        got.setdefault(e["grid"], e)
+    return got
 
 
 def _block_setup(res: dict) -> list:
@@ -183,8 +203,7 @@ def _block_convergence(res) -> list:
         rs = rows(fl, kin)
         if not rs:
             continue
-        paper = {e["grid"]: e for e in fr["searches"] if e["kinematics"] == PAPER_RULE[kin] and e["rule"] == "strain"
-                 and e["v_bl"] is not None}
+        paper = _paper_rule(fl, fr, kin)
         lines += [f"{LABELS[kin].capitalize()}:", "",
                   "| points | dx [mm] | v_bl [m/s] | difference [m/s] | fracture energy / plastic work / broken joints "
                   "at the limit | search [s] | paper's rule v_bl [m/s] |", "|---|---|---|---|---|---|---|"]
@@ -210,6 +229,7 @@ def _block_lengths(res: dict) -> list:
     lines = ["| kinematics | points | l [mm] | l / dx | v_bl [m/s] | fracture energy / plastic work at the limit |",
              "|---|---|---|---|---|---|"]
     for (kin, n), es in sorted(by_grid.items()):
+        es = [e for e in es if e["length"] > 0]
         if len({e["length"] for e in es}) < 2:
             continue
         for e in sorted(es, key=lambda e: e["length"]):
@@ -232,8 +252,7 @@ def _block_findings(res) -> list:
         fin = rs[-2:]
         rel = abs(_v(fin[1]) - _v(fin[0])) / _v(fin[1])
         ex = extrapolate(rs[-3:]) if len(rs) >= 3 else None
-        paper = sorted((e for e in fr["searches"] if e["kinematics"] == PAPER_RULE[kin] and e["rule"] == "strain"
-                        and e["v_bl"] is not None), key=lambda e: e["grid"])
+        paper = sorted(_paper_rule(fl, fr, kin).values(), key=lambda e: e["grid"])
         pd = [_v(b) - _v(a) for a, b in zip(paper, paper[1:])]
         ef = [e["at_limit"]["fracture_energy"] for e in rs]
         wp = [e["at_limit"]["plastic_work"] for e in rs]
@@ -241,6 +260,11 @@ def _block_findings(res) -> list:
                 f"{', '.join(str(e['grid']) for e in rs)} points, successive differences "
                 f"{', '.join(f'{x:+.1f}' for x in d)} m/s; the two finest grids ({fin[0]['grid']}, {fin[1]['grid']}) "
                 f"differ by {100 * rel:.1f} %. ")
+        settled = _settled(rs, 2 * fl["tol"])
+        if settled is not None:
+            k, spread = settled
+            text += (f"From {rs[k]['grid']} points on v_bl stays within {spread:.1f} m/s, the width of the search's "
+                     f"bracket (at most {2 * fl['tol']:g} m/s): the grids agree to the search's resolution. ")
         if ex is not None:
             text += (f"The three finest extrapolate (Richardson, observed order {ex['order']:.1f}) to "
                      f"{ex['v0']:.1f} +- {ex['gci']:.1f} m/s (grid convergence index). ")
@@ -268,8 +292,7 @@ def chart(res: dict, out: Path, paper: dict = None):
         n = [e["grid"] for e in rs]
         axes[0].plot(n, [e["v_bl"] for e in rs], "-o", color=c, label=f"{LABELS[kin]}, l = {1e3 * res['length_m']:g} mm")
         if paper:
-            pr = sorted((e for e in paper["searches"] if e["kinematics"] == PAPER_RULE[kin] and e["rule"] == "strain"
-                         and e["v_bl"] is not None), key=lambda e: e["grid"])
+            pr = sorted(_paper_rule(res, paper, kin).values(), key=lambda e: e["grid"])
             axes[0].plot([e["grid"] for e in pr], [e["v_bl"] for e in pr], ":x", color=c, label=f"{LABELS[kin]}, paper's rule")
         ex = extrapolate(rs[-3:]) if len(rs) >= 3 else None
         if ex is not None:
@@ -280,8 +303,8 @@ def chart(res: dict, out: Path, paper: dict = None):
         axes[1].plot(n, [x.get("fracture_energy") or math.nan for x in a], "--s", color=c, label=f"fracture energy, {kin}")
     for kin, c in (("von_karman_resultant", "C2"), ("small", "C0")):
         for n in sorted({e["grid"] for e in res["searches"] if e["kinematics"] == kin}):
-            es = sorted((e for e in res["searches"] if (e["kinematics"], e["grid"]) == (kin, n) and e["v_bl"] is not None),
-                        key=lambda e: e["length"])
+            es = sorted((e for e in res["searches"] if (e["kinematics"], e["grid"]) == (kin, n) and e["v_bl"] is not None
+                         and e["length"] > 0), key=lambda e: e["length"])
             if len(es) >= 2:
                 axes[2].plot([1e3 * e["length"] for e in es], [e["v_bl"] for e in es], "-o", color=c,
                              label=f"{LABELS[kin]}, {n} points")
@@ -303,7 +326,8 @@ def main(argv=None):
     ap.add_argument("--grids", type=int, nargs="+", help="points a side (default: von Karman 21 41 61 81 121 161, "
                                                          "small 21 41 61 81 121)")
     ap.add_argument("--lengths", type=float, nargs="+", default=None, metavar="L",
-                    help=f"fracture lengths l [m] (default: {LENGTH:g}, the plate's thickness)")
+                    help=f"fracture lengths l [m] (default: {LENGTH:g}, the plate's thickness; 0: the paper's "
+                         f"rule, for a grid the fracture-rules study has not run)")
     ap.add_argument("--tol", type=float, default=1.0)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--tables", action="store_true", help="print the docs' blocks from the JSON in --out and stop")
@@ -315,8 +339,8 @@ def main(argv=None):
         if g < 5:
             ap.error(f"--grids: {g} points a side is too few (allowed: 5 or more)")
     for length in a.lengths or []:
-        if not (math.isfinite(length) and length > 0):
-            ap.error(f"--lengths must be > 0 m, got {length!r}")
+        if not (math.isfinite(length) and length >= 0):
+            ap.error(f"--lengths must be >= 0 m (0: the paper's rule), got {length!r}")
     a.out = a.out or ("outputs/fracture_length_quick" if a.quick else "outputs/fracture_length")
     out = Path(a.out)
     if a.tables:

@@ -67,6 +67,12 @@ def test_the_kernels_average_is_the_direct_average_of_the_strains(stepping, kine
             assert host[~on].max() < 1.0
             # a broken joint's average reached 1 at the step it broke; every intact one is below
             assert host[snap[f"intact_{ax}"] & joints_exist(sim.plate)["xy".index(ax)]].max() < 1.0 + 1e-9
+        # the ParaView frame carries both, as point data
+        from taichi_dem.io.export import plate_mesh
+
+        mesh = plate_mesh(sim.x, sim.y, snap)
+        for key in ("fracture_strain_x", "nonlocal_strain_y"):
+            assert np.array_equal(mesh.point_data[key], snap[key].reshape(-1))
     finally:
         sim.close()
 

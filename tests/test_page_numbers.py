@@ -495,6 +495,9 @@ ALLOWED = {
                                                                               "not kept (the page says so)",
         "(0 where the node": "zero by definition where there is no joint",
         "16 fibres of weight": "the section's fibre count: a model constant",
+        "a block of 8 columns": "the averages' block width (sim/forces/fracture_length.py BLOCK): a model constant",
+        "Pijaudier-Cabot and Bazant 1987": "a reference's year: a name",
+        "Bazant and Jirasek 2002": "a reference's year: a name",
         "smooth at 0,": "the equation's point: a constant",
         "membrane strains 0,": "zero by definition in small mode",
         "(1 for its own points, 1/2 or 1 through a node's mean, 1/(cells": "the derivatives of the strains: "

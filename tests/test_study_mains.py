@@ -279,6 +279,46 @@ def test_fracture_rules_quick_main(tmp_path, study):
     assert not any("not run" in ln or "search stopped" in ln for ln in lines)
 
 
+@pytest.mark.slow   # (about 30-60 s: its own physics compiled)
+def test_fracture_length_quick_main(tmp_path, study):
+    fl, _, res = run_main(study, "fracture_length", ["--quick"], tmp_path, "fracture_length.json",
+                          stored="fracture_length")
+    assert (tmp_path / "fracture_length.png").stat().st_size > 10_000
+    assert {(e["kinematics"], e["grid"]) for e in res["searches"]} == {("von_karman_resultant", n) for n in (9, 13)}
+    for e in res["searches"]:
+        _bracket_ok(e, res["tol"])
+        a = e["at_limit"]                      # the lowest perforating run is the bracket's top
+        assert a["speed"] == pytest.approx(e["bracket"][1], rel=1e-12) and a["residual_speed"] > 0
+        assert a["fracture_energy"] > 0 and a["plastic_work"] > 0 and a["broken_joints"] > 0
+        assert e["length"] == res["length_m"]
+    lines = fl.table(res, "setup")
+    assert "9, 13" in " ".join(lines)
+
+
+def test_fracture_length_extrapolation_recovers_a_known_limit(study):
+    """extrapolate(): three grids of v(h) = v0 + C h^p with the grids' own uneven ratios give back
+    v0 and p; differences that change sign or grow give None."""
+    fl = study("fracture_length")
+    for p, c in ((2.0, 3e5), (1.3, -4e2), (0.7, 50.0)):
+        three = [{"grid": n, "v_bl": 200.0 + c * fl.spacing(n) ** p} for n in (81, 121, 161)]
+        ex = fl.extrapolate(three)
+        assert ex["order"] == pytest.approx(p, rel=1e-6) and ex["v0"] == pytest.approx(200.0, abs=1e-6)
+        assert ex["gci"] > 0
+    assert fl.extrapolate([{"grid": n, "v_bl": v} for n, v in ((81, 200.0), (121, 205.0), (161, 203.0))]) is None
+    assert fl.extrapolate([{"grid": n, "v_bl": v} for n, v in ((81, 200.0), (121, 201.0), (161, 203.0))]) is None
+
+
+@pytest.mark.slow   # (about 30-60 s)
+def test_fracture_length_cost_quick_main(tmp_path, study):
+    fc, _, res = run_main(study, "fracture_length_cost", ["--quick"], tmp_path, "fracture_length_cost.json")
+    assert {(r["kinematics"], r["grid"]) for r in res["rows"]} == {(k, 21) for k in fc.KINEMATICS_OF}
+    for r in res["rows"]:
+        assert r["rate_paper_Mnups"] > 0 and r["rate_length_Mnups"] > 0
+        assert r["cost"] == pytest.approx(r["rate_paper_Mnups"] / r["rate_length_Mnups"], rel=1e-12)
+    lines = fc.table(res)
+    assert sum(ln.startswith("| small |") or ln.startswith("| von_karman_resultant |") for ln in lines) == len(res["rows"])
+
+
 @pytest.mark.slow   # (13-35 s, the kernel cache warm or cold)
 def test_stability_map_quick_main(tmp_path, study):
     sm, _, res = run_main(study, "stability_map", ["--quick"], tmp_path, "stability_map.json", stored="stability_map")

@@ -30,6 +30,8 @@ def test_the_study_pages_hold_their_numbers_in_data_blocks(study):
                         # the readings in prose (tests/test_page_numbers.py: no number typed there)
                         ("material_laws", "findings"), ("material_laws", "von_mises_findings"),
                         ("fracture_rules", "findings"), ("fracture_rules", "search_161"),
+                        ("fracture_length", "convergence"), ("fracture_length", "findings"),
+                        ("fracture_length", "lengths"), ("fracture_length_cost", "cost"),
                         ("large_deflection_study", "ball_energy"), ("large_deflection_study", "grid_study"),
                         ("section_loops", "plastic_work"), ("impact_convergence", "findings"),
                         ("ballistic_limit", "findings"), ("ballistic_studies", "grid_findings"),

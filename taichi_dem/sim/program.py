@@ -343,17 +343,20 @@ class Program(Geometry, BendingJoints, FractureLength, TwistingJoints, MembraneJ
                 self.ux[c, i, j] = u_[0]
                 if ti.static(not self.beam):
                     self.uy[c, i, j] = u_[1]
-            for m in ti.static(range(len(resets))):   # every other field of the terms (sim.terms)
-                f = ti.static(resets[m][0])
-                column = ti.static(resets[m][1])
-                value = ti.static(resets[m][2])
-                if ti.static(column >= 0):   # a parameter column: the case's own value
-                    f[c, i, j] = prm[q, column]
-                elif ti.static(len(f.shape) == 3):
-                    f[c, i, j] = value
-                else:
-                    for k in range(f.shape[3]):
-                        f[c, i, j, k] = value
+            # every other field of the terms (sim.terms), in static loops of at most 32 (Taichi
+            # warns of a longer unrolled loop's compile time: the same code either way)
+            for part in ti.static(range(0, len(resets), 32)):
+                for m in ti.static(range(part, min(part + 32, len(resets)))):
+                    f = ti.static(resets[m][0])
+                    column = ti.static(resets[m][1])
+                    value = ti.static(resets[m][2])
+                    if ti.static(column >= 0):   # a parameter column: the case's own value
+                        f[c, i, j] = prm[q, column]
+                    elif ti.static(len(f.shape) == 3):
+                        f[c, i, j] = value
+                    else:
+                        for k in range(f.shape[3]):
+                            f[c, i, j, k] = value
             if ti.static(self.axial_cuts):
                 if j == 0:
                     self.row_cut[c, i] = 0   # no joint of the row broken yet

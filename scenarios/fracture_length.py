@@ -43,6 +43,7 @@ SAFETY = 0.9
 PER_ROUND = 8
 T_END = 600e-6
 GCI_SAFETY = 1.25   # Roache's factor for a grid convergence index from three grids
+MIN_ORDER, MAX_GCI = 0.5, 0.1   # an extrapolation is given only at an order >= 0.5 and a GCI <= 10 % of it
 
 # the JSON of each data block of the study page (scenarios/study_pages.py): this study's, and the
 # paper's rule's searches (scenarios/fracture_rules.py) beside it
@@ -190,8 +191,14 @@ def _block_setup(res: dict) -> list:
         f"here), runs continued until decided ({res['t_end'] * 1e6:.0f} us, up to {res['max_t_end'] * 1e3:.0f} ms), "
         f"dt {res['safety']:g} of the critical step on every grid, with membrane action (von Karman, resultant links) "
         f"on {', '.join(map(str, grids['von_karman_resultant']))} points and in small mode on "
-        f"{', '.join(map(str, grids['small'])) or 'none'}. The paper's rule, beside it, is the fracture-rules study's. "
+        f"{', '.join(map(str, grids['small'])) or 'none'}. The paper's rule, beside it, is the fracture-rules study's, "
+        "and this study's own search with l = 0 on a grid that study has not run. "
         "Data: `outputs/reference/fracture_length.json` (`python scenarios/fracture_length.py --reference`), picture:")
+
+
+def _odd(e: dict) -> str:
+    """" (a)" where a search's bracket sits under a perforation with a stopped run above it."""
+    return " (a)" if e.get("note") and "not monotone" in e["note"] else ""
 
 
 def _block_convergence(res) -> list:
@@ -212,10 +219,9 @@ def _block_convergence(res) -> list:
             a = e["at_limit"]
             diff = "" if prev is None else f"{_v(e) - _v(prev):+.1f}"
             p = paper.get(e["grid"])
-            lines.append(f"| {e['grid']} | {1e3 * spacing(e['grid']):.2f} | {_v(e):.1f}"
-                         f"{' (a)' if e['note'] and 'not monotone' in e['note'] else ''} | {diff} | "
+            lines.append(f"| {e['grid']} | {1e3 * spacing(e['grid']):.2f} | {_v(e):.1f}{_odd(e)} | {diff} | "
                          f"{joules(a['fracture_energy'])} J / {joules(a['plastic_work'])} J / {a['broken_joints']} | "
-                         f"{e['seconds']:.0f} | {'not run' if p is None else f'{_v(p):.1f}'} |")
+                         f"{e['seconds']:.0f} | {'not run' if p is None else f'{_v(p):.1f}' + _odd(p)} |")
             prev = e
         lines.append("")
     return lines[:-1]
@@ -228,6 +234,7 @@ def _block_lengths(res: dict) -> list:
             by_grid.setdefault((e["kinematics"], e["grid"]), []).append(e)
     lines = ["| kinematics | points | l [mm] | l / dx | v_bl [m/s] | fracture energy / plastic work at the limit |",
              "|---|---|---|---|---|---|"]
+    said = []
     for (kin, n), es in sorted(by_grid.items()):
         es = [e for e in es if e["length"] > 0]
         if len({e["length"] for e in es}) < 2:
@@ -236,6 +243,18 @@ def _block_lengths(res: dict) -> list:
             a = e["at_limit"]
             lines.append(f"| {LABELS[kin]} | {n} | {1e3 * e['length']:g} | {e['length'] / spacing(n):.1f} | {_v(e):.1f} | "
                          f"{a['fracture_energy']:.1f} J / {a['plastic_work']:.0f} J |")
+        es = sorted(es, key=lambda e: e["length"])
+        steps = [(a, b) for a, b in zip(es, es[1:])]
+        rises = all(_v(b) > _v(a) for a, b in steps)
+        said.append(f"On {n} points ({LABELS[kin]}) v_bl {'rises' if rises else 'does not rise steadily'} with l: "
+                    + "; ".join(f"from {1e3 * a['length']:g} to {1e3 * b['length']:g} mm by {_v(b) - _v(a):+.1f} m/s "
+                                f"({100 * (_v(b) / _v(a) - 1):+.0f} %), the plastic work at the limit by "
+                                f"{100 * (b['at_limit']['plastic_work'] / a['at_limit']['plastic_work'] - 1):+.0f} %"
+                                for a, b in steps) + ".")
+    if said:
+        from taichi_dem.studies.scenes._common import prose
+
+        lines += [""] + prose(" ".join(said))
     return lines
 
 
@@ -252,7 +271,7 @@ def _block_findings(res) -> list:
         fin = rs[-2:]
         rel = abs(_v(fin[1]) - _v(fin[0])) / _v(fin[1])
         ex = extrapolate(rs[-3:]) if len(rs) >= 3 else None
-        paper = sorted(_paper_rule(fl, fr, kin).values(), key=lambda e: e["grid"])
+        paper = sorted(_paper_rule(fl, fr, kin).values(), key=lambda e: e["grid"])   # (before the text reads it)
         pd = [_v(b) - _v(a) for a, b in zip(paper, paper[1:])]
         ef = [e["at_limit"]["fracture_energy"] for e in rs]
         wp = [e["at_limit"]["plastic_work"] for e in rs]
@@ -265,13 +284,29 @@ def _block_findings(res) -> list:
             k, spread = settled
             text += (f"From {rs[k]['grid']} points on v_bl stays within {spread:.1f} m/s, the width of the search's "
                      f"bracket (at most {2 * fl['tol']:g} m/s): the grids agree to the search's resolution. ")
-        if ex is not None:
+        else:   # the band from the second grid on, against the paper's rule's on the same grids
+            band = rs[1:]
+            lo, hi = min(_v(e) for e in band), max(_v(e) for e in band)
+            mid = 0.5 * (lo + hi)
+            pb = [p for p in paper if band[0]["grid"] <= p["grid"] <= band[-1]["grid"]]
+            text += (f"From {band[0]['grid']} to {band[-1]['grid']} points it spans {lo:.1f}-{hi:.1f} m/s "
+                     f"(+-{50 * (hi - lo) / mid:.1f} % around {mid:.1f})")
+            if len(pb) >= 2:
+                plo, phi = min(_v(e) for e in pb), max(_v(e) for e in pb)
+                text += (f", where the paper's rule on the same grids spans {plo:.1f}-{phi:.1f} m/s "
+                         f"(+-{50 * (phi - plo) / (0.5 * (plo + phi)):.1f} %)")
+            text += ". "
+        if ex is None:
+            text += "Their differences do not shrink steadily in one sense, so no extrapolated value is given. "
+        elif not meaningful(ex):
+            text += (f"The last two differences shrink, but at an observed order of {ex['order']:.1f}: too slowly "
+                     "for an extrapolated value to mean anything. ")
+        else:
             text += (f"The three finest extrapolate (Richardson, observed order {ex['order']:.1f}) to "
                      f"{ex['v0']:.1f} +- {ex['gci']:.1f} m/s (grid convergence index). ")
-        else:
-            text += "Their differences do not shrink steadily in one sense, so no extrapolated value is given. "
-        text += (f"At the limit the plastic work is {min(wp):.0f}-{max(wp):.0f} J and the fracture energy "
-                 f"{max(ef):.0f} -> {min(ef):.0f} J (what the broken joints held when they broke: it falls as dx, "
+        wp = wp[1:]
+        text += (f"At the limit the plastic work is {min(wp):.0f}-{max(wp):.0f} J from {rs[1]['grid']} points on and the fracture energy "
+                 f"{max(ef):.0f} -> {min(ef):.0f} J (what the broken joints held when they broke: it falls with dx, "
                  f"the crack being one joint wide). The paper's rule on the same kinematics: "
                  f"{', '.join(f'{_v(e):.1f}' for e in paper)} m/s on {', '.join(str(e['grid']) for e in paper)} "
                  f"points (differences {', '.join(f'{x:+.1f}' for x in pd)}).")
@@ -280,37 +315,44 @@ def _block_findings(res) -> list:
 
 
 # ----------------------------------------------------------------------------- picture
+def meaningful(ex):
+    """An extrapolation worth giving: an observed order of MIN_ORDER or more and a grid convergence
+    index of at most MAX_GCI of the value."""
+    return ex is not None and ex["order"] >= MIN_ORDER and ex["gci"] <= MAX_GCI * abs(ex["v0"])
+
+
 def chart(res: dict, out: Path, paper: dict = None):
     from taichi_dem.studies.scenes._common import pyplot, save_figure
 
     plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    for kin, c in (("von_karman_resultant", "C2"), ("small", "C0")):
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.2))
+    for ax, kin, c in ((axes[0], "von_karman_resultant", "C2"), (axes[1], "small", "C0")):
         rs = rows(res, kin)
         if not rs:
             continue
         n = [e["grid"] for e in rs]
-        axes[0].plot(n, [e["v_bl"] for e in rs], "-o", color=c, label=f"{LABELS[kin]}, l = {1e3 * res['length_m']:g} mm")
+        ax.plot(n, [e["v_bl"] for e in rs], "-o", color=c, label=f"l = {1e3 * res['length_m']:g} mm")
         if paper:
             pr = sorted(_paper_rule(res, paper, kin).values(), key=lambda e: e["grid"])
-            axes[0].plot([e["grid"] for e in pr], [e["v_bl"] for e in pr], ":x", color=c, label=f"{LABELS[kin]}, paper's rule")
+            ax.plot([e["grid"] for e in pr], [e["v_bl"] for e in pr], ":x", color="0.4", label="paper's rule")
         ex = extrapolate(rs[-3:]) if len(rs) >= 3 else None
-        if ex is not None:
-            axes[0].errorbar([n[-1] * 1.08], [ex["v0"]], yerr=[ex["gci"]], fmt="s", color=c, capsize=3,
-                             label=f"extrapolated ({LABELS[kin]})")
+        if meaningful(ex):
+            ax.errorbar([n[-1] * 1.08], [ex["v0"]], yerr=[ex["gci"]], fmt="s", color=c, capsize=3,
+                        label="extrapolated (GCI)")
+        ax.set(xlabel="points a side", ylabel="ballistic limit v_bl [m/s]",
+               title=f"{LABELS[kin]} (+-{res['tol']:g} m/s)")
         a = [e["at_limit"] for e in rs]
-        axes[1].plot(n, [x.get("plastic_work") or math.nan for x in a], "-o", color=c, label=f"plastic work, {kin}")
-        axes[1].plot(n, [x.get("fracture_energy") or math.nan for x in a], "--s", color=c, label=f"fracture energy, {kin}")
+        axes[2].plot(n, [x.get("plastic_work") or math.nan for x in a], "-o", color=c, label=f"plastic work, {kin}")
+        axes[2].plot(n, [x.get("fracture_energy") or math.nan for x in a], "--s", color=c, label=f"fracture energy, {kin}")
     for kin, c in (("von_karman_resultant", "C2"), ("small", "C0")):
         for n in sorted({e["grid"] for e in res["searches"] if e["kinematics"] == kin}):
             es = sorted((e for e in res["searches"] if (e["kinematics"], e["grid"]) == (kin, n) and e["v_bl"] is not None
                          and e["length"] > 0), key=lambda e: e["length"])
             if len(es) >= 2:
-                axes[2].plot([1e3 * e["length"] for e in es], [e["v_bl"] for e in es], "-o", color=c,
+                axes[3].plot([1e3 * e["length"] for e in es], [e["v_bl"] for e in es], "-o", color=c,
                              label=f"{LABELS[kin]}, {n} points")
-    axes[0].set(xlabel="points a side", ylabel="ballistic limit v_bl [m/s]", title="v_bl (+-%g m/s)" % res["tol"])
-    axes[1].set(xlabel="points a side", ylabel="energy [J]", title="at the lowest perforating speed")
-    axes[2].set(xlabel="fracture length l [mm]", ylabel="v_bl [m/s]", title="v_bl against l")
+    axes[2].set(xlabel="points a side", ylabel="energy [J]", title="at the lowest perforating speed")
+    axes[3].set(xlabel="fracture length l [mm]", ylabel="v_bl [m/s]", title="v_bl against l")
     for ax in axes:
         ax.grid(alpha=0.3)
         if ax.has_data():

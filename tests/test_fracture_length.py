@@ -13,8 +13,8 @@ import pytest
 
 import taichi_dem as td
 from conftest import raises_clearly
-from taichi_dem.run.ensemble import joints_exist
-from taichi_dem.sim.forces.fracture_length import BLOCK, nonlocal_average
+from taichi_dem.run.fracture_measure import joints_exist, nonlocal_average
+from taichi_dem.sim.forces.fracture_length import BLOCK
 from taichi_dem.studies.scenes.ball_impact import table1_case
 
 from _checkpoint_split import assert_same_state, split_run

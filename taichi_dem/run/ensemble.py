@@ -18,6 +18,7 @@ import numpy as np
 
 from . import stability
 from .progress import Progress
+from .fracture_measure import joints_exist, nonlocal_average
 from .resultants import program_membrane_resultants
 from .._checks import require_int, require_real
 from ..backend import current_arch, ensure_initialized, precision
@@ -26,9 +27,7 @@ from ..model.case import Case
 from ..io.results import Result
 from ..model.structure import (BALL_M, DY, MAX_CHUNK, MAX_PROBES, TH0T, TH0X, TH0Y, contact_constant, parameters,
                                structure_of)
-from ..model.plate import CLAMPED
 from ..sim import ledger as L
-from ..sim.forces.fracture_length import nonlocal_average
 from ..sim.ledger import N_DIAG, NO_BAD_STEP
 
 log = logging.getLogger("taichi_dem")
@@ -839,20 +838,6 @@ def _fracture_length_state(p, prog, c) -> dict:
         out[f"fracture_strain_{ax}"] = s
         out[f"nonlocal_strain_{ax}"] = nonlocal_average(s, e, p.x, p.y, p.material.fracture_length)
     return out
-
-
-def joints_exist(p):
-    """(nx, ny) masks of where a plate's x and y bending joints are (an edge row has them where it is
-    clamped: its mirror ghost; a beam's y mask is all False)."""
-    nx, ny = p.shape
-    ex = np.ones((nx, ny), bool)
-    ey = np.zeros((nx, ny), bool) if p.is_beam else np.ones((nx, ny), bool)
-    ex[0, :] = p.edge_code("x0") == CLAMPED
-    ex[-1, :] = p.edge_code("x1") == CLAMPED
-    if not p.is_beam:
-        ey[:, 0] = p.edge_code("y0") == CLAMPED
-        ey[:, -1] = p.edge_code("y1") == CLAMPED
-    return ex, ey
 
 
 def _detached(p, fixed, ix, iy, it):

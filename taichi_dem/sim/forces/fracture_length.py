@@ -289,21 +289,3 @@ class FractureLength:
         if ti.static(fam == 0):
             r = int(self._cx(prm, i) > 0.0)
         return r
-
-def nonlocal_average(s, exists, x, y, length):
-    """The average the kernels compute, on the host, directly (no recurrence, no rows skipped): s,
-    exists: (nx, ny) arrays of a joint family's strains and where its joints are; x, y: the
-    points' coordinates [m]; length: l [m]. Returns the (nx, ny) averages (0 where no joint is)."""
-    import numpy as np
-
-    def weights(z):
-        d = np.abs(np.subtract.outer(z, z))
-        g = np.exp(-2.0 * (d / length) ** 2) - math.exp(-2.0)
-        g[d > length * (1.0 + 1e-12)] = 0.0
-        return g
-
-    gx, gy = weights(np.asarray(x, float)), weights(np.asarray(y, float))
-    e = np.asarray(exists, float)
-    num = gx @ (e * np.asarray(s, float)) @ gy.T
-    den = gx @ e @ gy.T
-    return np.where(e > 0, num / np.where(den > 0, den, 1.0), 0.0)

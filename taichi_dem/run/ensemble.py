@@ -18,6 +18,7 @@ import numpy as np
 
 from . import stability
 from .progress import Progress
+from .fracture_measure import joints_exist, nonlocal_average
 from .resultants import program_membrane_resultants
 from .._checks import require_int, require_real
 from ..backend import current_arch, ensure_initialized, precision
@@ -712,6 +713,8 @@ class _Group:
                 iy = it = None
             snap["detached"] = _detached(p, st.case.fixed, ix, iy, it)
             snap["failed"] = prog.read("failed", c, (nx, ny)).astype(bool)   # element mode (all False in joint mode)
+            if mat.fracture_length is not None:
+                snap.update(_fracture_length_state(p, prog, c))
         if p.supports:   # the points held at w = 0 anywhere on the plate (Plate.supports; ParaView: threshold it)
             snap["supported"] = p.support_mask()
         if st.case.ball is not None:
@@ -820,6 +823,20 @@ def _section_plastic_state(p, prog, c, tx, ty):
             pts = ep.reshape(nx, ny, n_pts, prog.fibre)[..., LAYERS:].max(axis=-1)   # per point q = 2 axis + end
         out["plastic_strain"] = np.max([_at_nodes(pts[..., 2 * axis], pts[..., 2 * axis + 1], axis, np.maximum)
                                         for axis in range(n_pts // 2)], axis=0)
+    return out
+
+
+def _fracture_length_state(p, prog, c) -> dict:
+    """Material.fracture_length: the joints' surface strains over eps_d ("fracture_strain_x", a
+    broken joint's as it broke) and their averages over l ("nonlocal_strain_x": a joint breaks at
+    1), x and y joints, (nx, ny) arrays (0 where no joint is)."""
+    nx, ny = p.shape
+    ex, ey = joints_exist(p)
+    out = {}
+    for ax, e in (("x", ex),) + (() if p.is_beam else (("y", ey),)):
+        s = prog.read(f"s{ax}", c, (nx, ny)) * e
+        out[f"fracture_strain_{ax}"] = s
+        out[f"nonlocal_strain_{ax}"] = nonlocal_average(s, e, p.x, p.y, p.material.fracture_length)
     return out
 
 

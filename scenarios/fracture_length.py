@@ -97,7 +97,6 @@ def run(plan: dict, lengths, tol: float, out: Path, t_end: float = T_END, study_
                 print(f"{kin:21s} {n:3d} l={1e3 * length:g} mm  v_bl {entry['v_bl']} {entry['bracket']} "
                       f"({entry['seconds']:.0f} s) {entry['at_limit']} {lim['note'] or ''}", flush=True)
                 _write(out, res)
-    chart(res, out)
     return res
 
 
